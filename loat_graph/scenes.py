@@ -1,0 +1,253 @@
+"""iTHOR scenes: the committed scene file, its JSON schema, frozen records, splits and vocabulary.
+
+The file format is documented in docs/scenes.md; a user can bring scenes of their own in it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+
+from loat_graph.io import read_json
+from loat_graph.paths import data_dir
+
+FORMAT = "loat_graph.scenes"
+SCHEMA_VERSION = 1
+ROOM_TYPES = ("kitchen", "living_room", "bedroom", "bathroom")
+ROOM_BASE = {"kitchen": 0, "living_room": 200, "bedroom": 300, "bathroom": 400}
+SPLITS = {
+    "train": tuple(range(1, 21)),
+    "val": (21, 23, 25, 27, 29),
+    "test": (22, 24, 26, 28, 30),
+}
+
+_vec3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+SCENE_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "loat_graph scene file",
+    "type": "object",
+    "required": ["format", "version", "grid_size", "scenes"],
+    "properties": {
+        "format": {"const": FORMAT},
+        "version": {"const": SCHEMA_VERSION},
+        "grid_size": {"type": "number", "exclusiveMinimum": 0},
+        "source": {"type": "object"},
+        "scenes": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["name", "room_type", "reachable", "objects"],
+                "properties": {
+                    "name": {"type": "string", "minLength": 1},
+                    "room_type": {"type": "string", "minLength": 1},
+                    "split": {"enum": ["train", "val", "test"]},
+                    "reachable": {
+                        "type": "array", "minItems": 1,
+                        "items": {"type": "array", "items": {"type": "integer"},
+                                  "minItems": 2, "maxItems": 2},
+                    },
+                    "objects": {
+                        "type": "array",
+                        "items": {
+                            "type": "object",
+                            "required": ["id", "type", "position", "aabb_center", "aabb_size"],
+                            "properties": {
+                                "id": {"type": "string"}, "type": {"type": "string", "minLength": 1},
+                                "position": _vec3, "rotation": _vec3, "aabb_center": _vec3,
+                                "aabb_size": _vec3,
+                                "parents": {"type": "array", "items": {"type": "string"}},
+                                "pickupable": {"type": "boolean"}, "receptacle": {"type": "boolean"},
+                                "openable": {"type": "boolean"}, "is_open": {"type": "boolean"},
+                            },
+                        },
+                    },
+                    "openable_poses": {
+                        "type": "array",
+                        "items": {
+                            "type": "object",
+                            "required": ["object_type", "object_position", "position", "rotation",
+                                         "horizon"],
+                        },
+                    },
+                },
+            },
+        },
+    },
+}
+
+
+@dataclass(frozen=True)
+class ObjectInstance:
+    """One object of a scene (AI2-THOR metadata, trimmed). Positions in metres, world frame."""
+
+    id: str
+    type: str
+    position: tuple[float, float, float]
+    aabb_center: tuple[float, float, float]
+    aabb_size: tuple[float, float, float]
+    rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    parents: tuple[str, ...] = ()
+    pickupable: bool = False
+    receptacle: bool = False
+    openable: bool = False
+    is_open: bool = False
+
+
+@dataclass(frozen=True)
+class OpenablePose:
+    """ALFRED's interaction pose for a receptacle: the receptacle should be visible from it."""
+
+    object_type: str
+    object_position: tuple[float, float, float]
+    position: tuple[float, float]
+    rotation: int
+    horizon: int
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A room: its reachable grid cells (integer multiples of ``grid_size``) and its objects."""
+
+    name: str
+    room_type: str
+    split: str
+    reachable: np.ndarray  # (N, 2) int cell coordinates (x, z)
+    objects: tuple[ObjectInstance, ...]
+    grid_size: float = 0.25
+    openable_poses: tuple[OpenablePose, ...] = ()
+
+    @property
+    def categories(self) -> tuple[str, ...]:
+        return tuple(sorted({o.type for o in self.objects}))
+
+    def digest(self) -> str:
+        """A hash of everything the simulator reads, used as a cache key."""
+        h = hashlib.sha256()
+        h.update(f"{self.name}|{self.grid_size}".encode())
+        h.update(np.ascontiguousarray(self.reachable, dtype=np.int64).tobytes())
+        for o in self.objects:
+            h.update(repr((o.id, o.type, o.aabb_center, o.aabb_size, o.parents, o.pickupable,
+                           o.openable, o.is_open)).encode())
+        return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Agent pose: cell position in metres, heading in degrees (0 faces +z, 90 faces +x),
+    camera horizon in degrees (positive looks down)."""
+
+    x: float
+    z: float
+    rotation: int
+    horizon: int
+
+
+def scene_split(name: str) -> str:
+    """Split of an iTHOR FloorPlan by the protocol's (HOZ's) split files; ``train`` for others."""
+    try:
+        idx = int(name.removeprefix("FloorPlan")) % 100
+    except ValueError:
+        return "train"
+    for split, ids in SPLITS.items():
+        if idx in ids:
+            return split
+    return "train"
+
+
+def validate_scene_file(doc: Any, where: str) -> None:
+    """Check a scene document against ``SCENE_SCHEMA``; the error names file, scene and key."""
+    try:
+        jsonschema.validate(doc, SCENE_SCHEMA)
+    except jsonschema.ValidationError as exc:
+        path = list(exc.absolute_path)
+        scene = ""
+        if len(path) >= 2 and path[0] == "scenes" and isinstance(path[1], int):
+            try:
+                scene = f", scene {doc['scenes'][path[1]].get('name', path[1])!r}"
+            except (KeyError, IndexError, TypeError, AttributeError):
+                scene = f", scene #{path[1]}"
+        key = "/".join(str(p) for p in path) or "(top level)"
+        raise ValueError(f"{where}{scene}: invalid scene data at key {key!r}: {exc.message}") from None
+
+
+def _parse_scene(s: dict, grid_size: float) -> Scene:
+    objects = tuple(
+        ObjectInstance(
+            id=o["id"], type=o["type"], position=tuple(o["position"]),
+            aabb_center=tuple(o["aabb_center"]), aabb_size=tuple(o["aabb_size"]),
+            rotation=tuple(o.get("rotation", (0.0, 0.0, 0.0))), parents=tuple(o.get("parents", ())),
+            pickupable=o.get("pickupable", False), receptacle=o.get("receptacle", False),
+            openable=o.get("openable", False), is_open=o.get("is_open", False),
+        )
+        for o in s["objects"]
+    )
+    poses = tuple(
+        OpenablePose(p["object_type"], tuple(p["object_position"]), tuple(p["position"]),
+                     int(p["rotation"]), int(p["horizon"]))
+        for p in s.get("openable_poses", ())
+    )
+    return Scene(name=s["name"], room_type=s["room_type"], split=s.get("split", scene_split(s["name"])),
+                 reachable=np.asarray(s["reachable"], dtype=np.int64).reshape(-1, 2),
+                 objects=objects, grid_size=grid_size, openable_poses=poses)
+
+
+def default_scene_file() -> Path:
+    return data_dir() / "scenes" / "ithor.json.gz"
+
+
+@lru_cache(maxsize=8)
+def _load_file(path: str) -> tuple[Scene, ...]:
+    doc = read_json(path)
+    validate_scene_file(doc, path)
+    names = [s["name"] for s in doc["scenes"]]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise ValueError(f"{path}: duplicate scene names {sorted(dup)}")
+    return tuple(_parse_scene(s, float(doc["grid_size"])) for s in doc["scenes"])
+
+
+def load_scenes(path: str | Path | None = None, split: str | None = None,
+                room_type: str | None = None, names: list[str] | None = None) -> list[Scene]:
+    """Load scenes from a scene file (default: the committed iTHOR file), optionally filtered."""
+    scenes = list(_load_file(str(path or default_scene_file())))
+    if split is not None:
+        if split not in SPLITS:
+            raise ValueError(f"unknown split {split!r}; expected one of {sorted(SPLITS)}")
+        scenes = [s for s in scenes if s.split == split]
+    if room_type is not None:
+        known = sorted({s.room_type for s in scenes})
+        if room_type not in known:
+            raise ValueError(f"unknown room type {room_type!r}; known: {known}")
+        scenes = [s for s in scenes if s.room_type == room_type]
+    if names is not None:
+        by_name = {s.name: s for s in scenes}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise ValueError(f"unknown scene(s) {missing}; e.g. {sorted(by_name)[:5]}")
+        scenes = [by_name[n] for n in names]
+    return scenes
+
+
+def get_scene(name: str, path: str | Path | None = None) -> Scene:
+    return load_scenes(path, names=[name])[0]
+
+
+def vocabulary(path: str | Path | None = None) -> tuple[str, ...]:
+    """Sorted object types over all scenes of a scene file (118 for iTHOR)."""
+    return tuple(sorted({o.type for s in load_scenes(path) for o in s.objects}))
+
+
+def check_category(name: str, known: tuple[str, ...] | list[str]) -> str:
+    """Return ``name`` if known, else raise with the closest known names."""
+    if name in known:
+        return name
+    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.5)
+    hint = f"; did you mean {', '.join(close)}?" if close else ""
+    raise ValueError(f"unknown object category {name!r}{hint}")
