@@ -1,0 +1,26 @@
+# loat-eval: run an agent over committed episodes (or a user's file) and print the table.
+#   loat-eval agent=random suite=hoz22 split=test output=results.json
+#   loat-eval agent=oracle episodes=my_episodes.json.gz
+#   loat-eval checkpoint=runs/hoz/best.pt suite=small split=test
+defaults:
+  - agent: random
+  - suite: hoz22      # committed suite: hoz22 | small (conf/suite/)
+  - detector: exact
+  - _self_
+
+split: test           # val | test
+episodes: null        # path to an episode file; overrides suite/split
+checkpoint: null      # a trained policy checkpoint; overrides agent
+long_only: false      # evaluate only episodes with shortest path >= 5
+limit: null           # first N episodes (quick looks)
+seed: 0
+n_boot: 1000          # bootstrap resamples for the 95% intervals (0: none)
+output: null          # JSON file for the summary and per-episode results
+progress: true
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,1 @@
+"""Evaluation: agents, the episode loop, and the results table."""

@@ -1,0 +1,1 @@
+"""The grid simulator: pose graph, visibility detector, shortest paths, environments, controller."""

@@ -1,0 +1,112 @@
+"""The grid controller: walks the shortest action sequence to goal poses, can look around in
+place, and issues Done the moment its detector sees the target."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from loat_graph.sim.env import GridNavEnv
+from loat_graph.sim.grid import Action
+from loat_graph.sim.paths import distance_to_goals
+
+MOVES = (Action.MOVE_AHEAD, Action.ROTATE_LEFT, Action.ROTATE_RIGHT, Action.LOOK_UP,
+         Action.LOOK_DOWN)
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """Outcome of one controller call: low-level steps taken and their summed reward."""
+
+    steps: int
+    reward: float
+    done: bool  # the episode ended (Done issued or step limit)
+    success: bool
+    arrived: bool
+    seen: np.ndarray  # (V,) bool categories detected along the walk
+
+
+def greedy_action(next_pose: np.ndarray, dist: np.ndarray, pose_id: int) -> int:
+    """The first move (in SAVN's action order) that lowers the distance to the goal by one."""
+    here = dist[pose_id]
+    for a in MOVES:
+        if dist[next_pose[pose_id, a]] == here - 1:
+            return int(a)
+    raise ValueError(f"pose {pose_id} has no move towards the goal (distance {here})")
+
+
+class GridController:
+    """Walk to goal poses on a ``GridNavEnv``, watching for the target at every pose.
+
+    Args:
+        look_around: on arrival, turn a full circle (8 RotateRight) at the current horizon.
+        stop_on_target: issue Done as soon as the detector reports the target (default True).
+    """
+
+    def __init__(self, look_around: bool = False, stop_on_target: bool = True) -> None:
+        self.look_around = look_around
+        self.stop_on_target = stop_on_target
+        self._cache: dict[tuple[str, bytes], np.ndarray] = {}
+
+    def distances(self, env: GridNavEnv, goal: np.ndarray) -> np.ndarray:
+        key = (env.world.scene.name, np.packbits(goal).tobytes())
+        dist = self._cache.get(key)
+        if dist is None:
+            dist = distance_to_goals(env.world.graph.next_pose, goal, count_done=False,
+                                     reverse=env.world.reverse)
+            if len(self._cache) > 4096:
+                self._cache.clear()
+            self._cache[key] = dist
+        return dist
+
+    def go_to(self, env: GridNavEnv, goal: np.ndarray) -> WalkResult:
+        """Walk from ``env``'s pose to the nearest pose of ``goal`` (P,) bool."""
+        dist = self.distances(env, goal)
+        if dist[env.pose_id] < 0:
+            raise ValueError(f"{env.world.scene.name}: goal unreachable from pose {env.pose}")
+        plan = _Walk(env, self.stop_on_target)
+        while not plan.finished and dist[env.pose_id] > 0:
+            plan.step(greedy_action(env.next_pose, dist, env.pose_id))
+        arrived = not plan.finished
+        if arrived and self.look_around:
+            for _ in range(8):
+                if plan.finished:
+                    break
+                plan.step(Action.ROTATE_RIGHT)
+        return plan.result(arrived)
+
+    def stop_if_seen(self, env: GridNavEnv) -> WalkResult:
+        """Issue Done if the target is detected here (no move otherwise)."""
+        plan = _Walk(env, self.stop_on_target)
+        return plan.result(True)
+
+
+class _Walk:
+    """Bookkeeping of one walk: checks the detector at every pose it reaches."""
+
+    def __init__(self, env: GridNavEnv, stop_on_target: bool) -> None:
+        self.env, self.stop = env, stop_on_target
+        self.steps, self.reward, self.finished, self.success = 0, 0.0, False, False
+        self.seen = env.detector(env.pose_id).copy()
+        self._check()
+
+    def _check(self) -> None:
+        if self.stop and not self.finished and self.env.detector(self.env.pose_id)[self.env.target_idx]:
+            self._apply(Action.DONE)
+
+    def _apply(self, action: int) -> None:
+        res = self.env.step_raw(action)
+        self.steps += 1
+        self.reward += res.reward
+        self.finished = res.terminated or res.truncated
+        self.success = res.success
+
+    def step(self, action: int) -> None:
+        self._apply(action)
+        if not self.finished:
+            self.seen |= self.env.detector(self.env.pose_id)
+            self._check()
+
+    def result(self, arrived: bool) -> WalkResult:
+        return WalkResult(self.steps, self.reward, self.finished, self.success, arrived, self.seen)

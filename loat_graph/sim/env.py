@@ -1,0 +1,136 @@
+"""Low-level object navigation as a ``gymnasium.Env`` (one scene, one target per episode).
+
+Observation: ``detected`` (V,) bool categories the detector reports at the current pose,
+``pose`` (the pose id; ``env.pose`` gives the Pose record) and ``target`` (vocabulary index).
+Reward (SAVN): -0.01 per step, +5 instead on a successful Done. Done ends the episode whatever
+it finds (SAVN's strict Done); the episode is truncated at the step limit (100, 200 in living rooms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from loat_graph.scenes import Pose
+from loat_graph.sim.grid import N_ACTIONS, Action
+from loat_graph.sim.world import World
+
+STEP_PENALTY = -0.01
+SUCCESS_REWARD = 5.0
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one low-level step did (used by the controller and the zone-level environment)."""
+
+    pose_id: int
+    reward: float
+    terminated: bool
+    truncated: bool
+    success: bool
+
+
+class Detector:
+    """The online detector: the precomputed exact table, plus optional misses and false alarms."""
+
+    def __init__(self, world: World, rng: np.random.Generator) -> None:
+        self.table = world.visibility.categories
+        self.miss = world.detector.miss_prob
+        self.fp = world.detector.false_positive_prob
+        self.noisy = self.miss > 0 or self.fp > 0
+        self.rng = rng
+
+    def __call__(self, pose_id: int) -> np.ndarray:
+        row = self.table[pose_id]
+        if not self.noisy:
+            return row
+        r = self.rng.random(row.shape[0])
+        return np.where(row, r >= self.miss, r < self.fp)
+
+
+class GridNavEnv(gym.Env):
+    """Navigate to any instance of ``target`` in ``world`` and issue Done where it is visible.
+
+    Args:
+        world: the scene's World (pose graph, visibility).
+        target: target category (must be eligible in the scene).
+        start: start Pose; None samples one uniformly among poses not seeing the target.
+        max_steps: step limit (default: the protocol's for the room type).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, world: World, target: str, start: Pose | None = None,
+                 max_steps: int | None = None, seed: int | None = None) -> None:
+        self.world = world
+        self.next_pose = world.graph.next_pose
+        self.action_space = gym.spaces.Discrete(N_ACTIONS)
+        v = len(world.vocab)
+        self.observation_space = gym.spaces.Dict({
+            "detected": gym.spaces.MultiBinary(v),
+            "pose": gym.spaces.Discrete(world.graph.n_poses),
+            "target": gym.spaces.Discrete(v),
+        })
+        self.max_steps = max_steps or world.max_steps
+        self._np_random = np.random.default_rng(seed)
+        self.detector = Detector(world, self._np_random)
+        self._set_task(target, start)
+
+    def _set_task(self, target: str, start: Pose | None) -> None:
+        self.target = target
+        self.target_idx = self.world.target_index(target)
+        self.goal = self.world.goal_mask(target)
+        self.start = start
+        self.start_id = None if start is None else self.world.graph.pose_id(start)
+        if self.start_id is not None and self.goal[self.start_id]:
+            raise ValueError(f"start {start} already sees {target} in {self.world.scene.name}")
+
+    @property
+    def pose(self) -> Pose:
+        return self.world.graph.pose(self.pose_id)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            self._np_random = np.random.default_rng(seed)
+            self.detector.rng = self._np_random
+        options = options or {}
+        if "target" in options or "start" in options:
+            self._set_task(options.get("target", self.target), options.get("start"))
+        if self.start_id is None:
+            self.pose_id = int(self._np_random.choice(np.flatnonzero(~self.goal)))
+        else:
+            self.pose_id = self.start_id
+        self.steps = 0
+        self.done = False
+        self.success = False
+        self.shortest_path = int(self.world.distances(self.target)[self.pose_id])
+        return self._obs(), {"shortest_path": self.shortest_path}
+
+    def _obs(self) -> dict[str, Any]:
+        return {"detected": self.detector(self.pose_id), "pose": self.pose_id,
+                "target": self.target_idx}
+
+    def step(self, action: int):
+        res = self.step_raw(int(action))
+        info: dict[str, Any] = {}
+        if res.terminated or res.truncated:
+            info = {"success": res.success, "steps": self.steps,
+                    "shortest_path": self.shortest_path}
+        return self._obs(), res.reward, res.terminated, res.truncated, info
+
+    def step_raw(self, action: int) -> StepResult:
+        """One step without building the observation (the controller's fast path)."""
+        if self.done:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        self.steps += 1
+        if action == Action.DONE:
+            self.success = bool(self.goal[self.pose_id])
+            self.done = True
+            return StepResult(self.pose_id, SUCCESS_REWARD if self.success else STEP_PENALTY,
+                              True, False, self.success)
+        self.pose_id = int(self.next_pose[self.pose_id, action])
+        self.done = self.steps >= self.max_steps
+        return StepResult(self.pose_id, STEP_PENALTY, False, self.done, False)
