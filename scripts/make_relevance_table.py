@@ -58,9 +58,13 @@ def build_table(answers_path: Path, objects: tuple[str, ...]) -> RelevanceTable:
     except ValueError:
         answers_rel = str(answers_path)
     provenance = {
-        "produced_by": PRODUCER, "date": DATE, "prompt_version": PROMPT_VERSION,
+        "produced_by": PRODUCER,
+        "date": DATE,
+        "prompt_version": PROMPT_VERSION,
         "method": METHOD.format(pv=PROMPT_VERSION, date=DATE, answers=answers_rel),
-        "answers_file": answers_rel, "system_prompt": SYSTEM_PROMPT, "user_prompt": USER_PROMPT,
+        "answers_file": answers_rel,
+        "system_prompt": SYSTEM_PROMPT,
+        "user_prompt": USER_PROMPT,
         "self_relevance": "S(t, t) = 1 for every target (implicit, not listed)",
         "vocabulary": "the 117 object types of the committed iTHOR scene file",
     }
@@ -71,8 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--answers", type=Path, default=data_dir() / "relevance" / ANSWERS)
     ap.add_argument("--out", type=Path, default=default_table_path())
-    ap.add_argument("--embeddings", action="store_true",
-                    help="rebuild data/embeddings/<model>.npz instead (loads the model)")
+    ap.add_argument(
+        "--embeddings",
+        action="store_true",
+        help="rebuild data/embeddings/<model>.npz instead (loads the model)",
+    )
     ap.add_argument("--model", default=DEFAULT_MODEL)
     args = ap.parse_args(argv)
     if args.embeddings:
@@ -81,8 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     table = build_table(args.answers, vocabulary())
     table.save(args.out)
     n = sum(len(r.relevant) for r in table.rows.values())
-    print(f"{args.out}: {len(table.rows)} targets x {len(table.objects)} types, "
-          f"{n} relevant pairs (+ S(t, t))")
+    print(
+        f"{args.out}: {len(table.rows)} targets x {len(table.objects)} types, "
+        f"{n} relevant pairs (+ S(t, t))"
+    )
     return 0
 
 

@@ -24,8 +24,9 @@ def scaled_affinity(affinity: Tensor, mask: Tensor) -> Tensor:
         - **output**: :math:`(*, N)`.
     """
     if affinity.shape[-1] != mask.shape[-1]:
-        raise ValueError(f"scaled_affinity: affinity has {affinity.shape[-1]} objects, mask "
-                         f"{mask.shape[-1]}")
+        raise ValueError(
+            f"scaled_affinity: affinity has {affinity.shape[-1]} objects, mask {mask.shape[-1]}"
+        )
     m = mask.to(affinity.dtype)
     return affinity * m * m.sum(-1, keepdim=True)
 
@@ -45,14 +46,17 @@ def activate_channels(semantic_map: Tensor, affinity: Tensor, mask: Tensor) -> T
         - **output**: :math:`(*, H, W, C)`.
     """
     if semantic_map.dim() < 3 or semantic_map.shape[-1] != affinity.shape[-1]:
-        raise ValueError(f"activate_channels: semantic map {tuple(semantic_map.shape)} must be "
-                         f"(*, H, W, C) with C = {affinity.shape[-1]} affinity channels")
+        raise ValueError(
+            f"activate_channels: semantic map {tuple(semantic_map.shape)} must be "
+            f"(*, H, W, C) with C = {affinity.shape[-1]} affinity channels"
+        )
     w = scaled_affinity(affinity, mask)  # (*, C)
     return semantic_map * w[..., None, None, :]
 
 
-def activate_nodes(node_emb: Tensor, membership: Tensor, affinity: Tensor, mask: Tensor,
-                   empty_value: float = 1.0) -> Tensor:
+def activate_nodes(
+    node_emb: Tensor, membership: Tensor, affinity: Tensor, mask: Tensor, empty_value: float = 1.0
+) -> Tensor:
     r"""Node-wise activation of graph node embeddings (eq. 7, graph policies such as HOZ).
 
     .. math::
@@ -78,12 +82,17 @@ def activate_nodes(node_emb: Tensor, membership: Tensor, affinity: Tensor, mask:
         - **output**: :math:`(*, M, F)`.
     """
     if membership.shape[-2] != node_emb.shape[-2] or membership.shape[-1] != affinity.shape[-1]:
-        raise ValueError(f"activate_nodes: membership {tuple(membership.shape)} must be "
-                         f"(*, M={node_emb.shape[-2]}, N={affinity.shape[-1]})")
+        raise ValueError(
+            f"activate_nodes: membership {tuple(membership.shape)} must be "
+            f"(*, M={node_emb.shape[-2]}, N={affinity.shape[-1]})"
+        )
     w = scaled_affinity(affinity, mask)  # (*, N)
     member = membership.to(w.dtype) * mask.to(w.dtype)[..., None, :]  # (*, M, N)
     count = member.sum(-1)  # (*, M)
     total = (member * w[..., None, :]).sum(-1)  # (*, M)
-    factor = torch.where(count > 0, total / count.clamp_min(torch.finfo(w.dtype).tiny),
-                         torch.full_like(total, empty_value))
+    factor = torch.where(
+        count > 0,
+        total / count.clamp_min(torch.finfo(w.dtype).tiny),
+        torch.full_like(total, empty_value),
+    )
     return node_emb * factor[..., None]

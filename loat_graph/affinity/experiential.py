@@ -54,8 +54,10 @@ class ExperientialAffinity(nn.Module):
     def __init__(self, embed_dim: int, key_dim: int = 64, bias: bool = False) -> None:
         super().__init__()
         if embed_dim <= 0 or key_dim <= 0:
-            raise ValueError(f"ExperientialAffinity: embed_dim ({embed_dim}) and key_dim "
-                             f"({key_dim}) must be positive")
+            raise ValueError(
+                f"ExperientialAffinity: embed_dim ({embed_dim}) and key_dim "
+                f"({key_dim}) must be positive"
+            )
         self.embed_dim = embed_dim
         self.key_dim = key_dim
         self.query = nn.Linear(embed_dim, key_dim, bias=bias)
@@ -69,27 +71,35 @@ class ExperientialAffinity(nn.Module):
     def scores(self, target: Tensor, objects: Tensor) -> Tensor:
         r""":math:`Q K_i^\top / \sqrt{d_k}` before masking, shape :math:`(B, N)`."""
         if target.dim() != 2 or target.shape[-1] != self.embed_dim:
-            raise ValueError(f"ExperientialAffinity: target must be (B, {self.embed_dim}), got "
-                             f"{tuple(target.shape)}")
+            raise ValueError(
+                f"ExperientialAffinity: target must be (B, {self.embed_dim}), got "
+                f"{tuple(target.shape)}"
+            )
         if objects.dim() not in (2, 3) or objects.shape[-1] != self.embed_dim:
-            raise ValueError(f"ExperientialAffinity: objects must be (B, N, {self.embed_dim}) or "
-                             f"(N, {self.embed_dim}), got {tuple(objects.shape)}")
+            raise ValueError(
+                f"ExperientialAffinity: objects must be (B, N, {self.embed_dim}) or "
+                f"(N, {self.embed_dim}), got {tuple(objects.shape)}"
+            )
         q = self.query(target)  # (B, d_k)
         k = self.key(objects)  # (B, N, d_k) or (N, d_k)
         if k.dim() == 2:
             s = q @ k.T  # (B, N)
         else:
             if k.shape[0] != q.shape[0]:
-                raise ValueError(f"ExperientialAffinity: batch of objects ({k.shape[0]}) differs "
-                                 f"from batch of targets ({q.shape[0]})")
+                raise ValueError(
+                    f"ExperientialAffinity: batch of objects ({k.shape[0]}) differs "
+                    f"from batch of targets ({q.shape[0]})"
+                )
             s = torch.einsum("bd,bnd->bn", q, k)
         return s / math.sqrt(self.key_dim)
 
     def forward(self, target: Tensor, objects: Tensor, mask: Tensor) -> Tensor:
         s = self.scores(target, objects)  # (B, N)
         if mask.shape[-1] != s.shape[-1]:
-            raise ValueError(f"ExperientialAffinity: mask has {mask.shape[-1]} objects, "
-                             f"objects have {s.shape[-1]}")
+            raise ValueError(
+                f"ExperientialAffinity: mask has {mask.shape[-1]} objects, "
+                f"objects have {s.shape[-1]}"
+            )
         return masked_softmax(s, mask.expand_as(s), dim=-1)
 
     def extra_repr(self) -> str:

@@ -16,9 +16,14 @@ CONTEXT_FEATURES = ("step_fraction", "zones_visited_share", "vocabulary_seen_fra
 FusionMode = Literal["learned", "ea", "ga"]
 
 
-def context_features(step: Tensor, max_steps: Tensor | float, zones_visited: Tensor,
-                     n_zones: Tensor | float, objects_seen: Tensor,
-                     n_categories: Tensor | float) -> Tensor:
+def context_features(
+    step: Tensor,
+    max_steps: Tensor | float,
+    zones_visited: Tensor,
+    n_zones: Tensor | float,
+    objects_seen: Tensor,
+    n_categories: Tensor | float,
+) -> Tensor:
     r"""The (B, 3) context input of the fusion: ``[step / max_steps, zones_visited / n_zones,
     objects_seen / n_categories]``, each clamped to [0, 1].
 
@@ -26,9 +31,10 @@ def context_features(step: Tensor, max_steps: Tensor | float, zones_visited: Ten
         - **step**, **zones_visited**, **objects_seen**: :math:`(B,)` counts.
         - **output**: :math:`(B, 3)` float32.
     """
-    parts = [torch.as_tensor(a, dtype=torch.float32) / torch.as_tensor(b, dtype=torch.float32)
-             for a, b in ((step, max_steps), (zones_visited, n_zones),
-                          (objects_seen, n_categories))]
+    parts = [
+        torch.as_tensor(a, dtype=torch.float32) / torch.as_tensor(b, dtype=torch.float32)
+        for a, b in ((step, max_steps), (zones_visited, n_zones), (objects_seen, n_categories))
+    ]
     return torch.stack(parts, dim=-1).clamp(0.0, 1.0)
 
 
@@ -71,12 +77,19 @@ class AffinityFusion(nn.Module):
           :math:`(B, 1)`.
     """
 
-    def __init__(self, state_dim: int, hidden_dim: int = 64, context_dim: int = CONTEXT_DIM,
-                 mode: FusionMode = "learned") -> None:
+    def __init__(
+        self,
+        state_dim: int,
+        hidden_dim: int = 64,
+        context_dim: int = CONTEXT_DIM,
+        mode: FusionMode = "learned",
+    ) -> None:
         super().__init__()
         if mode not in ("learned", "ea", "ga"):
-            raise ValueError(f"AffinityFusion: unknown mode {mode!r}; use 'learned', 'ea' "
-                             "(gamma = 0, E.A. only) or 'ga' (gamma = 1, G.A. only)")
+            raise ValueError(
+                f"AffinityFusion: unknown mode {mode!r}; use 'learned', 'ea' "
+                "(gamma = 0, E.A. only) or 'ga' (gamma = 1, G.A. only)"
+            )
         self.mode = mode
         self.state_dim, self.hidden_dim, self.context_dim = state_dim, hidden_dim, context_dim
         if mode == "learned":
@@ -90,8 +103,13 @@ class AffinityFusion(nn.Module):
             if isinstance(m, nn.Linear):
                 m.reset_parameters()
 
-    def gamma(self, state: Tensor | None, context: Tensor | None, batch: int | None = None,
-              like: Tensor | None = None) -> Tensor:
+    def gamma(
+        self,
+        state: Tensor | None,
+        context: Tensor | None,
+        batch: int | None = None,
+        like: Tensor | None = None,
+    ) -> Tensor:
         """The mixing weight :math:`\\gamma`, shape (B, 1)."""
         if self.mode != "learned":
             ref = like if like is not None else state if state is not None else context
@@ -101,23 +119,31 @@ class AffinityFusion(nn.Module):
             kw = {} if ref is None else {"dtype": ref.dtype, "device": ref.device}
             return torch.full((b, 1), 1.0 if self.mode == "ga" else 0.0, **kw)
         if state is None or context is None:
-            raise ValueError("AffinityFusion: mode 'learned' needs the recurrent state and the "
-                             "context features")
+            raise ValueError(
+                "AffinityFusion: mode 'learned' needs the recurrent state and the context features"
+            )
         if state.shape[-1] != self.state_dim or context.shape[-1] != self.context_dim:
-            raise ValueError(f"AffinityFusion: expected state (B, {self.state_dim}) and context "
-                             f"(B, {self.context_dim}), got {tuple(state.shape)} and "
-                             f"{tuple(context.shape)}")
+            raise ValueError(
+                f"AffinityFusion: expected state (B, {self.state_dim}) and context "
+                f"(B, {self.context_dim}), got {tuple(state.shape)} and "
+                f"{tuple(context.shape)}"
+            )
         z = torch.cat([self.state_mlp(state), self.context_mlp(context)], dim=-1)  # (B, 2*hid)
         return torch.sigmoid(self.out(z))  # (B, 1)
 
-    def forward(self, a_e: Tensor, a_g: Tensor, state: Tensor | None = None,
-                context: Tensor | None = None) -> FusedAffinity:
+    def forward(
+        self, a_e: Tensor, a_g: Tensor, state: Tensor | None = None, context: Tensor | None = None
+    ) -> FusedAffinity:
         if a_e.shape != a_g.shape:
-            raise ValueError(f"AffinityFusion: A_E {tuple(a_e.shape)} and A_G "
-                             f"{tuple(a_g.shape)} must have the same shape")
+            raise ValueError(
+                f"AffinityFusion: A_E {tuple(a_e.shape)} and A_G "
+                f"{tuple(a_g.shape)} must have the same shape"
+            )
         g = self.gamma(state, context, batch=a_e.shape[0], like=a_e)  # (B, 1)
         return FusedAffinity(affinity=g * a_g + (1.0 - g) * a_e, gamma=g)
 
     def extra_repr(self) -> str:
-        return (f"state_dim={self.state_dim}, hidden_dim={self.hidden_dim}, "
-                f"context_dim={self.context_dim}, mode={self.mode!r}")
+        return (
+            f"state_dim={self.state_dim}, hidden_dim={self.hidden_dim}, "
+            f"context_dim={self.context_dim}, mode={self.mode!r}"
+        )

@@ -35,8 +35,10 @@ def generalized_affinity(relevance: Tensor, mask: Tensor) -> Tensor:
         - **output**: the same; rows sum to 1 (0 for an empty map).
     """
     if relevance.shape != mask.shape:
-        raise ValueError(f"generalized_affinity: relevance {tuple(relevance.shape)} and mask "
-                         f"{tuple(mask.shape)} must have the same shape")
+        raise ValueError(
+            f"generalized_affinity: relevance {tuple(relevance.shape)} and mask "
+            f"{tuple(mask.shape)} must have the same shape"
+        )
     if relevance.numel() and bool((relevance < 0).any()):
         raise ValueError("generalized_affinity: relevance must be non-negative (S in {0, 1})")
     m = mask.to(relevance.dtype)
@@ -63,8 +65,9 @@ class GeneralizedAffinity(nn.Module):
         - **output**: :math:`(B, N)`, see :func:`generalized_affinity`.
     """
 
-    def __init__(self, source: RelevanceSource, targets: Sequence[str],
-                 objects: Sequence[str]) -> None:
+    def __init__(
+        self, source: RelevanceSource, targets: Sequence[str], objects: Sequence[str]
+    ) -> None:
         super().__init__()
         self.targets = tuple(targets)
         self.objects = tuple(objects)
@@ -73,8 +76,9 @@ class GeneralizedAffinity(nn.Module):
 
     def target_index(self, names: Sequence[str]) -> Tensor:
         """Indices of target names into ``targets``; an unknown name raises with close matches."""
-        return torch.tensor([self.targets.index(check_category(n, self.targets)) for n in names],
-                            dtype=torch.long)
+        return torch.tensor(
+            [self.targets.index(check_category(n, self.targets)) for n in names], dtype=torch.long
+        )
 
     def forward(self, target: Tensor, mask: Tensor) -> Tensor:
         s = self.relevance[target]  # (B, N)

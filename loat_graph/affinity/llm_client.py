@@ -11,7 +11,6 @@ import datetime as _dt
 import json
 import logging
 import os
-import socket
 import time
 import urllib.error
 import urllib.request
@@ -78,11 +77,14 @@ class ChatCompletionsClient:
         sleep (callable): waits between retries (tests pass a recorder). (default: ``time.sleep``)
     """
 
-    def __init__(self, settings: EndpointSettings,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self, settings: EndpointSettings, sleep: Callable[[float], None] = time.sleep
+    ) -> None:
         if settings.max_retries < 0 or settings.timeout_s <= 0:
-            raise ValueError(f"EndpointSettings: max_retries ({settings.max_retries}) must be >= 0 "
-                             f"and timeout_s ({settings.timeout_s}) > 0")
+            raise ValueError(
+                f"EndpointSettings: max_retries ({settings.max_retries}) must be >= 0 "
+                f"and timeout_s ({settings.timeout_s}) > 0"
+            )
         self.settings = settings
         self._sleep = sleep
 
@@ -92,9 +94,11 @@ class ChatCompletionsClient:
             return None
         key = os.environ.get(env)
         if not key:
-            raise EndpointError(f"the environment variable {env} that should hold the API key for "
-                                f"{self.settings.base_url} is not set; export it, or set "
-                                "api_key_env=None for an endpoint without a key")
+            raise EndpointError(
+                f"the environment variable {env} that should hold the API key for "
+                f"{self.settings.base_url} is not set; export it, or set "
+                "api_key_env=None for an endpoint without a key"
+            )
         return key
 
     def _scrub(self, text: str, key: str | None) -> str:
@@ -104,17 +108,21 @@ class ChatCompletionsClient:
         headers = {"Content-Type": "application/json", "Accept": "application/json"}
         if key:
             headers["Authorization"] = f"Bearer {key}"
-        req = urllib.request.Request(self.settings.url, data=json.dumps(body).encode(),
-                                     headers=headers, method="POST")
+        req = urllib.request.Request(
+            self.settings.url, data=json.dumps(body).encode(), headers=headers, method="POST"
+        )
         with urllib.request.urlopen(req, timeout=self.settings.timeout_s) as resp:
             raw = resp.read()
         try:
             doc = json.loads(raw)
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise MalformedAnswerError(f"{self.settings.url} answered non-JSON: {raw[:200]!r}") from exc
+            raise MalformedAnswerError(
+                f"{self.settings.url} answered non-JSON: {raw[:200]!r}"
+            ) from exc
         if not isinstance(doc, dict):
-            raise MalformedAnswerError(f"{self.settings.url} answered {type(doc).__name__}, "
-                                       "not a chat-completions object")
+            raise MalformedAnswerError(
+                f"{self.settings.url} answered {type(doc).__name__}, not a chat-completions object"
+            )
         return doc
 
     def _with_retries(self, what: str, call: Callable[[], Any]) -> Any:
@@ -129,27 +137,40 @@ class ChatCompletionsClient:
                 detail = self._scrub(exc.read()[:300].decode("utf-8", "replace"), key)
                 err = f"HTTP {exc.code} from {s.url}: {detail}"
                 if not retry:
-                    raise EndpointError(f"{what}: {err} (not retried; check the model name, the "
-                                        f"key in {s.api_key_env} and the base URL)") from None
-            except (urllib.error.URLError, TimeoutError, socket.timeout, ConnectionError) as exc:
+                    raise EndpointError(
+                        f"{what}: {err} (not retried; check the model name, the "
+                        f"key in {s.api_key_env} and the base URL)"
+                    ) from None
+            except (urllib.error.URLError, TimeoutError, ConnectionError) as exc:
                 err = self._scrub(f"{type(exc).__name__} from {s.url}: {exc}", key)
             except MalformedAnswerError as exc:
                 if attempt == s.max_retries:
                     raise MalformedAnswerError(
-                        f"{what}: still malformed after {attempt + 1} tries: {exc}") from None
+                        f"{what}: still malformed after {attempt + 1} tries: {exc}"
+                    ) from None
                 err = str(exc)
             if attempt == s.max_retries:
-                raise EndpointError(f"{what}: giving up after {attempt + 1} tries; last error: "
-                                    f"{err}")
+                raise EndpointError(
+                    f"{what}: giving up after {attempt + 1} tries; last error: {err}"
+                )
             wait = min(s.backoff_max_s, s.backoff_s * 2**attempt)
-            log.warning("%s: try %d/%d failed (%s); retrying in %.1f s", what, attempt + 1,
-                        s.max_retries + 1, err, wait)
+            log.warning(
+                "%s: try %d/%d failed (%s); retrying in %.1f s",
+                what,
+                attempt + 1,
+                s.max_retries + 1,
+                err,
+                wait,
+            )
             self._sleep(wait)
         raise AssertionError("unreachable")
 
     def _body(self, messages: list[dict[str, str]]) -> dict[str, Any]:
-        body: dict[str, Any] = {"model": self.settings.model, "messages": messages,
-                                "temperature": self.settings.temperature}
+        body: dict[str, Any] = {
+            "model": self.settings.model,
+            "messages": messages,
+            "temperature": self.settings.temperature,
+        }
         if self.settings.json_mode:
             body["response_format"] = {"type": "json_object"}
         return body
@@ -179,16 +200,23 @@ def _content(doc: dict[str, Any], url: str) -> str:
     try:
         content = doc["choices"][0]["message"]["content"]
     except (KeyError, IndexError, TypeError):
-        raise MalformedAnswerError(f"{url}: answer has no choices[0].message.content: "
-                                   f"{json.dumps(doc)[:200]}") from None
+        raise MalformedAnswerError(
+            f"{url}: answer has no choices[0].message.content: {json.dumps(doc)[:200]}"
+        ) from None
     if not isinstance(content, str):
         raise MalformedAnswerError(f"{url}: choices[0].message.content is not text")
     return content
 
 
-def fill_table(client: ChatCompletionsClient, path: str | Path, targets: Sequence[str],
-               objects: Sequence[str], overwrite: bool = False, batch_size: int | None = None,
-               today: str | None = None) -> RelevanceTable:
+def fill_table(
+    client: ChatCompletionsClient,
+    path: str | Path,
+    targets: Sequence[str],
+    objects: Sequence[str],
+    overwrite: bool = False,
+    batch_size: int | None = None,
+    today: str | None = None,
+) -> RelevanceTable:
     """Ask the endpoint for every (target, object) pair the table at ``path`` lacks.
 
     A missing file starts a new table. Each target is asked about its uncovered objects (all of
@@ -202,17 +230,32 @@ def fill_table(client: ChatCompletionsClient, path: str | Path, targets: Sequenc
     if path.exists():
         table = RelevanceTable.load(path)
     else:
-        table = RelevanceTable((), {}, {
-            "produced_by": f"{s.model} via {s.base_url}", "date": today,
-            "prompt_version": PROMPT_VERSION, "system_prompt": SYSTEM_PROMPT,
-            "user_prompt": USER_PROMPT,
-            "method": "scripts/query_relevance.py: one chat completion per target and batch of "
-                      "object types, JSON answers parsed by loat_graph.affinity.prompt",
-            "self_relevance": "S(t, t) = 1 for every target (implicit, not listed)"}, path)
+        table = RelevanceTable(
+            (),
+            {},
+            {
+                "produced_by": f"{s.model} via {s.base_url}",
+                "date": today,
+                "prompt_version": PROMPT_VERSION,
+                "system_prompt": SYSTEM_PROMPT,
+                "user_prompt": USER_PROMPT,
+                "method": "scripts/query_relevance.py: one chat completion per target and batch of "
+                "object types, JSON answers parsed by loat_graph.affinity.prompt",
+                "self_relevance": "S(t, t) = 1 for every target (implicit, not listed)",
+            },
+            path,
+        )
     prov = dict(table.provenance)
-    prov["runs"] = [*prov.get("runs", []), {
-        "date": today, "model": s.model, "base_url": s.base_url,
-        "prompt_version": PROMPT_VERSION, "targets": list(targets)}]
+    prov["runs"] = [
+        *prov.get("runs", []),
+        {
+            "date": today,
+            "model": s.model,
+            "base_url": s.base_url,
+            "prompt_version": PROMPT_VERSION,
+            "targets": list(targets),
+        },
+    ]
     table = RelevanceTable(table.objects, table.rows, prov, path)
     by = f"{s.model} via {s.base_url}"
     for target in targets:
@@ -220,11 +263,18 @@ def fill_table(client: ChatCompletionsClient, path: str | Path, targets: Sequenc
         if not todo and target in table.rows:
             continue
         step = batch_size or len(todo) or 1
-        batches = [todo[k:k + step] for k in range(0, len(todo), step)] or [[]]
+        batches = [todo[k : k + step] for k in range(0, len(todo), step)] or [[]]
         for i, batch in enumerate(batches):
             relevant = client.ask_relevance(target, batch) if batch else frozenset()
             table = table.with_row(target, relevant, batch, by, today)
             table.save(path)
-            log.info("relevance: %s: %d/%d relevant (batch %d/%d), written to %s", target,
-                     len(relevant), len(batch), i + 1, len(batches), path)
+            log.info(
+                "relevance: %s: %d/%d relevant (batch %d/%d), written to %s",
+                target,
+                len(relevant),
+                len(batch),
+                i + 1,
+                len(batches),
+                path,
+            )
     return table

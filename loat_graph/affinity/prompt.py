@@ -34,8 +34,9 @@ USER_PROMPT = (
 def build_messages(target: str, objects: Sequence[str]) -> list[dict[str, str]]:
     """Chat messages asking which of ``objects`` are relevant to finding ``target``."""
     lines = "\n".join(f"- {o}: {category_to_words(o)}" for o in objects)
-    user = USER_PROMPT.format(target=target, target_words=category_to_words(target),
-                              object_lines=lines)
+    user = USER_PROMPT.format(
+        target=target, target_words=category_to_words(target), object_lines=lines
+    )
     return [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": user}]
 
 
@@ -60,17 +61,21 @@ def parse_answer(text: str, target: str, objects: Sequence[str]) -> frozenset[st
         doc = json.loads(body)
     except json.JSONDecodeError as exc:
         raise MalformedAnswerError(
-            f"answer for target {target!r} is not JSON ({exc.msg}): {snippet!r}") from None
+            f"answer for target {target!r} is not JSON ({exc.msg}): {snippet!r}"
+        ) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("relevant"), list):
         raise MalformedAnswerError(
-            f'answer for target {target!r} is not an object {{"relevant": [...]}}: {snippet!r}')
+            f'answer for target {target!r} is not an object {{"relevant": [...]}}: {snippet!r}'
+        )
     names = doc["relevant"]
     if not all(isinstance(n, str) for n in names):
         raise MalformedAnswerError(
-            f"answer for target {target!r}: 'relevant' must list category names: {snippet!r}")
+            f"answer for target {target!r}: 'relevant' must list category names: {snippet!r}"
+        )
     asked = set(objects)
     unknown = sorted({n for n in names if n not in asked})
     if unknown:
         raise MalformedAnswerError(
-            f"answer for target {target!r} names types that were not asked about: {unknown}")
+            f"answer for target {target!r} names types that were not asked about: {unknown}"
+        )
     return frozenset(names)

@@ -29,8 +29,9 @@ def aabb_gaps(centers: np.ndarray, sizes: np.ndarray, point: bool = False) -> np
     return np.linalg.norm(np.maximum(d, 0.0), axis=-1)
 
 
-def colocated_types(scenes: Iterable[Scene], radius: float = 1.0,
-                    point: bool = True) -> dict[str, set[str]]:
+def colocated_types(
+    scenes: Iterable[Scene], radius: float = 1.0, point: bool = True
+) -> dict[str, set[str]]:
     """For each object type t, the types o != t co-located with it in some scene: an instance
     of t has an o as parent receptacle, or lies within ``radius`` metres of an o. "Lies within"
     is measured from the instance's box centre to the o's bounding box (``point=True``) or
@@ -41,8 +42,11 @@ def colocated_types(scenes: Iterable[Scene], radius: float = 1.0,
         if not objs:
             continue
         type_of = {o.id: o.type for o in objs}
-        gaps = aabb_gaps(np.asarray([o.aabb_center for o in objs], dtype=float),
-                         np.asarray([o.aabb_size for o in objs], dtype=float), point=point)
+        gaps = aabb_gaps(
+            np.asarray([o.aabb_center for o in objs], dtype=float),
+            np.asarray([o.aabb_size for o in objs], dtype=float),
+            point=point,
+        )
         for i, o in enumerate(objs):
             near = {objs[j].type for j in np.flatnonzero(gaps[i] <= radius)}
             near |= {type_of[p] for p in o.parents if p in type_of}
@@ -62,8 +66,12 @@ class PrecisionRecall:
     n_true: int
 
 
-def precision_recall(predicted: Mapping[str, set[str]], truth: Mapping[str, set[str]],
-                     targets: Sequence[str], objects: Sequence[str]) -> PrecisionRecall:
+def precision_recall(
+    predicted: Mapping[str, set[str]],
+    truth: Mapping[str, set[str]],
+    targets: Sequence[str],
+    objects: Sequence[str],
+) -> PrecisionRecall:
     """Precision and recall of predicted relevant pairs against true pairs, over all pairs
     (t, o) with t in ``targets``, o in ``objects`` and o != t. Empty denominators give 0."""
     tp = n_pred = n_true = n = 0
@@ -81,8 +89,9 @@ def precision_recall(predicted: Mapping[str, set[str]], truth: Mapping[str, set[
     return PrecisionRecall(prec, rec, f1, n, n_pred, n_true)
 
 
-def relevant_sets(source: RelevanceSource, targets: Sequence[str],
-                  objects: Sequence[str]) -> dict[str, set[str]]:
+def relevant_sets(
+    source: RelevanceSource, targets: Sequence[str], objects: Sequence[str]
+) -> dict[str, set[str]]:
     """For each target, the objects (other than itself) the source marks relevant."""
     out = {}
     for t in targets:
@@ -127,8 +136,12 @@ def _auc(scores: np.ndarray, labels: np.ndarray) -> float | None:
     return float(greater / (len(pos) * len(neg)))
 
 
-def prompter_agreement(predicted: Mapping[str, set[str]], prompter: Mapping[str, Mapping[str, float]],
-                       known: Sequence[str], k: int = 3) -> PrompterAgreement:
+def prompter_agreement(
+    predicted: Mapping[str, set[str]],
+    prompter: Mapping[str, Mapping[str, float]],
+    known: Sequence[str],
+    k: int = 3,
+) -> PrompterAgreement:
     """Compare, for each object o in both ``predicted`` and ``prompter``, Prompter's k
     best-scored receptacles (among those in ``known``, o itself excluded) with the receptacles
     the source marks relevant to o."""
@@ -148,5 +161,8 @@ def prompter_agreement(predicted: Mapping[str, set[str]], prompter: Mapping[str,
         a = _auc(np.asarray([scores[r] for r in names]), np.asarray([r in rel for r in names]))
         if a is not None:
             aucs.append(a)
-    mean = (lambda xs: float(np.mean(xs)) if xs else 0.0)
-    return PrompterAgreement(mean(f1s), mean(hits), mean(aucs), k, len(f1s), len(receps))
+    return PrompterAgreement(_mean(f1s), _mean(hits), _mean(aucs), k, len(f1s), len(receps))
+
+
+def _mean(xs: list[float]) -> float:
+    return float(np.mean(xs)) if xs else 0.0

@@ -35,8 +35,9 @@ class RelevanceSource(Protocol):
         ...
 
 
-def relevance_matrix(source: RelevanceSource, targets: Sequence[str],
-                     objects: Sequence[str]) -> np.ndarray:
+def relevance_matrix(
+    source: RelevanceSource, targets: Sequence[str], objects: Sequence[str]
+) -> np.ndarray:
     """:math:`S` of every target against every object type, shape (T, N), float32 (a lookup
     table the policy can index by target id once per episode)."""
     out = np.zeros((len(targets), len(objects)), dtype=np.float32)
@@ -118,32 +119,48 @@ class RelevanceTable:
             if target not in self.rows:
                 known = sorted(set(self.rows) | set(self.objects))
                 check_category(target, known)  # raises with the closest names for a typo
-                raise KeyError(f"{self._where()} has no row for target {target!r}; extend it with "
-                               "scripts/query_relevance.py --targets " + target)
-            raise KeyError(f"{self._where()} does not cover target {target!r} against {missing}; "
-                           "extend it with scripts/query_relevance.py")
+                raise KeyError(
+                    f"{self._where()} has no row for target {target!r}; extend it with "
+                    "scripts/query_relevance.py --targets " + target
+                )
+            raise KeyError(
+                f"{self._where()} does not cover target {target!r} against {missing}; "
+                "extend it with scripts/query_relevance.py"
+            )
         return np.asarray(vals, dtype=np.float32)
 
-    def with_row(self, target: str, relevant: frozenset[str] | set[str], asked: Sequence[str],
-                 answered_by: str, date: str) -> RelevanceTable:
+    def with_row(
+        self,
+        target: str,
+        relevant: frozenset[str] | set[str],
+        asked: Sequence[str],
+        answered_by: str,
+        date: str,
+    ) -> RelevanceTable:
         """A new table where ``target``'s answers over ``asked`` are set (other answers kept).
 
         Types in ``asked`` that are not columns yet become columns, missing in the other rows.
         """
         new_cols = [o for o in dict.fromkeys(asked) if o not in self._columns]
         objects = self.objects + tuple(new_cols)
-        rows = {t: TableRow(r.relevant, r.missing | set(new_cols), r.answered_by, r.date)
-                for t, r in self.rows.items()}
+        rows = {
+            t: TableRow(r.relevant, r.missing | set(new_cols), r.answered_by, r.date)
+            for t, r in self.rows.items()
+        }
         old = rows.get(target)
         asked_set = set(asked)
         if old is None:
             keep, missing = frozenset(), frozenset(o for o in objects if o not in asked_set)
         else:
             keep, missing = old.relevant - asked_set, old.missing - asked_set
-        by = answered_by if old is None or old.answered_by in ("", answered_by) else (
-            f"{old.answered_by}; {answered_by}")
-        rows[target] = TableRow(frozenset(keep | (set(relevant) - {target})),
-                                frozenset(missing - {target}), by, date)
+        by = (
+            answered_by
+            if old is None or old.answered_by in ("", answered_by)
+            else (f"{old.answered_by}; {answered_by}")
+        )
+        rows[target] = TableRow(
+            frozenset(keep | (set(relevant) - {target})), frozenset(missing - {target}), by, date
+        )
         return RelevanceTable(objects, rows, dict(self.provenance), self.path)
 
     def to_dict(self) -> dict[str, Any]:
@@ -154,25 +171,33 @@ class RelevanceTable:
                 entry["missing"] = sorted(r.missing)
             entry["answered_by"], entry["date"] = r.answered_by, r.date
             targets[t] = entry
-        return {"format": TABLE_FORMAT, "version": TABLE_VERSION,
-                "provenance": dict(self.provenance), "objects": list(self.objects),
-                "targets": targets}
+        return {
+            "format": TABLE_FORMAT,
+            "version": TABLE_VERSION,
+            "provenance": dict(self.provenance),
+            "objects": list(self.objects),
+            "targets": targets,
+        }
 
     def save(self, path: str | Path | None = None) -> Path:
         """Write the table atomically (a reader or a crash never sees half a table)."""
         return atomic_write_json(path or self.path or default_table_path(), self.to_dict())
 
     @classmethod
-    def from_dict(cls, doc: Any, where: str = "relevance table",
-                  path: Path | None = None) -> RelevanceTable:
+    def from_dict(
+        cls, doc: Any, where: str = "relevance table", path: Path | None = None
+    ) -> RelevanceTable:
         if not isinstance(doc, dict) or doc.get("format") != TABLE_FORMAT:
             got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-            raise ValueError(f"{where}: not a relevance table (format {got!r}, expected "
-                             f"{TABLE_FORMAT!r})")
+            raise ValueError(
+                f"{where}: not a relevance table (format {got!r}, expected {TABLE_FORMAT!r})"
+            )
         if doc.get("version") != TABLE_VERSION:
-            raise ValueError(f"{where}: relevance table version {doc.get('version')!r}, this "
-                             f"package reads version {TABLE_VERSION}; regenerate it with "
-                             "scripts/make_relevance_table.py or scripts/query_relevance.py")
+            raise ValueError(
+                f"{where}: relevance table version {doc.get('version')!r}, this "
+                f"package reads version {TABLE_VERSION}; regenerate it with "
+                "scripts/make_relevance_table.py or scripts/query_relevance.py"
+            )
         objects, targets = doc.get("objects"), doc.get("targets")
         if not isinstance(objects, list) or not all(isinstance(o, str) for o in objects):
             raise ValueError(f"{where}: key 'objects' must be a list of category names")
@@ -187,10 +212,15 @@ class RelevanceTable:
             if bad:
                 raise ValueError(f"{where}: targets/{t}: {bad} are not in 'objects'")
             if rel & miss:
-                raise ValueError(f"{where}: targets/{t}: {sorted(rel & miss)} are both relevant "
-                                 "and missing")
-            rows[t] = TableRow(frozenset(rel), frozenset(miss), str(r.get("answered_by", "")),
-                               str(r.get("date", "")))
+                raise ValueError(
+                    f"{where}: targets/{t}: {sorted(rel & miss)} are both relevant and missing"
+                )
+            rows[t] = TableRow(
+                frozenset(rel),
+                frozenset(miss),
+                str(r.get("answered_by", "")),
+                str(r.get("date", "")),
+            )
         return cls(tuple(objects), rows, dict(doc.get("provenance") or {}), path)
 
     @classmethod
@@ -245,12 +275,14 @@ class TableWithFallback:
             (default: the table's targets and columns)
     """
 
-    def __init__(self, table: RelevanceTable, fallback: RelevanceSource,
-                 known: Sequence[str] | None = None) -> None:
+    def __init__(
+        self, table: RelevanceTable, fallback: RelevanceSource, known: Sequence[str] | None = None
+    ) -> None:
         self.table = table
         self.fallback = fallback
-        self.known = tuple(sorted(set(known) if known is not None
-                                  else set(table.targets) | set(table.objects)))
+        self.known = tuple(
+            sorted(set(known) if known is not None else set(table.targets) | set(table.objects))
+        )
         self._warned: set[tuple[str, str]] = set()
 
     def relevance(self, target: str, objects: Sequence[str]) -> np.ndarray:
@@ -266,7 +298,13 @@ class TableWithFallback:
                 pair = (target, objects[i])
                 if pair not in self._warned:
                     self._warned.add(pair)
-                    log.warning("relevance: %s does not cover (target %s, object %s); using the "
-                                "fallback (%s), S = %d", self.table._where(), target, objects[i],
-                                type(self.fallback).__name__, int(fb[k]))
+                    log.warning(
+                        "relevance: %s does not cover (target %s, object %s); using the "
+                        "fallback (%s), S = %d",
+                        self.table._where(),
+                        target,
+                        objects[i],
+                        type(self.fallback).__name__,
+                        int(fb[k]),
+                    )
         return out
