@@ -28,19 +28,20 @@ def hoz_distance(x: np.ndarray, centers: np.ndarray) -> np.ndarray:
 
 
 def _fill_empty(labels: np.ndarray, dist: np.ndarray, k: int) -> np.ndarray:
-    """Give every empty cluster the point farthest from its own centre (taken from a cluster
-    that keeps at least one point). Needs at least ``k`` points."""
+    """Give every empty cluster the point of the largest cluster that lies farthest from that
+    cluster's centre, so the largest cluster is split rather than an outlier isolated.
+
+    Shapes: labels (N,), dist (N, K) point-to-centre distances -> (N,). Needs N >= K.
+    """
     labels = labels.copy()
     own = dist[np.arange(len(labels)), labels]
-    order = np.argsort(-own, kind="stable")
     for c in range(k):
-        if np.any(labels == c):
-            continue
         counts = np.bincount(labels, minlength=k)
-        for p in order:
-            if counts[labels[p]] > 1:
-                labels[p] = c
-                break
+        if counts[c] > 0:
+            continue
+        donor = int(counts.argmax())
+        members = np.flatnonzero(labels == donor)
+        labels[members[np.argmax(own[members])]] = c
     return labels
 
 
@@ -50,8 +51,8 @@ def hoz_kmeans(x: np.ndarray, k: int, rng: np.random.Generator, max_iter: int = 
     :func:`hoz_distance`, centres are the mean of their points, stop when nothing moves.
 
     One change from HOZ: HOZ re-seeds an empty cluster with a random vector, which can stay empty
-    up to the iteration limit and then yields an empty zone; here an empty cluster is re-seeded
-    with the point farthest from its current centre, so every zone keeps a member.
+    up to the iteration limit and then yields an empty zone; here an empty cluster takes the point
+    of the largest cluster farthest from that cluster's centre, so every zone keeps a member.
 
     Shapes: x (P, V) presence vectors -> labels (P,) int64, centers (K, V) float64 (each centre is
     the frequency with which its points see each category).
@@ -69,19 +70,24 @@ def hoz_kmeans(x: np.ndarray, k: int, rng: np.random.Generator, max_iter: int = 
     return labels, centers
 
 
+def _sqdist(z: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distances, (N, D) x (K, D) -> (N, K)."""
+    return np.maximum((z * z).sum(1)[:, None] - 2.0 * z @ c.T + (c * c).sum(1)[None, :], 0.0)
+
+
 def _lloyd(z: np.ndarray, k: int, rng: np.random.Generator, max_iter: int,
            ) -> tuple[np.ndarray, float]:
     """Euclidean k-means with k-means++ seeding; returns labels (N,) and inertia."""
     n = len(z)
     centers = [z[rng.integers(n)]]
     for _ in range(1, k):
-        d2 = ((z[:, None, :] - np.asarray(centers)[None]) ** 2).sum(-1).min(1)
+        d2 = _sqdist(z, np.asarray(centers)).min(1)
         total = d2.sum()
         centers.append(z[rng.choice(n, p=d2 / total)] if total > 0 else z[rng.integers(n)])
     c = np.asarray(centers)
     labels = np.full(n, -1, dtype=np.int64)
     for _ in range(max_iter):
-        dist = ((z[:, None, :] - c[None]) ** 2).sum(-1)  # (N, K)
+        dist = _sqdist(z, c)  # (N, K)
         new = _fill_empty(dist.argmin(1), dist, k)
         if np.array_equal(new, labels):
             break

@@ -181,6 +181,18 @@ def anchor_path_lengths(world: World, anchors: np.ndarray) -> np.ndarray:
     return out[:, anchors].T
 
 
+def canonical_order(labels: np.ndarray, xz: np.ndarray, k: int) -> np.ndarray:
+    """Relabel clusters in order of their centroid (x, then z; rounded to 1 mm), so the same
+    partition always gets the same zone ids whatever order the clustering found it in.
+
+    Shapes: labels (P,), xz (P, 2) -> (P,) int64."""
+    cen = np.stack([xz[labels == c].mean(0) for c in range(k)]).round(3)  # (K, 2)
+    order = np.lexsort((np.arange(k), cen[:, 1], cen[:, 0]))  # old label of new zone i
+    new = np.empty(k, dtype=np.int64)
+    new[order] = np.arange(k)
+    return new[labels]
+
+
 def build_zone_graph(world: World, n_zones: int = 8, map_prior: str = "landmarks",
                      method: str = "position", seed: int = 0,
                      categories: tuple[str, ...] | list[str] | None = None,
@@ -220,6 +232,8 @@ def build_zone_graph(world: World, n_zones: int = 8, map_prior: str = "landmarks
         cell_zone = make_contiguous(graph.cells, cell_zone, k)
         pose_zone = np.repeat(cell_zone, POSES_PER_CELL)
 
+    pose_xz = np.repeat(cell_xz, POSES_PER_CELL, axis=0)  # (P, 2)
+    pose_zone = canonical_order(pose_zone, pose_xz, k)
     onehot = np.zeros((k, graph.n_poses), dtype=np.float32)
     onehot[pose_zone, np.arange(graph.n_poses)] = 1.0
     size = onehot.sum(1, keepdims=True)
@@ -228,7 +242,6 @@ def build_zone_graph(world: World, n_zones: int = 8, map_prior: str = "landmarks
                            f"{np.flatnonzero(size[:, 0] == 0).tolist()} empty")
     features = (onehot @ obs) / size  # (K, V)
     full = (onehot @ vis.categories.astype(np.float32)) / size
-    pose_xz = np.repeat(cell_xz, POSES_PER_CELL, axis=0)  # (P, 2)
     centroid = (onehot @ pose_xz) / size
     counts = onehot.reshape(k, graph.n_cells, POSES_PER_CELL).sum(2)  # (K, N)
     anchors = choose_anchors(obs, pose_zone, features, pose_xz, centroid)
