@@ -3,6 +3,7 @@ place, and issues Done the moment its detector sees the target."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,12 +61,20 @@ class GridController:
             self._cache[key] = dist
         return dist
 
-    def go_to(self, env: GridNavEnv, goal: np.ndarray) -> WalkResult:
-        """Walk from ``env``'s pose to the nearest pose of ``goal`` (P,) bool."""
-        dist = self.distances(env, goal)
+    def go_to(self, env: GridNavEnv, goal: np.ndarray | None,
+              on_pose: Callable[[int, np.ndarray], object] | None = None,
+              dist: np.ndarray | None = None) -> WalkResult:
+        """Walk from ``env``'s pose to the nearest pose of ``goal`` (P,) bool.
+
+        ``on_pose(pose_id, detected)`` is called at every pose the walk reaches (the zone-level
+        environment updates its online graph with it). ``dist``: the goal's distance table
+        (actions, no Done), when the caller has it already; then ``goal`` may be None.
+        """
+        if dist is None:
+            dist = self.distances(env, goal)
         if dist[env.pose_id] < 0:
             raise ValueError(f"{env.world.scene.name}: goal unreachable from pose {env.pose}")
-        plan = _Walk(env, self.stop_on_target)
+        plan = _Walk(env, self.stop_on_target, on_pose)
         while not plan.finished and dist[env.pose_id] > 0:
             plan.step(greedy_action(env.next_pose, dist, env.pose_id))
         arrived = not plan.finished
@@ -85,8 +94,9 @@ class GridController:
 class _Walk:
     """Bookkeeping of one walk: checks the detector at every pose it reaches."""
 
-    def __init__(self, env: GridNavEnv, stop_on_target: bool) -> None:
-        self.env, self.stop = env, stop_on_target
+    def __init__(self, env: GridNavEnv, stop_on_target: bool,
+                 on_pose: Callable[[int, np.ndarray], object] | None = None) -> None:
+        self.env, self.stop, self.on_pose = env, stop_on_target, on_pose
         self.steps, self.reward, self.finished, self.success = 0, 0.0, False, False
         self.seen = env.detector(env.pose_id).copy()
         self._check()
@@ -105,7 +115,10 @@ class _Walk:
     def step(self, action: int) -> None:
         self._apply(action)
         if not self.finished:
-            self.seen |= self.env.detector(self.env.pose_id)
+            detected = self.env.detector(self.env.pose_id)
+            self.seen |= detected
+            if self.on_pose is not None:
+                self.on_pose(self.env.pose_id, detected)
             self._check()
 
     def result(self, arrived: bool) -> WalkResult:

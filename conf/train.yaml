@@ -1,0 +1,41 @@
+# loat-train: train a zone-subgoal policy with A3C.
+#   loat-train experiment=hoz                    # HOZ (no affinity)
+#   loat-train experiment=loat_stage1 && loat-train experiment=loat_stage2
+#   loat-train experiment=hoz debug=tiny         # under a minute
+#   loat-train experiment=hoz resume=true        # continue a stopped run
+#   loat-train experiment=hoz algo.backend=ray algo.ray_address=auto
+defaults:
+  - _self_
+  - model: hoz
+  - algo: a3c
+  - suite: hoz22
+  - experiment: null
+  - debug: null
+
+name: ${hydra:runtime.choices.experiment}
+out_dir: runs/${name}
+seed: 0
+# How zone graphs are built (loat_graph.graph.ZoneSettings).
+zones:
+  _target_: loat_graph.graph.ZoneSettings
+  n_zones: 8
+  map_prior: landmarks
+  method: position
+  seed: 0
+look_around: false
+use_prior: true
+init_checkpoint: null
+train_only_fusion: false
+eval_every: 5000        # decisions between validation runs (val split only)
+val_episodes: 200       # first N (spread over room types) of the suite's val episodes
+checkpoint_every: 2000  # decisions between checkpoints of the latest state
+log_every_episodes: 20
+resume: false
+progress: true
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

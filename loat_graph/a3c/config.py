@@ -1,0 +1,94 @@
+"""Typed settings of a training run (the schema behind ``conf/train.yaml``)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from loat_graph.graph import ZoneSettings
+from loat_graph.policy.build import PolicyConfig
+
+BACKENDS = ("single", "local", "ray")
+
+
+@dataclass(frozen=True)
+class A3CConfig:
+    """A3C hyper-parameters (defaults: HOZ's) and the run's budget.
+
+    Args:
+        lr: Adam learning rate (1e-4).  gamma: discount (0.99).  tau: GAE lambda (1.0).
+        entropy_coef: 0.01.  value_coef: 0.5.  max_grad_norm: gradient clipping (100, as SAVN/HOZ).
+        rollout: decisions per update (n-step).  workers: worker processes (or Ray actors).
+        backend: ``single`` (one process, for debugging and tests), ``local`` (torch
+            multiprocessing) or ``ray``.  ray_address: ``auto`` or ``host:port`` of a running
+            cluster (None starts a local one).
+        total_decisions: stop after this many decisions.  max_minutes: or after this wall time.
+    """
+
+    lr: float = 1e-4
+    gamma: float = 0.99
+    tau: float = 1.0
+    entropy_coef: float = 0.01
+    value_coef: float = 0.5
+    max_grad_norm: float = 100.0
+    rollout: int = 10
+    workers: int = 2
+    backend: str = "local"
+    ray_address: str | None = None
+    total_decisions: int = 100_000
+    max_minutes: float | None = None
+    max_worker_restarts: int = 3
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"algo.backend={self.backend!r}: expected one of {BACKENDS}")
+        if self.workers < 1 or self.rollout < 1:
+            raise ValueError(f"algo.workers={self.workers} and algo.rollout={self.rollout} must be >= 1")
+        if not 0 < self.gamma <= 1 or not 0 <= self.tau <= 1:
+            raise ValueError(f"algo.gamma={self.gamma} must be in (0, 1], algo.tau={self.tau} in [0, 1]")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A whole training run.
+
+    Args:
+        name: run name (used for the output folder).  out_dir: where checkpoints and logs go.
+        suite: target suite; training uses its seen targets on train scenes, val its val episodes.
+        init_checkpoint: start from these weights (LOAT stage 2 starts from stage 1).
+        train_only_fusion: freeze everything but the fusion layers (LOAT stage 2).
+        eval_every: decisions between validation runs.  val_episodes: how many val episodes
+            (the first N of the committed list; None = all).
+        checkpoint_every: decisions between checkpoints of the latest state.
+        resume: continue from ``out_dir/last.pt`` if it exists.
+    """
+
+    name: str = "run"
+    out_dir: str = "runs/run"
+    seed: int = 0
+    suite: str = "hoz22"
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    algo: A3CConfig = field(default_factory=A3CConfig)
+    graph: ZoneSettings = field(default_factory=ZoneSettings)
+    look_around: bool = False
+    use_prior: bool = True
+    init_checkpoint: str | None = None
+    train_only_fusion: bool = False
+    eval_every: int = 5_000
+    val_episodes: int | None = 200
+    checkpoint_every: int = 2_000
+    log_every_episodes: int = 20
+    resume: bool = False
+    progress: bool = True
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> RunConfig:
+        d = dict(d)
+        graph = dict(d.pop("graph", {}))
+        if graph.get("categories") is not None:
+            graph["categories"] = tuple(graph["categories"])
+        return RunConfig(policy=PolicyConfig(**d.pop("policy", {})),
+                         algo=A3CConfig(**d.pop("algo", {})), graph=ZoneSettings(**graph), **d)

@@ -1,0 +1,345 @@
+"""The A3C trainer: builds everything from a typed ``RunConfig``, runs the workers on the chosen
+backend, and watches the run (progress bar, logs, validation, checkpoints, resume, faults)."""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import queue as queue_mod
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.multiprocessing as mp
+from tqdm import tqdm
+
+from loat_graph.a3c.config import RunConfig
+from loat_graph.a3c.logger import RunLogger
+from loat_graph.a3c.shared_optim import SharedAdam
+from loat_graph.a3c.worker import A3CWorker, NonFiniteLoss, RolloutStats, worker_seed
+from loat_graph.episodes import EpisodeSampler, load_episodes, suite_episode_file
+from loat_graph.eval.evaluate import run_episodes
+from loat_graph.io import atomic_write_json
+from loat_graph.metrics import summarize
+from loat_graph.policy.agent import PolicyAgent
+from loat_graph.policy.build import build_policy
+from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
+from loat_graph.policy.graphs import SceneGraphs
+from loat_graph.policy.model import ZonePolicy
+from loat_graph.scenes import load_scenes
+from loat_graph.sim.world import load_world
+from loat_graph.suites import load_suite
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainSetup:
+    cfg: RunConfig
+    model: ZonePolicy
+    graphs: SceneGraphs
+    worlds: list
+    targets: tuple[str, ...]
+    val_episodes: list
+
+
+def setup(cfg: RunConfig) -> TrainSetup:
+    """Everything a run needs, built (and checked) before any worker starts."""
+    suite = load_suite(cfg.suite)
+    worlds = [load_world(s.name) for s in load_scenes(split="train")]
+    graphs = SceneGraphs(cfg.graph, use_prior=cfg.use_prior)
+    for w in worlds:
+        graphs.get(w.scene.name)
+    val = load_episodes(suite_episode_file(suite.name, "val"))
+    if cfg.val_episodes:
+        val = _spread(val, cfg.val_episodes)
+    for ep in val:
+        graphs.get(ep.scene)
+    model = build_policy(cfg.policy)
+    EpisodeSampler(worlds, suite.seen)  # raises now if no pair is eligible
+    return TrainSetup(cfg, model, graphs, worlds, suite.seen, val)
+
+
+def _spread(episodes: list, n: int) -> list:
+    """n episodes spread evenly over the list (every room type keeps its share)."""
+    if n >= len(episodes):
+        return episodes
+    step = len(episodes) / n
+    return [episodes[int(i * step)] for i in range(n)]
+
+
+def evaluate_policy(model: ZonePolicy, graphs: SceneGraphs, episodes: list) -> dict:
+    agent = PolicyAgent(copy.deepcopy(model), graphs, deterministic=True)
+    return summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
+
+
+class _Run:
+    """Counters, logging, validation and checkpoints shared by every backend."""
+
+    def __init__(self, s: TrainSetup, optimizer: torch.optim.Optimizer) -> None:
+        self.s, self.cfg, self.opt = s, s.cfg, optimizer
+        self.out = Path(self.cfg.out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.counters = {"decisions": 0, "episodes": 0, "updates": 0, "wall_s": 0.0}
+        self.best_val = -1.0
+        self.recent: deque = deque(maxlen=100)
+        self.stats_window: list[RolloutStats] = []
+        self.next_eval = self.cfg.eval_every
+        self.next_ckpt = self.cfg.checkpoint_every
+        self.t0 = time.time()
+        self.history: list[dict] = []
+
+    # -- checkpoints -------------------------------------------------------------------------
+    def save(self, name: str) -> Path:
+        self.counters["wall_s"] = self._wall()
+        return save_checkpoint(self.out / name, self.s.model, self.cfg.to_dict(), self.counters,
+                               self.opt, {"best_val_spl": self.best_val, "history": self.history})
+
+    def restore(self) -> bool:
+        path = self.out / "last.pt"
+        if not (self.cfg.resume and path.exists()):
+            return False
+        doc = read_checkpoint(path)
+        if doc["architecture"]["affinity"] != self.cfg.policy.affinity:
+            raise ValueError(f"{path}: checkpoint has affinity {doc['architecture']['affinity']!r}, "
+                             f"the config {self.cfg.policy.affinity!r}; resume the same experiment")
+        self.s.model.load_state_dict(doc["model"])
+        if doc.get("optimizer"):
+            self.opt.load_state_dict(doc["optimizer"])
+        self.counters.update(doc["counters"])
+        self.best_val = float(doc.get("best_val_spl", -1.0))
+        self.history = list(doc.get("history", []))
+        self.next_eval = (self.counters["decisions"] // self.cfg.eval_every + 1) * self.cfg.eval_every
+        self.next_ckpt = self.counters["decisions"] + self.cfg.checkpoint_every
+        log.info("resumed %s at %d decisions", path, self.counters["decisions"])
+        print(f"resumed from {path} at {self.counters['decisions']} decisions")
+        return True
+
+    def _wall(self) -> float:
+        return float(self.counters.get("wall_s_base", 0.0)) + time.time() - self.t0
+
+    # -- progress ------------------------------------------------------------------------------
+    def on_stats(self, st: RolloutStats) -> None:
+        self.counters["decisions"] += st.decisions
+        self.counters["updates"] += 1
+        self.counters["episodes"] += len(st.episodes)
+        self.recent.extend(st.episodes)
+        self.stats_window.append(st)
+        if self.bar is not None:
+            self.bar.update(st.decisions)
+            if self.recent:
+                sr = sum(e["success"] for e in self.recent) / len(self.recent)
+                self.bar.set_postfix(ep=self.counters["episodes"], sr=f"{sr:.2f}",
+                                     dps=f"{self.decisions_this_session() / max(self._elapsed(), 1e-9):.0f}")
+        if sum(len(x.episodes) for x in self.stats_window) >= self.cfg.log_every_episodes:
+            self.log_row()
+
+    def _elapsed(self) -> float:
+        return time.time() - self.t0
+
+    def decisions_this_session(self) -> int:
+        return self.counters["decisions"] - self.start_decisions
+
+    def log_row(self, extra: dict | None = None) -> None:
+        w = self.stats_window or []
+        eps = [e for x in w for e in x.episodes]
+        n = max(len(w), 1)
+        row = {**self.counters, "wall_s": self._wall()}
+        if w:
+            row.update(loss=sum(x.loss for x in w) / n, policy_loss=sum(x.policy_loss for x in w) / n,
+                       value_loss=sum(x.value_loss for x in w) / n,
+                       entropy=sum(x.entropy for x in w) / n, gamma=sum(x.gamma for x in w) / n)
+        if eps:
+            row.update(train_sr=sum(e["success"] for e in eps) / len(eps),
+                       train_spl=sum(e["spl"] for e in eps) / len(eps))
+        row.update(extra or {})
+        row["decisions_per_s"] = self.decisions_this_session() / max(self._elapsed(), 1e-9)
+        self.logger.log(row)
+        self.stats_window = []
+
+    def periodic(self) -> None:
+        d = self.counters["decisions"]
+        if d >= self.next_eval:
+            self.validate()
+            self.next_eval += self.cfg.eval_every
+        if d >= self.next_ckpt:
+            self.save("last.pt")
+            self.next_ckpt = d + self.cfg.checkpoint_every
+
+    def validate(self) -> dict:
+        s = evaluate_policy(self.s.model, self.s.graphs, self.s.val_episodes)
+        vals = {"val_sr": s["sr"], "val_spl": s["spl"], "val_sr_long": s["sr_long"],
+                "val_spl_long": s["spl_long"]}
+        self.history.append({"decisions": self.counters["decisions"], **vals})
+        self.log_row(vals)
+        if s["spl"] > self.best_val:
+            self.best_val = s["spl"]
+            self.save("best.pt")
+        if self.bar is not None:
+            self.bar.write(f"[val @ {self.counters['decisions']}] SR {s['sr']:.3f} SPL {s['spl']:.3f} "
+                           f"(L>=5: {s['sr_long']:.3f} / {s['spl_long']:.3f}); best SPL {self.best_val:.3f}")
+        return vals
+
+    def done(self) -> bool:
+        a = self.cfg.algo
+        if self.counters["decisions"] >= a.total_decisions:
+            return True
+        return a.max_minutes is not None and self._elapsed() / 60 >= a.max_minutes
+
+    def start(self) -> None:
+        self.logger = RunLogger(self.out)
+        self.bar = tqdm(total=self.cfg.algo.total_decisions, initial=self.counters["decisions"],
+                        desc=self.cfg.name, unit="dec", disable=not self.cfg.progress,
+                        mininterval=1.0)
+        self.counters["wall_s_base"] = float(self.counters.get("wall_s", 0.0))
+        self.start_decisions = self.counters["decisions"]
+        self.t0 = time.time()
+
+    def finish(self) -> dict:
+        self.validate()
+        self.save("last.pt")
+        self.bar.close()
+        self.logger.close()
+        summary = {"name": self.cfg.name, **self.counters, "best_val_spl": self.best_val,
+                   "history": self.history, "checkpoint": str(self.out / "best.pt")}
+        atomic_write_json(self.out / "summary.json", summary)
+        return summary
+
+
+def _trainable(model: ZonePolicy) -> list[torch.nn.Parameter]:
+    return [p for p in model.parameters() if p.requires_grad]
+
+
+def _prepare_model(s: TrainSetup) -> None:
+    cfg = s.cfg
+    if cfg.init_checkpoint:
+        doc = read_checkpoint(cfg.init_checkpoint)
+        missing, unexpected = s.model.load_state_dict(doc["model"], strict=False)
+        bad = [k for k in missing if not k.startswith("fusion.")] + list(unexpected)
+        if bad:
+            raise ValueError(f"{cfg.init_checkpoint}: does not fit model.affinity="
+                             f"{cfg.policy.affinity!r} (keys {bad[:5]})")
+    if cfg.train_only_fusion:
+        if s.model.fusion is None or not s.model.fusion_parameters():
+            raise ValueError("train_only_fusion needs model.affinity=loat (a learned fusion)")
+        for name, p in s.model.named_parameters():
+            p.requires_grad = name.startswith("fusion.")
+
+
+def train(cfg: RunConfig) -> dict:
+    """Train a zone-subgoal policy with A3C; returns the run summary (also in summary.json)."""
+    torch.manual_seed(cfg.seed)
+    s = setup(cfg)
+    _prepare_model(s)
+    optimizer = SharedAdam(_trainable(s.model), lr=cfg.algo.lr)
+    run = _Run(s, optimizer)
+    run.restore()
+    run.start()
+    backend = cfg.algo.backend
+    if backend == "single":
+        _train_single(s, optimizer, run)
+    elif backend == "local":
+        _train_local(s, optimizer, run)
+    else:
+        from loat_graph.a3c.ray_backend import train_ray
+
+        train_ray(s, optimizer, run)
+    return run.finish()
+
+
+def _apply(model: ZonePolicy, optimizer: torch.optim.Optimizer, grads: list) -> None:
+    for p, g in zip(_trainable(model), grads, strict=True):
+        p.grad = g
+    optimizer.step()
+
+
+def _train_single(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
+    sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, 0))
+    worker = A3CWorker(0, s.cfg, s.model, sampler, s.graphs)
+    while not run.done():
+        try:
+            grads, st = worker.gradients()
+        except NonFiniteLoss as exc:
+            raise RuntimeError(f"{exc} at decision {run.counters['decisions']}; last good "
+                               f"checkpoint: {run.out / 'last.pt'}") from None
+        _apply(s.model, optimizer, grads)
+        run.on_stats(st)
+        run.periodic()
+
+
+def _worker_process(rank: int, s: TrainSetup, shared: ZonePolicy, optimizer: SharedAdam,
+                    out_q: mp.Queue, stop: mp.Event, restarts: int) -> None:
+    torch.set_num_threads(1)
+    local = copy.deepcopy(shared)
+    sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, rank, restarts))
+    worker = A3CWorker(rank, s.cfg, local, sampler, s.graphs)
+    while not stop.is_set():
+        local.load_state_dict(shared.state_dict())
+        try:
+            grads, st = worker.gradients()
+        except NonFiniteLoss as exc:
+            out_q.put(("nan", rank, str(exc)))
+            return
+        _apply(shared, optimizer, grads)
+        out_q.put(("stats", rank, st))
+
+
+def _train_local(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
+    ctx = mp.get_context("fork")
+    s.model.share_memory()
+    optimizer.share_memory()
+    out_q, stop = ctx.Queue(), ctx.Event()
+    restarts = [0] * s.cfg.algo.workers
+
+    def start(rank: int):
+        p = ctx.Process(target=_worker_process, daemon=True,
+                        args=(rank, s, s.model, optimizer, out_q, stop, restarts[rank]))
+        p.start()
+        return p
+
+    procs = [start(r) for r in range(s.cfg.algo.workers)]
+    try:
+        while not run.done():
+            try:
+                kind, rank, payload = out_q.get(timeout=5.0)
+            except queue_mod.Empty:
+                kind = None
+            if kind == "stats":
+                run.on_stats(payload)
+                run.periodic()
+            elif kind == "nan":
+                raise RuntimeError(f"{payload} at decision {run.counters['decisions']}; the run "
+                                   f"stopped; last good checkpoint: {run.out / 'last.pt'}")
+            for r, p in enumerate(procs):
+                if not p.is_alive() and not stop.is_set():
+                    msg = f"worker {r} died (exit code {p.exitcode})"
+                    if restarts[r] >= s.cfg.algo.max_worker_restarts:
+                        run.save("last.pt")
+                        raise RuntimeError(f"{msg} {restarts[r]} times; stopped cleanly, "
+                                           f"checkpoint {run.out / 'last.pt'}")
+                    restarts[r] += 1
+                    print(f"{msg}; starting a replacement ({restarts[r]}/"
+                          f"{s.cfg.algo.max_worker_restarts})")
+                    procs[r] = start(r)
+    finally:
+        stop.set()
+        for p in procs:
+            p.join(timeout=10)
+            if p.is_alive():
+                p.terminate()
+        while True:  # drain what the workers sent last
+            try:
+                kind, _, payload = out_q.get_nowait()
+            except (queue_mod.Empty, OSError, ValueError):
+                break
+            if kind == "stats":
+                run.on_stats(payload)
+
+
+def write_config(cfg: RunConfig) -> None:
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1, default=str))

@@ -1,0 +1,46 @@
+"""``loat-train``: train a zone-subgoal policy with A3C from Hydra configs."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import hydra
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from loat_graph.a3c.config import RunConfig
+from loat_graph.a3c.trainer import train, write_config
+from loat_graph.paths import REPO_ROOT
+
+
+def run_config(cfg: DictConfig) -> RunConfig:
+    """Typed settings from the composed config; errors name the key."""
+    if cfg.get("name") in (None, "None", "null"):
+        raise ValueError("no experiment chosen: pass experiment=<name> (conf/experiment/) or name=...")
+    try:
+        policy, algo, zones = instantiate(cfg.model), instantiate(cfg.algo), instantiate(cfg.zones)
+    except Exception as exc:  # Hydra wraps the dataclass's own ValueError
+        raise ValueError(f"bad training config: {exc}") from None
+    keys = ("name", "out_dir", "seed", "look_around", "use_prior", "init_checkpoint",
+            "train_only_fusion", "eval_every", "val_episodes", "checkpoint_every",
+            "log_every_episodes", "resume", "progress")
+    plain = {k: OmegaConf.to_container(cfg, resolve=True)[k] for k in keys}
+    return RunConfig(suite=cfg.suite.name, policy=policy, algo=algo, graph=zones, **plain)
+
+
+@hydra.main(version_base="1.3", config_path=str(REPO_ROOT / "conf"), config_name="train")
+def main(cfg: DictConfig) -> None:
+    try:
+        rc = run_config(cfg)
+    except ValueError as exc:
+        print(f"loat-train: {exc}", file=sys.stderr)
+        sys.exit(2)
+    write_config(rc)
+    summary = train(rc)
+    print(json.dumps({k: summary[k] for k in ("name", "decisions", "episodes", "best_val_spl",
+                                              "checkpoint")}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""Zone-level agents for ``loat-eval``: a trained policy, and the training-free zone baselines."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from loat_graph.policy.graphs import SceneGraphs
+from loat_graph.policy.inputs import zone_batch
+from loat_graph.policy.model import ZonePolicy
+from loat_graph.policy.zone_env import ZoneNavEnv, ZoneObs
+from loat_graph.sim.env import GridNavEnv
+
+
+class ZoneAgent:
+    """Drives a ``ZoneNavEnv`` decision by decision; subclasses choose the zone."""
+
+    def __init__(self, graphs: SceneGraphs | None = None, look_around: bool = False) -> None:
+        self.graphs = graphs or SceneGraphs()
+        self.look_around = look_around
+        self.trace: list[dict] = []
+
+    def begin(self, env: ZoneNavEnv, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
+        raise NotImplementedError
+
+    def run_episode(self, env: GridNavEnv, seed: int) -> None:
+        graph, prior = self.graphs.get(env.world.scene.name)
+        zenv = ZoneNavEnv(graph, prior, look_around=self.look_around)
+        obs = zenv.reset(env)
+        self.begin(zenv, seed)
+        self.trace = []
+        while obs is not None:
+            zone = self.choose(obs, zenv)
+            obs, res = zenv.step(zone)
+            self.trace.append({"zone": zone, "steps": res.steps, "pose": env.pose_id})
+
+
+class PolicyAgent(ZoneAgent):
+    """A trained ``ZonePolicy``: greedy (argmax) by default, as HOZ's evaluation."""
+
+    def __init__(self, policy: ZonePolicy, graphs: SceneGraphs | None = None,
+                 deterministic: bool = True, look_around: bool = False) -> None:
+        super().__init__(graphs, look_around)
+        self.policy = policy.eval()
+        self.deterministic = deterministic
+
+    def begin(self, env: ZoneNavEnv, seed: int) -> None:
+        self.hidden = self.policy.initial_hidden(1)
+        torch.manual_seed(seed)
+        self.gammas: list[float] = []
+
+    @torch.no_grad()
+    def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
+        out = self.policy.act(zone_batch(obs, env.graph), self.hidden, self.deterministic)
+        self.hidden = out.hidden
+        self.gammas.append(float(out.gamma[0, 0]))
+        return int(out.action[0])

@@ -1,0 +1,50 @@
+"""Building a ``ZonePolicy`` from typed settings: text embeddings and the relevance matrix."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from loat_graph.affinity import CachedEncoder, EmbeddingFallback, TableWithFallback
+from loat_graph.affinity import load_relevance_table, relevance_matrix
+from loat_graph.policy.model import AFFINITY_MODES, ZonePolicy
+from loat_graph.scenes import vocabulary
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """The policy's schema (``conf/model``).
+
+    Args:
+        affinity: ``none`` (HOZ), ``ea``, ``ga`` or ``loat``.
+        hidden: node-state and LSTM width.
+        key_dim: E.A. query/key size.
+        gnn_layers: dense GCN layers.
+        text_model: sentence-transformers model of the embeddings (the cache must match).
+        relevance_table: path of the relevance table (None: the shipped one).
+        fallback_threshold: cosine similarity above which the embedding fallback says relevant.
+    """
+
+    affinity: str = "none"
+    hidden: int = 64
+    key_dim: int = 64
+    gnn_layers: int = 2
+    text_model: str = "all-MiniLM-L6-v2"
+    relevance_table: str | None = None
+    fallback_threshold: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.affinity not in AFFINITY_MODES:
+            raise ValueError(f"model.affinity={self.affinity!r}: expected one of {AFFINITY_MODES}")
+
+
+def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> ZonePolicy:
+    vocab = vocab or vocabulary()
+    encoder = CachedEncoder(cfg.text_model)
+    emb = torch.from_numpy(encoder.embed(list(vocab)))
+    source = TableWithFallback(load_relevance_table(cfg.relevance_table),
+                               EmbeddingFallback(encoder, cfg.fallback_threshold), known=vocab)
+    rel = torch.from_numpy(relevance_matrix(source, vocab, vocab))
+    return ZonePolicy(emb, rel, affinity=cfg.affinity, hidden=cfg.hidden, key_dim=cfg.key_dim,
+                      gnn_layers=cfg.gnn_layers)

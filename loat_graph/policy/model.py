@@ -1,0 +1,183 @@
+"""The zone-subgoal actor-critic: a GNN over the zone graph, an LSTM across decisions, and LOAT's
+affinity modules as a plugin (``affinity``: ``none`` = HOZ, ``ea``, ``ga``, ``loat``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+from torch_geometric.nn import DenseGCNConv
+
+from loat_graph.affinity import (
+    AffinityFusion,
+    ExperientialAffinity,
+    activate_nodes,
+    generalized_affinity,
+)
+
+AFFINITY_MODES = ("none", "ea", "ga", "loat")
+#: Per-zone scalar inputs besides the embedding: agent in zone, visited, anchor distance,
+#: the prior's frequency of the target, the online frequency of the target.
+N_SCALARS = 5
+
+
+@dataclass(frozen=True)
+class ZoneBatch:
+    """Policy inputs for B decisions over K zones and V categories.
+
+    Attributes:
+        features: (B, K, V) online zone features.  present: (B, V) bool objects in the map.
+        scalars: (B, K, N_SCALARS).  adjacency: (B, K, K) proximity weights.
+        valid: (B, K) bool.  target: (B,) long.  context: (B, 3) fusion context features.
+    """
+
+    features: Tensor
+    present: Tensor
+    scalars: Tensor
+    adjacency: Tensor
+    valid: Tensor
+    target: Tensor
+    context: Tensor
+
+    def index(self, i: int | slice) -> ZoneBatch:
+        return ZoneBatch(*(getattr(self, f)[i] for f in self.__dataclass_fields__))
+
+    @staticmethod
+    def stack(items: list[ZoneBatch]) -> ZoneBatch:
+        return ZoneBatch(*(torch.cat([getattr(b, f) for b in items])
+                           for f in ZoneBatch.__dataclass_fields__))
+
+
+@dataclass(frozen=True)
+class PolicyOutput:
+    """What ``act`` and ``evaluate_actions`` return."""
+
+    action: Tensor  # (B,) long
+    log_prob: Tensor  # (B,)
+    entropy: Tensor  # (B,)
+    value: Tensor  # (B,)
+    hidden: tuple[Tensor, Tensor]  # LSTM (h, c), each (B, H)
+    gamma: Tensor  # (B, 1) fusion weight (0 for ea/none, 1 for ga)
+    affinity: Tensor  # (B, V) fused affinities (zeros for none)
+    logits: Tensor  # (B, K)
+
+
+def _log_probs_entropy(logits: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
+    """Log-probabilities (B, K) over valid zones and the entropy (B,) (invalid zones: p = 0)."""
+    log_p = torch.log_softmax(logits, -1)
+    plogp = torch.where(valid, log_p.exp() * log_p, torch.zeros_like(log_p))
+    return log_p, -plogp.sum(-1)
+
+
+class ZonePolicy(nn.Module):
+    r"""GNN + LSTM actor-critic that scores every zone of the current scene graph.
+
+    Node input of zone :math:`m`: its embedding :math:`E_N[m]`, the mean text embedding of the
+    categories it records, activated by LOAT (eq. 7, :func:`activate_nodes`) with
+    :math:`A_F = \gamma A_G + (1-\gamma) A_E`; plus :data:`N_SCALARS` scalars. Two dense GCN layers
+    (PyG ``DenseGCNConv``, edge weights = HOZ proximity) give node states; their mean and the
+    target embedding feed an LSTM cell across decisions; the actor scores each node state joined
+    with the LSTM state (invalid zones masked), the critic reads the LSTM state.
+
+    Args:
+        embeddings: (V, D) text embeddings of the vocabulary (a buffer; saved in checkpoints).
+        relevance: (V, V) binary relevance S[target, object] (a buffer).
+        affinity: ``none`` (HOZ), ``ea``, ``ga`` or ``loat``.
+        hidden: width H of node states and the LSTM. (default 64)
+        key_dim: size of E.A.'s queries and keys. (default 64)
+    """
+
+    def __init__(self, embeddings: Tensor, relevance: Tensor, affinity: str = "loat",
+                 hidden: int = 64, key_dim: int = 64, gnn_layers: int = 2) -> None:
+        super().__init__()
+        if affinity not in AFFINITY_MODES:
+            raise ValueError(f"ZonePolicy: unknown affinity {affinity!r}; use one of {AFFINITY_MODES}")
+        v, d = embeddings.shape
+        if relevance.shape != (v, v):
+            raise ValueError(f"ZonePolicy: relevance must be ({v}, {v}), got {tuple(relevance.shape)}")
+        self.affinity_mode, self.hidden_dim = affinity, hidden
+        self.register_buffer("embeddings", embeddings.float())
+        self.register_buffer("relevance", relevance.float())
+        self.experiential = ExperientialAffinity(d, key_dim) if affinity in ("ea", "loat") else None
+        fusion_mode = {"ea": "ea", "ga": "ga", "loat": "learned"}.get(affinity)
+        self.fusion = AffinityFusion(hidden, hidden, mode=fusion_mode) if fusion_mode else None
+        self.node_in = nn.Linear(d + N_SCALARS, hidden)
+        self.gnn = nn.ModuleList(DenseGCNConv(hidden, hidden) for _ in range(gnn_layers))
+        self.target_in = nn.Linear(d, hidden)
+        self.lstm = nn.LSTMCell(2 * hidden, hidden)
+        self.actor = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+        self.critic = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+
+    def initial_hidden(self, batch: int = 1) -> tuple[Tensor, Tensor]:
+        z = torch.zeros(batch, self.hidden_dim, device=self.embeddings.device)
+        return z, z.clone()
+
+    def fusion_parameters(self) -> list[nn.Parameter]:
+        return [] if self.fusion is None else list(self.fusion.parameters())
+
+    def affinities(self, obs: ZoneBatch, h: Tensor) -> tuple[Tensor, Tensor]:
+        """A_F (B, V) and gamma (B, 1) for the map's present objects."""
+        b = obs.target.shape[0]
+        if self.affinity_mode == "none":
+            return torch.zeros_like(obs.present, dtype=torch.float32), torch.zeros(b, 1)
+        t_emb = self.embeddings[obs.target]  # (B, D)
+        a_e = (self.experiential(t_emb, self.embeddings, obs.present) if self.experiential
+               is not None else torch.zeros_like(obs.present, dtype=torch.float32))
+        a_g = generalized_affinity(self.relevance[obs.target], obs.present)  # (B, V)
+        fused = self.fusion(a_e, a_g, h, obs.context)
+        return fused.affinity, fused.gamma
+
+    def _forward(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]):
+        h, c = hidden
+        membership = (obs.features > 0).float() * obs.present[:, None, :].float()  # (B, K, V)
+        count = membership.sum(-1, keepdim=True)  # (B, K, 1)
+        node_emb = membership @ self.embeddings / count.clamp_min(1.0)  # (B, K, D)
+        a_f, gamma = self.affinities(obs, h)
+        if self.affinity_mode != "none":
+            node_emb = activate_nodes(node_emb, membership, a_f, obs.present)  # (B, K, D)
+        x = torch.relu(self.node_in(torch.cat([node_emb, obs.scalars], -1)))  # (B, K, H)
+        for conv in self.gnn:
+            x = torch.relu(conv(x, obs.adjacency)) + x  # (B, K, H), residual
+        pooled = x.mean(1)  # (B, H)
+        t = torch.relu(self.target_in(self.embeddings[obs.target]))  # (B, H)
+        h, c = self.lstm(torch.cat([pooled, t], -1), (h, c))  # (B, H)
+        k = x.shape[1]
+        logits = self.actor(torch.cat([x, h[:, None, :].expand(-1, k, -1)], -1)).squeeze(-1)
+        logits = logits.masked_fill(~obs.valid, float("-inf"))  # (B, K)
+        value = self.critic(h).squeeze(-1)  # (B,)
+        return logits, value, (h, c), gamma, a_f
+
+    def act(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor],
+            deterministic: bool = False) -> PolicyOutput:
+        logits, value, hidden, gamma, a_f = self._forward(obs, hidden)
+        log_p, entropy = _log_probs_entropy(logits, obs.valid)
+        if deterministic:
+            action = logits.argmax(-1)
+        else:
+            action = torch.multinomial(log_p.exp(), 1).squeeze(-1)
+        return PolicyOutput(action, log_p.gather(-1, action[:, None]).squeeze(-1), entropy, value,
+                            hidden, gamma, a_f, logits)
+
+    def get_value(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]) -> Tensor:
+        return self._forward(obs, hidden)[1]
+
+    def evaluate_actions(self, obs: list[ZoneBatch], actions: Tensor, hidden: tuple[Tensor, Tensor],
+                         episode_start: Tensor) -> PolicyOutput:
+        """Re-run the policy over a sequence of T decisions of B environments.
+
+        The LSTM state is reset inline where an episode starts: ``state * (1 - start)``.
+
+        Shapes: obs: T batches of B; actions, episode_start (T, B) -> fields stacked as (T, B, ...).
+        """
+        outs = []
+        h, c = hidden
+        for t, ob in enumerate(obs):
+            keep = (1.0 - episode_start[t].float())[:, None]
+            h, c = h * keep, c * keep
+            logits, value, (h, c), gamma, a_f = self._forward(ob, (h, c))
+            log_p, entropy = _log_probs_entropy(logits, ob.valid)
+            outs.append((actions[t], log_p.gather(-1, actions[t][:, None]).squeeze(-1), entropy,
+                         value, gamma, a_f, logits))
+        a, lp, ent, val, gam, af, lg = (torch.stack(z) for z in zip(*outs, strict=True))
+        return PolicyOutput(a, lp, ent, val, (h, c), gam, af, lg)
