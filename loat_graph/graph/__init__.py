@@ -8,13 +8,32 @@ per room type; ``OnlineZoneGraph`` is the graph an agent updates during an episo
 from loat_graph.graph.cluster import hoz_distance, hoz_kmeans, make_contiguous, position_kmeans
 from loat_graph.graph.hierarchy import from_networkx, to_hetero_data, to_networkx, to_zone_data
 from loat_graph.graph.io import graph_summary, load_graph, load_pyg, save_graph, save_pyg
-from loat_graph.graph.observations import (MAP_PRIORS, category_mask, map_prior_mask,
-                                           pose_observations)
+from loat_graph.graph.observations import (
+                                           MAP_PRIORS,
+                                           category_mask,
+                                           map_prior_mask,
+                                           pose_observations,
+)
 from loat_graph.graph.online import OnlineZoneGraph
-from loat_graph.graph.prior import (RoomPrior, build_room_priors, fill_from_prior, load_priors,
-                                    match_to_prior, match_weights, merge_room, save_priors)
-from loat_graph.graph.zones import (FORMAT_VERSION, METHODS, ZoneGraph, ZoneSettings,
-                                    build_zone_graph, choose_anchors, proximity_weights)
+from loat_graph.graph.prior import (
+                                           RoomPrior,
+                                           build_room_priors,
+                                           fill_from_prior,
+                                           load_priors,
+                                           match_to_prior,
+                                           match_weights,
+                                           merge_room,
+                                           save_priors,
+)
+from loat_graph.graph.zones import (
+                                           FORMAT_VERSION,
+                                           METHODS,
+                                           ZoneGraph,
+                                           ZoneSettings,
+                                           build_zone_graph,
+                                           choose_anchors,
+                                           proximity_weights,
+)
 
 __all__ = [
     "FORMAT_VERSION", "MAP_PRIORS", "METHODS", "OnlineZoneGraph", "RoomPrior", "ZoneGraph",

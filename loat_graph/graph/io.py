@@ -65,6 +65,6 @@ def graph_summary(graph: ZoneGraph) -> dict[str, Any]:
     return {"scene": graph.scene, "room_type": graph.room_type, "split": graph.split,
             "zones": graph.n_zones, "objects": kinds.count("object"), "nodes": g.number_of_nodes(),
             "edges": g.number_of_edges(),
-            "zone_edges": int(((graph.proximity > 0).sum() - graph.n_zones)),
+            "zone_edges": int((graph.proximity > 0).sum() - graph.n_zones),
             "poses": graph.n_poses, "recorded_categories": int(graph.recorded.sum())}
 

@@ -14,8 +14,12 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from loat_graph.graph.cluster import hoz_distance, hoz_kmeans, make_contiguous, position_kmeans
-from loat_graph.graph.observations import (MAP_PRIORS, category_mask, map_prior_mask,
-                                           pose_observations)
+from loat_graph.graph.observations import (
+    MAP_PRIORS,
+    category_mask,
+    map_prior_mask,
+    pose_observations,
+)
 from loat_graph.sim.grid import POSES_PER_CELL
 from loat_graph.sim.world import World
 
@@ -49,7 +53,7 @@ class ZoneSettings:
     obs_weight: float = 1.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_zones, int) or self.n_zones < 1:
+        if not isinstance(self.n_zones, (int, np.integer)) or self.n_zones < 1:
             raise ValueError(f"ZoneSettings.n_zones={self.n_zones!r} must be a positive integer")
         if self.map_prior not in MAP_PRIORS:
             raise ValueError(f"ZoneSettings.map_prior={self.map_prior!r}; expected one of "
