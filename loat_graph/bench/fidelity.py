@@ -20,9 +20,9 @@ from loat_graph.sim.grid import largest_component
 from loat_graph.sim.visibility import DetectorConfig, hidden_instances, visibility_at
 from loat_graph.sim.world import World
 
-#: An openable pose's receptacle must be within this distance (metres, 3D) of a metadata object.
+#: An openable pose's receptacle must be within this horizontal distance (m) of a metadata object.
 MATCH_DISTANCE = 1.0
-#: A matched receptacle farther than this (metres, 3D) from the ALFRED id position has moved.
+#: A matched receptacle farther than this (m, horizontally) from the ALFRED id position moved.
 MOVED_DISTANCE = 0.1
 #: Objects whose AABB bottom is below this height (metres) stand on the floor and could block.
 FLOOR_STANDING_BOTTOM = 0.3
@@ -31,19 +31,27 @@ LONG_TRIAL = 5
 
 
 def match_instance(scene: Scene, object_type: str, position: Sequence[float],
-                   max_distance: float = MATCH_DISTANCE) -> tuple[int, float] | None:
-    """Index and distance of the instance of ``object_type`` nearest to ``position`` (x, y, z),
-    or None when there is none within ``max_distance`` metres."""
-    best: tuple[int, float] | None = None
+                   max_distance: float = MATCH_DISTANCE) -> tuple[int, float, float] | None:
+    """The instance of ``object_type`` that ``position`` (x, y, z) refers to, or None.
+
+    Candidates lie within ``max_distance`` metres horizontally; the nearest in 3D wins (stacked
+    drawers share x and z). The gate is horizontal because the y of an object's pivot differs
+    between AI2-THOR versions for some objects (FloorPlan3's SideTable: 0.04 m apart in x, z
+    and 1.02 m in 3D).
+
+    Returns:
+        (instance index, horizontal distance, 3D distance).
+    """
     p = np.asarray(position, dtype=np.float64)
+    best: tuple[int, float, float] | None = None
     for i, o in enumerate(scene.objects):
         if o.type != object_type:
             continue
-        d = float(np.linalg.norm(np.asarray(o.position) - p))
-        if best is None or d < best[1]:
-            best = (i, d)
-    if best is None or best[1] > max_distance:
-        return None
+        q = np.asarray(o.position, dtype=np.float64)
+        d_xz = float(np.hypot(q[0] - p[0], q[2] - p[2]))
+        d_3d = float(np.linalg.norm(q - p))
+        if d_xz <= max_distance and (best is None or d_3d < best[2]):
+            best = (i, d_xz, d_3d)
     return best
 
 
@@ -51,13 +59,15 @@ def match_instance(scene: Scene, object_type: str, position: Sequence[float],
 class OpenableCheck:
     """One ALFRED openable pose checked against the metadata and the detector.
 
-    ``instance`` is -1 and ``visible`` False when no metadata object matched.
+    ``instance`` is -1 and ``visible`` False when no metadata object matched; the distances are
+    between the position in ALFRED's objectId and the matched object, horizontal and 3D.
     """
 
     scene: str
     object_type: str
     instance: int
     match_distance: float
+    match_distance_3d: float
     visible: bool
     on_grid: bool
     in_component: bool
@@ -98,7 +108,8 @@ def check_openable_poses(scene: Scene, cfg: DetectorConfig | None = None) -> lis
         out.append(OpenableCheck(
             scene=scene.name, object_type=p.object_type,
             instance=-1 if match is None else match[0],
-            match_distance=float("nan") if match is None else match[1], visible=visible,
+            match_distance=float("nan") if match is None else match[1],
+            match_distance_3d=float("nan") if match is None else match[2], visible=visible,
             on_grid=_on_cells(p.position, reachable, scene.grid_size),
             in_component=_on_cells(p.position, component, scene.grid_size)))
     return out
@@ -120,12 +131,15 @@ def openable_summary(checks: Sequence[OpenableCheck]) -> dict:
         "poses": n,
         "matched": len(matched),
         "unmatched": n - len(matched),
+        "unmatched_per_type": dict(sorted(Counter(c.object_type for c in checks
+                                                  if not c.matched).items())),
         "visible": n_vis,
         "recall": n_vis / len(matched) if matched else float("nan"),
         "recall_per_failing_type": failing,
         "failures": [{"scene": c.scene, "object_type": c.object_type} for c in matched
                      if not c.visible],
         "moved": sum(c.moved for c in checks),
+        "moved_3d": sum(c.matched and c.match_distance_3d > MOVED_DISTANCE for c in checks),
         "moved_per_type": dict(sorted(Counter(c.object_type for c in checks if c.moved).items())),
         "share_on_grid": sum(c.on_grid for c in checks) / n if n else float("nan"),
         "share_in_component": sum(c.in_component for c in checks) / n if n else float("nan"),

@@ -1,0 +1,112 @@
+"""Speed benchmarks of loat_graph, one subcommand each (see docs/benchmarks.md).
+
+    .venv/bin/python scripts/bench.py env --json /tmp/bench_env.json
+
+A subcommand is a function ``bench_<name>(args) -> dict`` registered in ``BENCHES`` with the
+function that adds its options (``ADD_ARGS``); the figures are printed and, with ``--json``,
+written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import platform
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from loat_graph.io import atomic_write_json  # noqa: E402
+
+#: Goals of the benchmark issue on a 2-core machine (for the printed comparison only).
+ENV_GOALS = {
+    "single_step_per_s": (">=", 20_000),
+    "batched_4096_step_per_s": (">=", 200_000),
+    "visibility_precompute_s": ("<=", 60.0),
+    "visibility_cached_load_s": ("<=", 2.0),
+}
+
+
+def bench_env(args: argparse.Namespace) -> dict:
+    """Environment steps/s (single and batched), scene loading, visibility precompute."""
+    from loat_graph.bench.speed import bench_env as run
+
+    return run(steps=args.steps, batch_sizes=tuple(args.batch_sizes),
+               batch_iterations=args.batch_iterations, n_scenes=args.scenes)
+
+
+def _add_env_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--steps", type=int, default=200_000, help="single-env steps (default 200000)")
+    p.add_argument("--batch-sizes", type=int, nargs="+", default=[256, 4096],
+                   help="batched env sizes N (default 256 4096)")
+    p.add_argument("--batch-iterations", type=int, default=200,
+                   help="batch steps per size (default 200)")
+    p.add_argument("--scenes", type=int, default=None,
+                   help="only the first K scenes of the scene file (default: all 120)")
+
+
+def bench_graphs(args: argparse.Namespace) -> dict:
+    """Zone-graph construction speed: delegated to loat_graph.graph.bench.bench_graphs()."""
+    try:
+        module = importlib.import_module("loat_graph.graph.bench")
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("loat_graph.graph.bench", "loat_graph.graph"):
+            raise
+        sys.exit("bench.py graphs: loat_graph.graph.bench is not there yet (the zone-graph "
+                 "benchmark is written with the zone graphs); nothing to run")
+    return module.bench_graphs()
+
+
+#: Subcommand name -> (benchmark, option adder). ``train`` and ``policy`` go here when written.
+BENCHES: dict[str, tuple[Callable[[argparse.Namespace], dict],
+                         Callable[[argparse.ArgumentParser], None] | None]] = {
+    "env": (bench_env, _add_env_args),
+    "graphs": (bench_graphs, None),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="bench", required=True)
+    for name, (fn, add_args) in BENCHES.items():
+        p = sub.add_parser(name, help=(fn.__doc__ or "").splitlines()[0])
+        p.add_argument("--json", type=Path, default=None, help="write the figures to this file")
+        if add_args is not None:
+            add_args(p)
+    return parser
+
+
+def _print(figures: dict, goals: dict) -> None:
+    for key, value in figures.items():
+        text = f"{value:,.3f}" if isinstance(value, float) else str(value)
+        goal = goals.get(key)
+        if goal is not None:
+            op, target = goal
+            met = value >= target if op == ">=" else value <= target
+            text += f"   (goal {op} {target:,}: {'met' if met else 'MISSED'})"
+        print(f"{key:32s} {text}")
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = build_parser().parse_args(argv)
+    fn, _ = BENCHES[args.bench]
+    # Other processes on a shared machine slow every timing: record how busy it was.
+    load_before = os.getloadavg()[0]
+    figures = fn(args)
+    command = " ".join(["scripts/bench.py", *(argv if argv is not None else sys.argv[1:])])
+    figures = {"bench": args.bench, "command": command, "python": platform.python_version(),
+               "machine": platform.machine(), "cpus": os.cpu_count(),
+               "load_average_1min_before": load_before,
+               "load_average_1min_after": os.getloadavg()[0], **figures}
+    _print(figures, ENV_GOALS if args.bench == "env" else {})
+    if args.json is not None:
+        atomic_write_json(args.json, figures)
+        print(f"wrote {args.json}")
+    return figures
+
+
+if __name__ == "__main__":
+    main()
