@@ -95,7 +95,7 @@ class A3CWorker:
         if not math.isfinite(float(loss.total.detach())):
             raise NonFiniteLoss(f"worker {self.rank}: loss is {float(loss.total)}")
         stats = RolloutStats(len(rewards), float(loss.total.detach()), float(loss.policy.detach()),
-                             float(loss.value), float(loss.entropy) / len(rewards),
+                             float(loss.value.detach()), float(loss.entropy.detach()) / len(rewards),
                              sum(gammas) / len(gammas), tuple(finished))
         return loss.total, stats
 
@@ -105,7 +105,10 @@ class A3CWorker:
         loss, stats = self.rollout()
         loss.backward()
         params = [p for p in self.model.parameters() if p.requires_grad]
-        torch.nn.utils.clip_grad_norm_(params, self.cfg.algo.max_grad_norm)
+        norm = torch.nn.utils.clip_grad_norm_(params, self.cfg.algo.max_grad_norm)
+        if not torch.isfinite(norm):
+            raise NonFiniteLoss(f"worker {self.rank}: gradient norm is {float(norm)} "
+                                f"(loss {stats.loss})")
         return [None if p.grad is None else p.grad.detach().clone() for p in params], stats
 
 

@@ -9,7 +9,9 @@ from dataclasses import asdict
 
 import numpy as np
 
-from loat_graph.graph import ZoneGraph, ZoneSettings, build_zone_graph
+import loat_graph
+
+from loat_graph.graph import FORMAT_VERSION, ZoneGraph, ZoneSettings, build_zone_graph
 from loat_graph.graph.prior import build_room_priors, load_priors, match_to_prior, save_priors
 from loat_graph.paths import cache_dir
 from loat_graph.scenes import load_scenes
@@ -45,7 +47,8 @@ class SceneGraphs:
 
     def priors(self) -> dict:
         if self._priors is None:
-            key = hashlib.sha256(json.dumps([asdict(self.settings), repr(self.detector)],
+            key = hashlib.sha256(json.dumps([asdict(self.settings), repr(self.detector),
+                                             FORMAT_VERSION, loat_graph.__version__],
                                             sort_keys=True, default=str).encode()).hexdigest()[:12]
             path = cache_dir() / "priors" / f"priors-{key}.json"
             try:

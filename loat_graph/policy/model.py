@@ -66,8 +66,10 @@ class PolicyOutput:
 def _log_probs_entropy(logits: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
     """Log-probabilities (B, K) over valid zones and the entropy (B,) (invalid zones: p = 0)."""
     log_p = torch.log_softmax(logits, -1)
-    plogp = torch.where(valid, log_p.exp() * log_p, torch.zeros_like(log_p))
-    return log_p, -plogp.sum(-1)
+    # Zero the -inf entries before multiplying: torch.where would still back-propagate the
+    # NaN of 0 * -inf from the unselected branch.
+    safe = log_p.masked_fill(~valid, 0.0)
+    return log_p, -(safe.exp() * safe).masked_fill(~valid, 0.0).sum(-1)
 
 
 class ZonePolicy(nn.Module):

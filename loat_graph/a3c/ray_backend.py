@@ -1,0 +1,97 @@
+"""``algo.backend=ray``: the same ``A3CWorker`` loop as Ray actors around a parameter holder.
+
+The driver holds the parameters and the optimizer (the same ``_Run`` bookkeeping as the local
+backend); each actor builds its own scenes, zone graphs and policy copy once, then repeatedly
+receives the latest weights, runs one rollout and returns its gradients. Gradients are applied
+asynchronously in the order they arrive, as in A3C. To train across machines, start a cluster
+(``ray start --head`` on one machine, ``ray start --address=HEAD:6379`` on the others) and pass
+``algo.ray_address=auto`` (or ``HEAD:6379``); each machine needs this package installed.
+"""
+
+from __future__ import annotations
+
+import io
+from typing import TYPE_CHECKING
+
+import torch
+
+from loat_graph.a3c.config import RunConfig
+
+if TYPE_CHECKING:
+    from loat_graph.a3c.trainer import TrainSetup, _Run
+
+
+def _pack(state: dict) -> bytes:
+    """Weights as immutable bytes: Ray may read a tensor's buffer after ``put`` returns, while
+    the optimizer already updates it in place (that tore weights into NaNs)."""
+    buf = io.BytesIO()
+    torch.save({k: v.detach().clone() for k, v in state.items()}, buf)
+    return buf.getvalue()
+
+
+def _unpack(blob: bytes) -> dict:
+    return torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+
+
+class _WorkerActor:
+    def __init__(self, rank: int, cfg: RunConfig, init_state: bytes) -> None:
+        torch.set_num_threads(1)
+        from loat_graph.a3c.trainer import _prepare_model, setup
+        from loat_graph.a3c.worker import A3CWorker, worker_seed
+        from loat_graph.episodes import EpisodeSampler
+
+        s = setup(RunConfig(**{**cfg.__dict__, "val_episodes": 1}))
+        _prepare_model(s)
+        s.model.load_state_dict(_unpack(init_state))
+        self.model = s.model
+        sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(cfg, rank))
+        self.worker = A3CWorker(rank, cfg, s.model, sampler, s.graphs)
+
+    def step(self, state: bytes):  # noqa: ANN201 - (grads, stats)
+        from loat_graph.a3c.worker import NonFiniteLoss
+
+        self.model.load_state_dict(_unpack(state))
+        try:
+            return self.worker.gradients()
+        except NonFiniteLoss as exc:
+            return None, str(exc)
+
+
+def train_ray(s: TrainSetup, optimizer: torch.optim.Optimizer, run: _Run) -> None:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError("algo.backend=ray needs the ray extra: pip install 'loat_graph[ray]'") from exc
+    from loat_graph.a3c.trainer import _apply
+
+    cfg = s.cfg
+    started_here = not ray.is_initialized()
+    if started_here:
+        if cfg.algo.ray_address:
+            ray.init(address=cfg.algo.ray_address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=cfg.algo.workers, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1, max_restarts=cfg.algo.max_worker_restarts)(_WorkerActor)
+        state = _pack(s.model.state_dict())
+        actors = [remote.remote(r, cfg, state) for r in range(cfg.algo.workers)]
+        pending = {a.step.remote(state): a for a in actors}
+        while not run.done():
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            ref = ready[0]
+            actor = pending.pop(ref)
+            grads, st = ray.get(ref)
+            if grads is None:
+                raise RuntimeError(f"{st} at decision {run.counters['decisions']}; the run stopped; "
+                                   f"last good checkpoint: {run.out / 'last.pt'}")
+            # Copy out of Ray's object store: the buffers go away with the reference.
+            _apply(s.model, optimizer, [None if g is None else g.clone() for g in grads])
+            del ref, ready
+            run.on_stats(st)
+            run.periodic()
+            pending[actor.step.remote(_pack(s.model.state_dict()))] = actor
+        for ref in pending:
+            ray.cancel(ref)
+    finally:
+        if started_here:
+            ray.shutdown()
