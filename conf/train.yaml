@@ -6,6 +6,7 @@
 #   loat-train experiment=hoz algo.backend=ray algo.ray_address=auto
 defaults:
   - _self_
+  - method: zone
   - model: hoz
   - algo: a3c
   - suite: hoz22
@@ -22,6 +23,9 @@ zones:
   map_prior: landmarks
   method: position
   seed: 0
+lowlevel:               # low-level learned baselines (method=lowlevel)
+  subgoal: false        # true: HOZ's own design (prior-graph sub-goal zone as a feature)
+  hidden: 128
 look_around: false
 use_prior: true
 init_checkpoint: null

@@ -49,12 +49,30 @@ class A3CConfig:
 
 
 @dataclass(frozen=True)
+class LowLevelConfig:
+    """Settings of the low-level (one action per decision) learned baselines.
+
+    Args:
+        subgoal: feed HOZ's sub-goal zone (Dijkstra on the room-type prior graph from the
+            agent's matched zone to the target's most likely zone) as a feature (HOZ's own
+            design); False is SAVN's non-adaptive A3C on detections and the target embedding.
+        hidden: LSTM width.
+    """
+
+    subgoal: bool = False
+    hidden: int = 128
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """A whole training run.
 
     Args:
         name: run name (used for the output folder).  out_dir: where checkpoints and logs go.
         suite: target suite; training uses its seen targets on train scenes, val its val episodes.
+        method: import path of the method (``conf/method``): the zone-subgoal policy, or a
+            low-level policy (``loat_graph.lowlevel.method.LowLevelMethod``).
+        lowlevel: settings of the low-level methods (unused by the zone method).
         init_checkpoint: start from these weights (LOAT stage 2 starts from stage 1).
         train_only_fusion: freeze everything but the fusion layers (LOAT stage 2).
         eval_every: decisions between validation runs.  val_episodes: how many val episodes
@@ -67,7 +85,9 @@ class RunConfig:
     out_dir: str = "runs/run"
     seed: int = 0
     suite: str = "hoz22"
+    method: str = "loat_graph.a3c.zone_method.ZoneMethod"
     policy: PolicyConfig = field(default_factory=PolicyConfig)
+    lowlevel: LowLevelConfig = field(default_factory=lambda: LowLevelConfig())
     algo: A3CConfig = field(default_factory=A3CConfig)
     graph: ZoneSettings = field(default_factory=ZoneSettings)
     look_around: bool = False
@@ -91,4 +111,5 @@ class RunConfig:
         if graph.get("categories") is not None:
             graph["categories"] = tuple(graph["categories"])
         return RunConfig(policy=PolicyConfig(**d.pop("policy", {})),
-                         algo=A3CConfig(**d.pop("algo", {})), graph=ZoneSettings(**graph), **d)
+                         algo=A3CConfig(**d.pop("algo", {})), graph=ZoneSettings(**graph),
+                         lowlevel=LowLevelConfig(**d.pop("lowlevel", {})), **d)

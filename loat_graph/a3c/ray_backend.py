@@ -1,4 +1,4 @@
-"""``algo.backend=ray``: the same ``A3CWorker`` loop as Ray actors around a parameter holder.
+"""``algo.backend=ray``: the same worker loop as Ray actors around a parameter holder.
 
 The driver holds the parameters and the optimizer (the same ``_Run`` bookkeeping as the local
 backend); each actor builds its own scenes, zone graphs and policy copy once, then repeatedly
@@ -37,7 +37,7 @@ class _WorkerActor:
     def __init__(self, rank: int, cfg: RunConfig, init_state: bytes) -> None:
         torch.set_num_threads(1)
         from loat_graph.a3c.trainer import _prepare_model, setup
-        from loat_graph.a3c.worker import A3CWorker, worker_seed
+        from loat_graph.a3c.worker import worker_seed
         from loat_graph.episodes import EpisodeSampler
 
         s = setup(RunConfig(**{**cfg.__dict__, "val_episodes": 1}))
@@ -45,7 +45,7 @@ class _WorkerActor:
         s.model.load_state_dict(_unpack(init_state))
         self.model = s.model
         sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(cfg, rank))
-        self.worker = A3CWorker(rank, cfg, s.model, sampler, s.graphs)
+        self.worker = s.method.make_worker(rank, s.model, sampler)
 
     def step(self, state: bytes):  # noqa: ANN201 - (grads, stats)
         from loat_graph.a3c.worker import NonFiniteLoss

@@ -19,16 +19,13 @@ from tqdm import tqdm
 from loat_graph.a3c.config import RunConfig
 from loat_graph.a3c.logger import RunLogger
 from loat_graph.a3c.shared_optim import SharedAdam
-from loat_graph.a3c.worker import A3CWorker, NonFiniteLoss, RolloutStats, worker_seed
+from loat_graph.a3c.method import Method, load_method
+from loat_graph.a3c.worker import NonFiniteLoss, RolloutStats, worker_seed
 from loat_graph.episodes import EpisodeSampler, load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import summarize
-from loat_graph.policy.agent import PolicyAgent
-from loat_graph.policy.build import build_policy
 from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
-from loat_graph.policy.graphs import SceneGraphs
-from loat_graph.policy.model import ZonePolicy
 from loat_graph.scenes import load_scenes
 from loat_graph.sim.world import load_world
 from loat_graph.suites import load_suite
@@ -39,8 +36,8 @@ log = logging.getLogger(__name__)
 @dataclass
 class TrainSetup:
     cfg: RunConfig
-    model: ZonePolicy
-    graphs: SceneGraphs
+    method: Method
+    model: torch.nn.Module
     worlds: list
     targets: tuple[str, ...]
     val_episodes: list
@@ -49,18 +46,15 @@ class TrainSetup:
 def setup(cfg: RunConfig) -> TrainSetup:
     """Everything a run needs, built (and checked) before any worker starts."""
     suite = load_suite(cfg.suite)
+    method = load_method(cfg)
     worlds = [load_world(s.name) for s in load_scenes(split="train")]
-    graphs = SceneGraphs(cfg.graph, use_prior=cfg.use_prior)
-    for w in worlds:
-        graphs.get(w.scene.name)
     val = load_episodes(suite_episode_file(suite.name, "val"))
     if cfg.val_episodes:
         val = _spread(val, cfg.val_episodes)
-    for ep in val:
-        graphs.get(ep.scene)
-    model = build_policy(cfg.policy)
+    method.prepare(worlds, val)
+    model = method.build_model()
     EpisodeSampler(worlds, suite.seen)  # raises now if no pair is eligible
-    return TrainSetup(cfg, model, graphs, worlds, suite.seen, val)
+    return TrainSetup(cfg, method, model, worlds, suite.seen, val)
 
 
 def _spread(episodes: list, n: int) -> list:
@@ -71,8 +65,9 @@ def _spread(episodes: list, n: int) -> list:
     return [episodes[int(i * step)] for i in range(n)]
 
 
-def evaluate_policy(model: ZonePolicy, graphs: SceneGraphs, episodes: list) -> dict:
-    agent = PolicyAgent(copy.deepcopy(model), graphs, deterministic=True)
+def evaluate_policy(method: Method, model: torch.nn.Module, episodes: list) -> dict:
+    """Greedy evaluation of a copy of ``model`` (validation: the val split only)."""
+    agent = method.make_agent(copy.deepcopy(model), deterministic=True)
     return summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
 
 
@@ -95,17 +90,20 @@ class _Run:
     # -- checkpoints -------------------------------------------------------------------------
     def save(self, name: str) -> Path:
         self.counters["wall_s"] = self._wall()
-        return save_checkpoint(self.out / name, self.s.model, self.cfg.to_dict(), self.counters,
-                               self.opt, {"best_val_spl": self.best_val, "history": self.history})
+        return save_checkpoint(self.out / name, self.s.model,
+                               self.s.method.architecture(self.s.model), self.cfg.to_dict(),
+                               self.counters, self.opt,
+                               {"best_val_spl": self.best_val, "history": self.history})
 
     def restore(self) -> bool:
         path = self.out / "last.pt"
         if not (self.cfg.resume and path.exists()):
             return False
         doc = read_checkpoint(path)
-        if doc["architecture"]["affinity"] != self.cfg.policy.affinity:
-            raise ValueError(f"{path}: checkpoint has affinity {doc['architecture']['affinity']!r}, "
-                             f"the config {self.cfg.policy.affinity!r}; resume the same experiment")
+        if doc["architecture"] != self.s.method.architecture(self.s.model):
+            raise ValueError(f"{path}: checkpoint architecture {doc['architecture']} differs from "
+                             f"the config's {self.s.method.architecture(self.s.model)}; resume the "
+                             "same experiment or choose another out_dir")
         self.s.model.load_state_dict(doc["model"])
         if doc.get("optimizer"):
             self.opt.load_state_dict(doc["optimizer"])
@@ -170,7 +168,7 @@ class _Run:
             self.next_ckpt = d + self.cfg.checkpoint_every
 
     def validate(self) -> dict:
-        s = evaluate_policy(self.s.model, self.s.graphs, self.s.val_episodes)
+        s = evaluate_policy(self.s.method, self.s.model, self.s.val_episodes)
         vals = {"val_sr": s["sr"], "val_spl": s["spl"], "val_sr_long": s["sr_long"],
                 "val_spl_long": s["spl_long"]}
         self.history.append({"decisions": self.counters["decisions"], **vals})
@@ -209,7 +207,7 @@ class _Run:
         return summary
 
 
-def _trainable(model: ZonePolicy) -> list[torch.nn.Parameter]:
+def _trainable(model: torch.nn.Module) -> list[torch.nn.Parameter]:
     return [p for p in model.parameters() if p.requires_grad]
 
 
@@ -223,7 +221,7 @@ def _prepare_model(s: TrainSetup) -> None:
             raise ValueError(f"{cfg.init_checkpoint}: does not fit model.affinity="
                              f"{cfg.policy.affinity!r} (keys {bad[:5]})")
     if cfg.train_only_fusion:
-        if s.model.fusion is None or not s.model.fusion_parameters():
+        if getattr(s.model, "fusion", None) is None or not s.model.fusion_parameters():
             raise ValueError("train_only_fusion needs model.affinity=loat (a learned fusion)")
         for name, p in s.model.named_parameters():
             p.requires_grad = name.startswith("fusion.")
@@ -250,7 +248,7 @@ def train(cfg: RunConfig) -> dict:
     return run.finish()
 
 
-def _apply(model: ZonePolicy, optimizer: torch.optim.Optimizer, grads: list) -> None:
+def _apply(model: torch.nn.Module, optimizer: torch.optim.Optimizer, grads: list) -> None:
     for p, g in zip(_trainable(model), grads, strict=True):
         p.grad = g
     optimizer.step()
@@ -258,7 +256,7 @@ def _apply(model: ZonePolicy, optimizer: torch.optim.Optimizer, grads: list) -> 
 
 def _train_single(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
     sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, 0))
-    worker = A3CWorker(0, s.cfg, s.model, sampler, s.graphs)
+    worker = s.method.make_worker(0, s.model, sampler)
     while not run.done():
         try:
             grads, st = worker.gradients()
@@ -270,12 +268,12 @@ def _train_single(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
         run.periodic()
 
 
-def _worker_process(rank: int, s: TrainSetup, shared: ZonePolicy, optimizer: SharedAdam,
+def _worker_process(rank: int, s: TrainSetup, shared: torch.nn.Module, optimizer: SharedAdam,
                     out_q: mp.Queue, stop: mp.Event, restarts: int) -> None:
     torch.set_num_threads(1)
     local = copy.deepcopy(shared)
     sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, rank, restarts))
-    worker = A3CWorker(rank, s.cfg, local, sampler, s.graphs)
+    worker = s.method.make_worker(rank, local, sampler)
     while not stop.is_set():
         local.load_state_dict(shared.state_dict())
         try:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import logging
+import sys
 from pathlib import Path
 
 import hydra
@@ -55,7 +55,11 @@ def run(cfg: DictConfig) -> dict:
 
 @hydra.main(version_base="1.3", config_path=str(REPO_ROOT / "conf"), config_name="eval")
 def main(cfg: DictConfig) -> None:
-    run(cfg)
+    try:
+        run(cfg)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"loat-eval: {exc}", file=sys.stderr)
+        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from loat_graph.a3c.config import RunConfig
+from loat_graph.a3c.config import LowLevelConfig, RunConfig
 from loat_graph.a3c.trainer import train, write_config
 from loat_graph.paths import REPO_ROOT
 
@@ -22,11 +22,13 @@ def run_config(cfg: DictConfig) -> RunConfig:
         policy, algo, zones = instantiate(cfg.model), instantiate(cfg.algo), instantiate(cfg.zones)
     except Exception as exc:  # Hydra wraps the dataclass's own ValueError
         raise ValueError(f"bad training config: {exc}") from None
-    keys = ("name", "out_dir", "seed", "look_around", "use_prior", "init_checkpoint",
+    keys = ("name", "out_dir", "seed", "method", "look_around", "use_prior", "init_checkpoint",
             "train_only_fusion", "eval_every", "val_episodes", "checkpoint_every",
             "log_every_episodes", "resume", "progress")
     plain = {k: OmegaConf.to_container(cfg, resolve=True)[k] for k in keys}
-    return RunConfig(suite=cfg.suite.name, policy=policy, algo=algo, graph=zones, **plain)
+    lowlevel = LowLevelConfig(**OmegaConf.to_container(cfg.lowlevel, resolve=True))
+    return RunConfig(suite=cfg.suite.name, policy=policy, algo=algo, graph=zones,
+                     lowlevel=lowlevel, **plain)
 
 
 @hydra.main(version_base="1.3", config_path=str(REPO_ROOT / "conf"), config_name="train")
@@ -37,7 +39,11 @@ def main(cfg: DictConfig) -> None:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)
     write_config(rc)
-    summary = train(rc)
+    try:
+        summary = train(rc)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"loat-train: {exc}", file=sys.stderr)
+        sys.exit(2)
     print(json.dumps({k: summary[k] for k in ("name", "decisions", "episodes", "best_val_spl",
                                               "checkpoint")}, indent=1))
 

@@ -19,6 +19,7 @@ class ZoneAgent:
         self.graphs = graphs or SceneGraphs()
         self.look_around = look_around
         self.trace: list[dict] = []
+        self.info: dict = {}  # what ``choose`` wants recorded with its decision
 
     def begin(self, env: ZoneNavEnv, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
@@ -27,15 +28,42 @@ class ZoneAgent:
         raise NotImplementedError
 
     def run_episode(self, env: GridNavEnv, seed: int) -> None:
+        """Run one episode; ``self.trace`` then holds one dict per decision: ``zone``, ``steps``,
+        ``pose`` (after it), ``path`` (pose ids from the decision's start, one per low-level
+        action, Done included), ``actions``, and whatever ``choose`` put in ``self.info``."""
         graph, prior = self.graphs.get(env.world.scene.name)
         zenv = ZoneNavEnv(graph, prior, look_around=self.look_around)
-        obs = zenv.reset(env)
+        walk = _PathRecorder(env)
+        obs = zenv.reset(walk)  # type: ignore[arg-type]  # a GridNavEnv in all but name
         self.begin(zenv, seed)
         self.trace = []
         while obs is not None:
+            self.info = {}
+            first = len(walk.actions)
             zone = self.choose(obs, zenv)
             obs, res = zenv.step(zone)
-            self.trace.append({"zone": zone, "steps": res.steps, "pose": env.pose_id})
+            self.trace.append({"zone": zone, "steps": res.steps, "pose": env.pose_id,
+                               "path": walk.poses[first:], "actions": walk.actions[first:],
+                               **self.info})
+
+
+class _PathRecorder:
+    """Forwards everything to a ``GridNavEnv`` and records the pose after each low-level action
+    (the zone env and its controllers step only through ``step_raw``)."""
+
+    def __init__(self, env: GridNavEnv) -> None:
+        self._env = env
+        self.poses: list[int] = [env.pose_id]
+        self.actions: list[int] = []
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - whatever the env has
+        return getattr(self._env, name)
+
+    def step_raw(self, action: int):  # noqa: ANN201 - StepResult
+        res = self._env.step_raw(action)
+        self.actions.append(int(action))
+        self.poses.append(res.pose_id)
+        return res
 
 
 class PolicyAgent(ZoneAgent):
@@ -57,4 +85,6 @@ class PolicyAgent(ZoneAgent):
         out = self.policy.act(zone_batch(obs, env.graph), self.hidden, self.deterministic)
         self.hidden = out.hidden
         self.gammas.append(float(out.gamma[0, 0]))
+        self.info = {"gamma": self.gammas[-1], "affinity": out.affinity[0].numpy().copy(),
+                     "logits": out.logits[0].numpy().copy()}
         return int(out.action[0])

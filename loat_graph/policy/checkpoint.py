@@ -1,4 +1,8 @@
-"""Checkpoints of trained policies: written atomically, read with ``weights_only=True``."""
+"""Checkpoints of trained policies: written atomically, read with ``weights_only=True``.
+
+A checkpoint names the method that trained it (``RunConfig.method``), which rebuilds the model
+and the evaluation agent, so ``loat-eval checkpoint=PATH`` works for every learned method.
+"""
 
 from __future__ import annotations
 
@@ -9,23 +13,18 @@ import torch
 
 import loat_graph
 from loat_graph.io import atomic_write
-from loat_graph.policy.model import ZonePolicy
 
 FORMAT = "loat_graph.checkpoint"
 VERSION = 1
 
 
-def architecture(model: ZonePolicy) -> dict[str, Any]:
-    return {"affinity": model.affinity_mode, "hidden": model.hidden_dim,
-            "key_dim": model.experiential.key_dim if model.experiential is not None else 64,
-            "gnn_layers": len(model.gnn)}
-
-
-def save_checkpoint(path: str | Path, model: ZonePolicy, config: dict[str, Any],
-                    counters: dict[str, Any], optimizer: torch.optim.Optimizer | None = None,
+def save_checkpoint(path: str | Path, model: torch.nn.Module, architecture: dict[str, Any],
+                    config: dict[str, Any], counters: dict[str, Any],
+                    optimizer: torch.optim.Optimizer | None = None,
                     extra: dict[str, Any] | None = None) -> Path:
     doc = {"format": FORMAT, "version": VERSION, "package_version": loat_graph.__version__,
-           "architecture": architecture(model), "model": model.state_dict(),
+           "method": config.get("method"), "architecture": architecture,
+           "model": model.state_dict(),
            "optimizer": optimizer.state_dict() if optimizer is not None else None,
            "counters": dict(counters), "config": config, **(extra or {})}
     return atomic_write(path, lambda tmp: torch.save(doc, tmp))
@@ -48,23 +47,17 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return doc
 
 
-def policy_from_checkpoint(doc: dict[str, Any]) -> ZonePolicy:
-    state, arch = doc["model"], doc["architecture"]
-    model = ZonePolicy(state["embeddings"], state["relevance"], affinity=arch["affinity"],
-                       hidden=arch["hidden"], key_dim=arch["key_dim"], gnn_layers=arch["gnn_layers"])
-    model.load_state_dict(state)
-    return model
-
-
-def load_agent(path: str | Path, deterministic: bool = True):  # noqa: ANN201 - PolicyAgent
-    """A ``PolicyAgent`` for ``loat-eval checkpoint=PATH``, with the zone-graph settings the
-    policy was trained with."""
+def load_agent(path: str | Path, deterministic: bool = True):  # noqa: ANN201 - an Agent
+    """The evaluation agent of a checkpoint (``loat-eval checkpoint=PATH``), with the settings
+    (zone graphs, ...) the model was trained with."""
     from loat_graph.a3c.config import RunConfig
-    from loat_graph.policy.agent import PolicyAgent
-    from loat_graph.policy.graphs import SceneGraphs
+    from loat_graph.a3c.method import method_class
 
     doc = read_checkpoint(path)
     cfg = RunConfig.from_dict(doc["config"])
-    graphs = SceneGraphs(cfg.graph, use_prior=cfg.use_prior)
-    return PolicyAgent(policy_from_checkpoint(doc), graphs, deterministic=deterministic,
-                       look_around=cfg.look_around)
+    cls = method_class(cfg.method)
+    try:
+        model = cls.model_from_checkpoint(doc)
+    except (KeyError, RuntimeError) as exc:
+        raise ValueError(f"{path}: the weights do not fit {cfg.method} ({exc})") from None
+    return cls(cfg).make_agent(model, deterministic=deterministic)

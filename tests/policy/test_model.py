@@ -1,0 +1,91 @@
+import pytest
+import torch
+
+from loat_graph.policy.model import N_SCALARS, ZoneBatch, ZonePolicy
+
+V, D, K = 6, 8, 4
+
+
+def make_policy(affinity: str, seed: int = 0) -> ZonePolicy:
+    torch.manual_seed(seed)
+    emb = torch.nn.functional.normalize(torch.randn(V, D), dim=-1)
+    rel = torch.eye(V)
+    rel[0, 1] = 1.0  # object 1 is relevant to target 0
+    return ZonePolicy(emb, rel, affinity=affinity, hidden=16, key_dim=8)
+
+
+def make_batch(b: int, seed: int = 0, valid: torch.Tensor | None = None) -> ZoneBatch:
+    g = torch.Generator().manual_seed(seed)
+    feats = (torch.rand(b, K, V, generator=g) > 0.5).float()
+    return ZoneBatch(features=feats, present=feats.amax(1) > 0,
+                     scalars=torch.rand(b, K, N_SCALARS, generator=g),
+                     adjacency=torch.ones(b, K, K), valid=torch.ones(b, K, dtype=torch.bool)
+                     if valid is None else valid,
+                     target=torch.zeros(b, dtype=torch.long), context=torch.rand(b, 3, generator=g))
+
+
+@pytest.mark.parametrize("affinity", ["none", "ea", "ga", "loat"])
+def test_shapes_and_masking(affinity):
+    pol = make_policy(affinity)
+    valid = torch.tensor([[True, False, True, False], [False, False, False, True], [True] * 4])
+    out = pol.act(make_batch(3, valid=valid), pol.initial_hidden(3))
+    assert out.logits.shape == (3, K) and out.value.shape == (3,) and out.gamma.shape == (3, 1)
+    assert out.hidden[0].shape == (3, 16) and out.affinity.shape == (3, V)
+    assert torch.isinf(out.logits[~valid]).all() and valid[torch.arange(3), out.action].all()
+    assert out.entropy[1].item() == pytest.approx(0.0, abs=1e-6)  # one valid zone
+    assert torch.isfinite(out.log_prob).all()
+    expected_gamma = {"none": 0.0, "ea": 0.0, "ga": 1.0}.get(affinity)
+    if expected_gamma is not None:
+        assert (out.gamma == expected_gamma).all()
+    else:
+        assert ((out.gamma > 0) & (out.gamma < 1)).all()
+    if affinity != "none":
+        present = make_batch(3).present
+        assert torch.allclose(out.affinity.sum(-1), torch.ones(3))
+        assert (out.affinity[~present] == 0).all()
+
+
+def test_masked_entropy_has_finite_gradients():
+    pol = make_policy("loat")
+    valid = torch.tensor([[True, False, False, True]])
+    out = pol.act(make_batch(1, valid=valid), pol.initial_hidden(1))
+    (out.entropy.sum() + out.log_prob.sum() + out.value.sum()).backward()
+    assert all(torch.isfinite(p.grad).all() for p in pol.parameters() if p.grad is not None)
+
+
+def test_ga_only_uses_the_relevance_table():
+    pol = make_policy("ga")
+    b = make_batch(1)
+    b = ZoneBatch(**{**b.__dict__, "present": torch.tensor([[True, True, True, False, False, False]])})
+    a_f, gamma = pol.affinities(b, pol.initial_hidden(1)[0])
+    assert a_f.tolist() == [[0.5, 0.5, 0.0, 0.0, 0.0, 0.0]]  # S(0,0) = S(0,1) = 1 over 3 present
+    assert gamma.item() == 1.0
+
+
+def test_batched_sequence_equals_step_by_step_with_resets():
+    """evaluate_actions (resets inline) agrees with act() run step by step, resetting the
+    LSTM by hand where an episode starts (habitat-baselines' RNN test)."""
+    pol = make_policy("loat")
+    T, B = 5, 3
+    obs = [make_batch(B, seed=t) for t in range(T)]
+    actions = torch.randint(0, K, (T, B), generator=torch.Generator().manual_seed(1))
+    starts = torch.tensor([[1, 1, 1], [0, 0, 1], [0, 1, 0], [1, 0, 0], [0, 0, 0]])
+    batched = pol.evaluate_actions(obs, actions, pol.initial_hidden(B), starts)
+    for b in range(B):
+        h = pol.initial_hidden(1)
+        for t in range(T):
+            if starts[t, b]:
+                h = pol.initial_hidden(1)
+            one = obs[t].index(slice(b, b + 1))
+            logits, value, h, gamma, _ = pol._forward(one, h)
+            log_p = torch.log_softmax(logits, -1)[0, actions[t, b]]
+            assert torch.allclose(batched.log_prob[t, b], log_p, atol=1e-5)
+            assert torch.allclose(batched.value[t, b], value[0], atol=1e-5)
+            assert torch.allclose(batched.gamma[t, b], gamma[0], atol=1e-6)
+
+
+def test_bad_construction_is_refused():
+    with pytest.raises(ValueError, match="unknown affinity"):
+        make_policy("hoz")
+    with pytest.raises(ValueError, match="relevance must be"):
+        ZonePolicy(torch.zeros(V, D), torch.zeros(V, V + 1))
