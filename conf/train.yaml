@@ -31,7 +31,8 @@ use_prior: true
 init_checkpoint: null
 train_only_fusion: false
 eval_every: 5000        # decisions between validation runs (val split only)
-val_episodes: 200       # first N (spread over room types) of the suite's val episodes
+val_suites: null        # suites whose val episodes select checkpoints (null: the training suite)
+val_episodes: 200       # N of them, spread evenly over the lists (every room type keeps its share)
 checkpoint_every: 2000  # decisions between checkpoints of the latest state
 log_every_episodes: 20
 resume: false

@@ -60,11 +60,40 @@ def bench_graphs(args: argparse.Namespace) -> dict:
     return module.bench_graphs()
 
 
-#: Subcommand name -> (benchmark, option adder). ``train`` and ``policy`` go here when written.
+def bench_train(args: argparse.Namespace) -> dict:
+    """Training decisions/s of the zone policy with 1 and 2 workers, and peak memory."""
+    from loat_graph.bench.training import bench_train as run
+
+    return run(seconds=args.seconds, workers=tuple(args.workers), affinity=args.affinity)
+
+
+def _add_train_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, default=40.0, help="training time per run (default 40)")
+    p.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--affinity", default="none", choices=["none", "ea", "ga", "loat"])
+
+
+def bench_policy(args: argparse.Namespace) -> dict:
+    """Inference latency per decision (batch 1, CPU) and parameter counts of the zone policy."""
+    from loat_graph.bench.training import bench_policy as run
+
+    return run(n_obs=args.observations)
+
+
+def _add_policy_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--observations", type=int, default=300)
+
+
+POLICY_GOALS = {"train_decisions_per_s_2w": (">=", 500), "peak_memory_mb_2w": ("<=", 2048),
+                "latency_ms_p99_none": ("<=", 5.0), "latency_ms_p99_loat": ("<=", 5.0)}
+
+#: Subcommand name -> (benchmark, option adder).
 BENCHES: dict[str, tuple[Callable[[argparse.Namespace], dict],
                          Callable[[argparse.ArgumentParser], None] | None]] = {
     "env": (bench_env, _add_env_args),
     "graphs": (bench_graphs, None),
+    "train": (bench_train, _add_train_args),
+    "policy": (bench_policy, _add_policy_args),
 }
 
 
@@ -101,7 +130,7 @@ def main(argv: list[str] | None = None) -> dict:
                "machine": platform.machine(), "cpus": os.cpu_count(),
                "load_average_1min_before": load_before,
                "load_average_1min_after": os.getloadavg()[0], **figures}
-    _print(figures, ENV_GOALS if args.bench == "env" else {})
+    _print(figures, {**ENV_GOALS, **POLICY_GOALS})
     if args.json is not None:
         atomic_write_json(args.json, figures)
         print(f"wrote {args.json}")

@@ -75,8 +75,9 @@ class RunConfig:
         lowlevel: settings of the low-level methods (unused by the zone method).
         init_checkpoint: start from these weights (LOAT stage 2 starts from stage 1).
         train_only_fusion: freeze everything but the fusion layers (LOAT stage 2).
-        eval_every: decisions between validation runs.  val_episodes: how many val episodes
-            (the first N of the committed list; None = all).
+        eval_every: decisions between validation runs.  val_suites: whose committed val
+            episodes select the checkpoint (default: ``suite``'s).  val_episodes: how many of
+            them, spread evenly over the lists (None = all).
         checkpoint_every: decisions between checkpoints of the latest state.
         resume: continue from ``out_dir/last.pt`` if it exists.
     """
@@ -95,6 +96,7 @@ class RunConfig:
     init_checkpoint: str | None = None
     train_only_fusion: bool = False
     eval_every: int = 5_000
+    val_suites: tuple[str, ...] | None = None
     val_episodes: int | None = 200
     checkpoint_every: int = 2_000
     log_every_episodes: int = 20
@@ -108,6 +110,8 @@ class RunConfig:
     def from_dict(d: dict[str, Any]) -> RunConfig:
         d = dict(d)
         graph = dict(d.pop("graph", {}))
+        if d.get("val_suites") is not None:
+            d["val_suites"] = tuple(d["val_suites"])
         if graph.get("categories") is not None:
             graph["categories"] = tuple(graph["categories"])
         return RunConfig(policy=PolicyConfig(**d.pop("policy", {})),

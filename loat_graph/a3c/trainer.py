@@ -48,7 +48,8 @@ def setup(cfg: RunConfig) -> TrainSetup:
     suite = load_suite(cfg.suite)
     method = load_method(cfg)
     worlds = [load_world(s.name) for s in load_scenes(split="train")]
-    val = load_episodes(suite_episode_file(suite.name, "val"))
+    val = [e for name in (cfg.val_suites or (suite.name,))
+           for e in load_episodes(suite_episode_file(name, "val"))]
     if cfg.val_episodes:
         val = _spread(val, cfg.val_episodes)
     method.prepare(worlds, val)
@@ -197,6 +198,8 @@ class _Run:
         self.t0 = time.time()
 
     def finish(self) -> dict:
+        self.counters["train_seconds"] = self._elapsed()  # worker time, before the last validation
+        self.counters["decisions_per_s"] = self.decisions_this_session() / max(self._elapsed(), 1e-9)
         self.validate()
         self.save("last.pt")
         self.bar.close()

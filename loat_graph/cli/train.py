@@ -23,9 +23,11 @@ def run_config(cfg: DictConfig) -> RunConfig:
     except Exception as exc:  # Hydra wraps the dataclass's own ValueError
         raise ValueError(f"bad training config: {exc}") from None
     keys = ("name", "out_dir", "seed", "method", "look_around", "use_prior", "init_checkpoint",
-            "train_only_fusion", "eval_every", "val_episodes", "checkpoint_every",
+            "train_only_fusion", "eval_every", "val_suites", "val_episodes", "checkpoint_every",
             "log_every_episodes", "resume", "progress")
     plain = {k: OmegaConf.to_container(cfg, resolve=True)[k] for k in keys}
+    if plain["val_suites"] is not None:
+        plain["val_suites"] = tuple(plain["val_suites"])
     lowlevel = LowLevelConfig(**OmegaConf.to_container(cfg.lowlevel, resolve=True))
     return RunConfig(suite=cfg.suite.name, policy=policy, algo=algo, graph=zones,
                      lowlevel=lowlevel, **plain)
