@@ -86,5 +86,5 @@ class PolicyAgent(ZoneAgent):
         self.hidden = out.hidden
         self.gammas.append(float(out.gamma[0, 0]))
         self.info = {"gamma": self.gammas[-1], "affinity": out.affinity[0].numpy().copy(),
-                     "logits": out.logits[0].numpy().copy()}
+                     "present": obs.present.copy(), "logits": out.logits[0].numpy().copy()}
         return int(out.action[0])
