@@ -3,6 +3,7 @@ sampling of training episodes (see docs/episodes.md)."""
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -89,8 +90,10 @@ def load_episodes(path: str | Path) -> list[EpisodeSpec]:
         raise ValueError(f"{path}: not a loat_graph episode file (format must be {FORMAT!r})")
     if doc.get("version") != VERSION:
         raise ValueError(f"{path}: episode format version {doc.get('version')!r}, expected {VERSION}")
+    if not isinstance(doc.get("episodes"), list):
+        raise ValueError(f"{path}: key 'episodes' must be a list of episodes")
     out = []
-    for i, e in enumerate(doc.get("episodes", [])):
+    for i, e in enumerate(doc["episodes"]):
         try:
             s = e["start"]
             out.append(EpisodeSpec(id=str(e["id"]), scene=str(e["scene"]),
@@ -102,6 +105,11 @@ def load_episodes(path: str | Path) -> list[EpisodeSpec]:
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: episode #{i} ({e.get('id', '?') if isinstance(e, dict) else e!r}): "
                              f"missing or bad key {exc}") from None
+    # Results are paired across methods by episode id, so an id must name one episode.
+    ids = Counter(e.id for e in out)
+    dup = sorted(i for i, k in ids.items() if k > 1)
+    if dup:
+        raise ValueError(f"{path}: duplicate episode ids {dup[:5]} (key 'id'); ids must be unique")
     return out
 
 

@@ -39,7 +39,7 @@ def atomic_write_json(path: str | Path, obj: Any, indent: int | None = 1) -> Pat
 
     def write(tmp: Path) -> None:
         if path.suffix == ".gz":
-            with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as f:
+            with open(tmp, "wb") as raw, gzip.GzipFile(filename="", fileobj=raw, mode="wb", mtime=0) as f:
                 f.write(text.encode("utf-8"))
         else:
             tmp.write_text(text + "\n", encoding="utf-8")

@@ -5,8 +5,10 @@ The file format is documented in docs/scenes.md; a user can bring scenes of thei
 
 from __future__ import annotations
 
+import copy
 import difflib
 import hashlib
+from collections import Counter
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -161,20 +163,100 @@ def scene_split(name: str) -> str:
     return "train"
 
 
+# The bulky parts of a scene file (about 15k reachable cells and 5.5k objects for iTHOR) took
+# jsonschema 1.5 s; they are checked by the plain-Python functions below, which accept a subset of
+# what the schema accepts. Anything they reject is handed to jsonschema, whose verdict and message
+# stand, so the schema stays the single definition of a valid file.
+_OBJECT_SCHEMA = SCENE_SCHEMA["properties"]["scenes"]["items"]["properties"]["objects"]["items"]
+_OBJECT_VEC3 = ("position", "rotation", "aabb_center", "aabb_size")
+_OBJECT_BOOL = ("pickupable", "receptacle", "openable", "is_open")
+
+
+_NUMBER = (int, float)  # JSON numbers; a bool is not one (type() is checked, not isinstance)
+
+
+def _is_vec3(v: Any) -> bool:
+    return (type(v) is list and len(v) == 3 and type(v[0]) in _NUMBER
+            and type(v[1]) in _NUMBER and type(v[2]) in _NUMBER)
+
+
+def _reachable_surely_valid(cells: Any) -> bool:
+    """True only if ``cells`` satisfies the schema of ``reachable`` (a non-empty list of
+    [int, int]); False means "ask jsonschema"."""
+    return type(cells) is list and len(cells) >= 1 and all(
+        type(c) is list and len(c) == 2 and type(c[0]) is int and type(c[1]) is int
+        for c in cells)
+
+
+def _objects_surely_valid(objects: Any) -> bool:
+    """True only if every object satisfies the schema of an object; False means "ask jsonschema"."""
+    if type(objects) is not list:
+        return False
+    required = _OBJECT_SCHEMA["required"]
+    for o in objects:
+        if type(o) is not dict:
+            return False
+        for k in required:
+            if k not in o:
+                return False
+        if type(o["id"]) is not str or type(o["type"]) is not str or not o["type"]:
+            return False
+        for k in _OBJECT_VEC3:
+            if k in o and not _is_vec3(o[k]):
+                return False
+        for k in _OBJECT_BOOL:
+            if k in o and type(o[k]) is not bool:
+                return False
+        parents = o.get("parents", [])
+        if type(parents) is not list:
+            return False
+        for q in parents:
+            if type(q) is not str:
+                return False
+    return True
+
+
+@lru_cache(maxsize=1)
+def _validators() -> tuple[jsonschema.Draft202012Validator, jsonschema.Draft202012Validator]:
+    """(validator of the whole schema, validator of it without the bulky arrays' items)."""
+    light = copy.deepcopy(SCENE_SCHEMA)
+    props = light["properties"]["scenes"]["items"]["properties"]
+    props["reachable"] = {"type": "array"}
+    props["objects"] = {"type": "array"}
+    return (jsonschema.Draft202012Validator(SCENE_SCHEMA),
+            jsonschema.Draft202012Validator(light))
+
+
+def _raise_schema_error(doc: Any, where: str, exc: jsonschema.ValidationError) -> None:
+    path = list(exc.absolute_path)
+    scene = ""
+    if len(path) >= 2 and path[0] == "scenes" and isinstance(path[1], int):
+        try:
+            name = doc["scenes"][path[1]].get("name")
+        except (KeyError, IndexError, TypeError, AttributeError):
+            name = None
+        scene = f", scene {name!r}" if isinstance(name, str) and name else f", scene #{path[1]}"
+    key = "/".join(str(p) for p in path) or "(top level)"
+    raise ValueError(f"{where}{scene}: invalid scene data at key {key!r}: {exc.message}") from None
+
+
 def validate_scene_file(doc: Any, where: str) -> None:
-    """Check a scene document against ``SCENE_SCHEMA``; the error names file, scene and key."""
-    try:
-        jsonschema.validate(doc, SCENE_SCHEMA)
-    except jsonschema.ValidationError as exc:
-        path = list(exc.absolute_path)
-        scene = ""
-        if len(path) >= 2 and path[0] == "scenes" and isinstance(path[1], int):
-            try:
-                scene = f", scene {doc['scenes'][path[1]].get('name', path[1])!r}"
-            except (KeyError, IndexError, TypeError, AttributeError):
-                scene = f", scene #{path[1]}"
-        key = "/".join(str(p) for p in path) or "(top level)"
-        raise ValueError(f"{where}{scene}: invalid scene data at key {key!r}: {exc.message}") from None
+    """Check a scene document against ``SCENE_SCHEMA``; the error names file, scene and key.
+
+    Same verdict as ``jsonschema.validate(doc, SCENE_SCHEMA)``, 30 to 70 times faster on the
+    iTHOR file: the bulky arrays are checked in plain Python, and only a file that this quick
+    check cannot pass is validated by jsonschema in full (for its verdict and message).
+    """
+    full, light = _validators()
+    error = jsonschema.exceptions.best_match(light.iter_errors(doc))
+    if error is None:
+        for scene in doc["scenes"]:
+            if not (_reachable_surely_valid(scene["reachable"])
+                    and _objects_surely_valid(scene["objects"])):
+                error = jsonschema.exceptions.best_match(full.iter_errors(doc))
+                break
+    if error is not None:
+        _raise_schema_error(doc, where, error)
 
 
 def _parse_scene(s: dict, grid_size: float) -> Scene:
@@ -206,10 +288,10 @@ def default_scene_file() -> Path:
 def _load_file(path: str) -> tuple[Scene, ...]:
     doc = read_json(path)
     validate_scene_file(doc, path)
-    names = [s["name"] for s in doc["scenes"]]
-    dup = {n for n in names if names.count(n) > 1}
+    dup = sorted(n for n, k in Counter(s["name"] for s in doc["scenes"]).items() if k > 1)
     if dup:
-        raise ValueError(f"{path}: duplicate scene names {sorted(dup)}")
+        raise ValueError(f"{path}: duplicate scene names {dup} at key 'scenes/*/name'; every "
+                         "scene needs a name of its own")
     return tuple(_parse_scene(s, float(doc["grid_size"])) for s in doc["scenes"])
 
 
@@ -240,8 +322,15 @@ def get_scene(name: str, path: str | Path | None = None) -> Scene:
 
 
 def vocabulary(path: str | Path | None = None) -> tuple[str, ...]:
-    """Sorted object types over all scenes of a scene file (118 for iTHOR)."""
-    return tuple(sorted({o.type for s in load_scenes(path) for o in s.objects}))
+    """Sorted object types over all scenes of a scene file (117 for iTHOR: its 118 metadata types
+    less Floor, which prepare_ithor.py drops)."""
+    return _vocabulary(_load_file(str(path or default_scene_file())))
+
+
+@lru_cache(maxsize=8)
+def _vocabulary(scenes: tuple[Scene, ...]) -> tuple[str, ...]:
+    # Keyed by the loaded tuple (Scene hashes by identity): make_world asks once per scene.
+    return tuple(sorted({o.type for s in scenes for o in s.objects}))
 
 
 def check_category(name: str, known: tuple[str, ...] | list[str]) -> str:

@@ -75,3 +75,29 @@ def test_sampler_only_samples_eligible_pairs():
     for _ in range(10):
         w, t, start = sampler.sample()
         assert not w.goal_mask(t)[w.graph.pose_id(start)]
+
+
+def test_duplicate_ids_and_missing_list_are_refused(tmp_path, test_worlds):
+    eps = generate_episodes(test_worlds[:1], ["Toaster"], per_room_type=3, seed=0)
+    path = save_episodes(tmp_path / "d.json", [eps[0], eps[1], eps[0]])
+    with pytest.raises(ValueError, match=r"d\.json: duplicate episode ids \['kitchen-00000'\]"):
+        load_episodes(path)
+    path.write_text(json.dumps({"format": "loat_graph.episodes", "version": 1}))
+    with pytest.raises(ValueError, match="key 'episodes' must be a list"):
+        load_episodes(path)
+
+
+def test_an_episode_the_simulator_disagrees_with_is_refused(tmp_path):
+    import dataclasses
+
+    from loat_graph.eval.agents import OracleAgent
+    from loat_graph.eval.evaluate import run_episodes
+
+    eps = load_episodes(suite_episode_file("hoz22", "test"))[:3]
+    assert len(run_episodes(OracleAgent(), eps, progress=False)) == 3
+    wrong = dataclasses.replace(eps[1], shortest_path=eps[1].shortest_path + 1)
+    path = save_episodes(tmp_path / "w.json", [eps[0], wrong])
+    with pytest.raises(ValueError, match=rf"episode {wrong.id}: file says shortest path "
+                                         rf"{wrong.shortest_path}, the simulator computes "
+                                         rf"{eps[1].shortest_path}"):
+        run_episodes(OracleAgent(), load_episodes(path), progress=False)

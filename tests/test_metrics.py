@@ -53,3 +53,16 @@ def test_paired_difference_needs_same_episodes():
     assert d["n"] == 2 and d["mean"] == pytest.approx((0.5 + 0.5) / 2)
     with pytest.raises(ValueError, match="same episodes"):
         paired_difference(a, b[:1])
+
+
+def test_single_scene_group_still_resamples_episodes_and_empty_subsets_are_none():
+    vals = np.array([0.0, 1.0] * 20)
+    lo, hi = clustered_bootstrap(vals, ["bath"] * 40, ["FloorPlan401"] * 40, n_boot=200)
+    assert lo < 0.5 < hi
+    assert np.isnan(clustered_bootstrap(np.array([]), [], [])).all()  # no episodes, no interval
+    short = [ep(0, True, 2, 2), ep(1, False, 3, 100)]
+    assert paired_difference(short, short, long_only=True, n_boot=10) == {"n": 0, "mean": None,
+                                                                         "ci": None}
+    s = summarize(short, n_boot=0)
+    assert s["n_long"] == 0 and s["sr_long"] is None and s["spl_long"] is None
+    assert set(s["per_seen"]) == {"seen"}

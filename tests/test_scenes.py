@@ -1,3 +1,5 @@
+import copy
+import functools
 import gzip
 import json
 
@@ -77,3 +79,115 @@ def test_unknown_split_and_scene():
         load_scenes(split="dev")
     with pytest.raises(ValueError, match="unknown scene"):
         load_scenes(names=["FloorPlan999"])
+
+
+@functools.lru_cache(maxsize=1)
+def _committed_doc() -> dict:
+    with gzip.open(default_scene_file(), "rt") as f:
+        return json.load(f)
+
+
+def _small_doc(n_scenes: int = 2) -> dict:
+    """A fresh copy of the committed file cut to its first scenes."""
+    doc = dict(_committed_doc())
+    doc["scenes"] = copy.deepcopy(doc["scenes"][:n_scenes])
+    return doc
+
+
+def _set(doc: dict, path: str, value) -> None:
+    """Set (or, with value DELETE, delete) the item at a slash-separated path."""
+    *head, last = [int(k) if k.isdigit() else k for k in path.split("/")]
+    node = doc
+    for k in head:
+        node = node[k]
+    if value is DELETE:
+        del node[last]
+    else:
+        node[last] = value
+
+
+DELETE = object()
+# (path, value): edits of a valid document, valid and not, around what the quick checks look at.
+EDITS = [
+    ("scenes/1/reachable/3", [1, "2"]), ("scenes/1/reachable/3", [1, True]),
+    ("scenes/1/reachable/3", [1, 2, 3]), ("scenes/1/reachable/3", [1.0, 2.0]),
+    ("scenes/1/reachable/3", [1.5, 2]), ("scenes/1/reachable/3", (1, 2)), ("scenes/1/reachable", []),
+    ("scenes/1/reachable", "cells"), ("scenes/1/objects/4/aabb_center", [0, 1]),
+    ("scenes/1/objects/4/aabb_center", [0, 1, "2"]), ("scenes/1/objects/4/position", [0, 1, False]),
+    ("scenes/1/objects/4/rotation", DELETE), ("scenes/1/objects/4/rotation", [0, 0]),
+    ("scenes/1/objects/4/id", DELETE), ("scenes/1/objects/4/id", 7), ("scenes/1/objects/4/type", ""),
+    ("scenes/1/objects/4/parents", ["Sink|1", 2]), ("scenes/1/objects/4/parents", "Sink|1"),
+    ("scenes/1/objects/4/parents", ()), ("scenes/1/objects/4/position", (0, 1, 2)),
+    ("scenes/1/objects/4/position", [0, 1.5, None]), ("scenes/1/objects/4/parents", DELETE),
+    ("scenes/1/objects/4/is_open", 0), ("scenes/1/objects/4/pickupable", DELETE),
+    ("scenes/1/objects/4/colour", "red"), ("scenes/1/objects/4", []), ("scenes/1/objects", {}),
+    ("scenes/0/name", ""), ("scenes/0/split", "dev"), ("scenes/0/reachable", DELETE),
+    ("scenes/0/openable_poses/0/horizon", DELETE), ("grid_size", 0), ("version", 2),
+]
+
+
+@pytest.mark.parametrize("path,value", EDITS, ids=[f"{p}={v!r}"[:60] for p, v in EDITS])
+def test_quick_validation_has_the_schema_verdict(tmp_path, path, value):
+    import jsonschema
+
+    from loat_graph.scenes import SCENE_SCHEMA, validate_scene_file
+
+    doc = _small_doc()
+    _set(doc, path, value)
+    schema_ok = jsonschema.Draft202012Validator(SCENE_SCHEMA).is_valid(doc)
+    try:
+        validate_scene_file(doc, "my.json")
+        ours_ok = True
+    except ValueError as exc:
+        ours_ok = False
+        scene = "" if path in ("grid_size", "version") else ", scene " + (
+            "#0" if path == "scenes/0/name" else "'FloorPlan")
+        assert str(exc).startswith(f"my.json{scene}")
+        assert f"at key '{path.rsplit('/', 1)[0]}" in str(exc)
+    assert ours_ok == schema_ok
+
+
+def test_committed_file_takes_the_quick_path():
+    from loat_graph.scenes import (
+        _OBJECT_BOOL,
+        _OBJECT_SCHEMA,
+        _OBJECT_VEC3,
+        _objects_surely_valid,
+        _reachable_surely_valid,
+    )
+
+    # A property added to the schema must be added to the quick check too.
+    assert set(_OBJECT_SCHEMA["properties"]) == {"id", "type", "parents", *_OBJECT_VEC3, *_OBJECT_BOOL}
+    doc = _committed_doc()
+    assert all(_reachable_surely_valid(s["reachable"]) and _objects_surely_valid(s["objects"])
+               for s in doc["scenes"])
+
+
+def test_bad_reachable_cell_names_file_scene_and_key(tmp_path):
+    doc = _small_doc(3)
+    doc["scenes"][2]["reachable"][7] = [3, "x"]
+    bad = tmp_path / "cells.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"cells\.json, scene 'FloorPlan3'.*'scenes/2/reachable/7/1'"):
+        load_scenes(bad)
+
+
+def test_duplicate_scene_names_are_refused(tmp_path):
+    doc = _small_doc(3)
+    doc["scenes"][2]["name"] = doc["scenes"][0]["name"]
+    dup = tmp_path / "dup.json"
+    dup.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"dup\.json: duplicate scene names \['FloorPlan1'\]"):
+        load_scenes(dup)
+
+
+def test_a_users_scene_file_loads_with_its_own_vocabulary(tmp_path):
+    doc = _small_doc(1)
+    doc["scenes"][0]["name"] = "MyKitchen"
+    doc["scenes"][0]["objects"][0]["type"] = "Spork"
+    doc["scenes"][0]["reachable"][0] = [float(c) for c in doc["scenes"][0]["reachable"][0]]
+    mine = tmp_path / "mine.json"
+    mine.write_text(json.dumps(doc))
+    (scene,) = load_scenes(mine)
+    assert scene.name == "MyKitchen" and scene.split == "train" and scene.reachable.dtype == "int64"
+    assert "Spork" in vocabulary(mine) and "Spork" not in vocabulary()

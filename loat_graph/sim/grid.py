@@ -38,20 +38,68 @@ class Action(IntEnum):
 N_ACTIONS = len(Action)
 
 
+class CellIndex:
+    """Dense lookup from integer cell (x, z) to its row in a cell array, -1 where there is none.
+
+    An array over the cells' bounding box, padded by one cell on every side so that the
+    neighbours of any listed cell (|dx|, |dz| <= 1) index it without a bounds check; a dict of
+    tuples would cost a Python call per cell and dominate building the pose graph.
+    """
+
+    #: Largest bounding box (in cells) indexed densely: 256 MiB of int64; iTHOR needs at most 1085.
+    MAX_BOX_CELLS = 2**25
+
+    def __init__(self, cells: np.ndarray) -> None:
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        self.origin = (cells.min(0) if len(cells) else np.zeros(2, np.int64)) - 1  # (2,)
+        shape = (cells.max(0) - self.origin + 2) if len(cells) else np.full(2, 2)
+        if int(shape[0]) * int(shape[1]) > self.MAX_BOX_CELLS:
+            raise ValueError(f"reachable cells span a box of {int(shape[0])} x {int(shape[1])} "
+                             f"cells (more than {self.MAX_BOX_CELLS}); check their units: "
+                             "'reachable' holds cell indices (metres / grid_size), not metres")
+        self.grid = np.full(tuple(int(v) for v in shape), -1, dtype=np.int64)  # (X, Z)
+        self.grid[cells[:, 0] - self.origin[0], cells[:, 1] - self.origin[1]] = np.arange(len(cells))
+
+    def neighbours(self, cells: np.ndarray, dx: int, dz: int) -> np.ndarray:
+        """(N,) row of each listed cell shifted by (dx, dz), |dx|, |dz| <= 1; -1 if absent."""
+        return self.grid[cells[:, 0] - self.origin[0] + dx, cells[:, 1] - self.origin[1] + dz]
+
+    def get(self, x: int, z: int) -> int | None:
+        """Row of any cell (x, z), or None where the cell is not listed."""
+        i, j = x - int(self.origin[0]), z - int(self.origin[1])
+        if 0 <= i < self.grid.shape[0] and 0 <= j < self.grid.shape[1] and self.grid[i, j] >= 0:
+            return int(self.grid[i, j])
+        return None
+
+
+def unique_cells(cells: np.ndarray) -> np.ndarray:
+    """(N, 2) int64 distinct cells sorted by (x, z): ``np.unique(cells, axis=0)``, done on one
+    int64 key per cell because the row-wise unique is several times slower."""
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if len(cells) == 0:
+        return cells
+    lo = cells.min(0)
+    width = int(cells[:, 1].max() - lo[1]) + 1
+    key = np.unique((cells[:, 0] - lo[0]) * width + (cells[:, 1] - lo[1]))
+    return np.stack([key // width + lo[0], key % width + lo[1]], axis=1)
+
+
 def largest_component(cells: np.ndarray) -> np.ndarray:
     """Keep the largest 4-connected piece of a set of integer cells (diagonal moves need both
     orthogonal neighbours, so 4-connectivity is exactly move-connectivity). Sorted by (x, z)."""
-    cells = np.unique(np.asarray(cells, dtype=np.int64).reshape(-1, 2), axis=0)
-    index = {tuple(c): i for i, c in enumerate(cells.tolist())}
-    rows, cols = [], []
-    for i, (x, z) in enumerate(cells.tolist()):
-        for dx, dz in ((1, 0), (0, 1)):
-            j = index.get((x + dx, z + dz))
-            if j is not None:
-                rows.append(i)
-                cols.append(j)
+    cells = unique_cells(cells)
     n = len(cells)
-    adj = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    if n == 0:
+        return cells
+    index = CellIndex(cells)
+    rows, cols = [], []
+    for dx, dz in ((1, 0), (0, 1)):
+        j = index.neighbours(cells, dx, dz)
+        ok = j >= 0
+        rows.append(np.flatnonzero(ok))
+        cols.append(j[ok])
+    rows_a, cols_a = np.concatenate(rows), np.concatenate(cols)
+    adj = csr_matrix((np.ones(len(rows_a)), (rows_a, cols_a)), shape=(n, n))
     _, labels = connected_components(adj, directed=False)
     keep = labels == np.bincount(labels).argmax()
     return cells[keep]
@@ -89,7 +137,7 @@ class PoseGraph:
         cx, cz = round(pose.x / self.grid_size), round(pose.z / self.grid_size)
         if abs(cx * self.grid_size - pose.x) > 1e-6 or abs(cz * self.grid_size - pose.z) > 1e-6:
             raise ValueError(f"pose {pose} is not on the {self.grid_size} m grid")
-        cell = self._cell_index().get((cx, cz))
+        cell = self._cell_index().get(cx, cz)
         if cell is None:
             raise ValueError(f"pose {pose}: cell ({pose.x}, {pose.z}) is not reachable "
                              "(not in the scene's largest connected component)")
@@ -109,33 +157,32 @@ class PoseGraph:
     def pose_cell(self, pose_ids: np.ndarray | int) -> np.ndarray:
         return np.asarray(pose_ids) // POSES_PER_CELL
 
-    def _cell_index(self) -> dict[tuple[int, int], int]:
+    def _cell_index(self) -> CellIndex:
         cached = self.__dict__.get("_index")
         if cached is None:
-            cached = {tuple(c): i for i, c in enumerate(self.cells.tolist())}
+            cached = CellIndex(self.cells)
             object.__setattr__(self, "_index", cached)
         return cached
 
 
 def build_pose_graph(scene: Scene) -> PoseGraph:
     """Build the pose graph of the scene's largest connected component."""
-    cells = largest_component(scene.reachable)
+    try:
+        cells = largest_component(scene.reachable)
+    except ValueError as exc:
+        raise ValueError(f"scene {scene.name}: {exc}") from None
     n = len(cells)
     if n == 0:
         raise ValueError(f"scene {scene.name}: no reachable cells")
-    index = {tuple(c): i for i, c in enumerate(cells.tolist())}
-
-    def lookup(xz: np.ndarray) -> np.ndarray:
-        return np.array([index.get((int(x), int(z)), -1) for x, z in xz], dtype=np.int64)
-
+    index = CellIndex(cells)
     # move_cell[c, h]: the cell MoveAhead reaches from cell c at heading h, or c when blocked.
     move_cell = np.empty((n, N_HEADINGS), dtype=np.int64)
     for h, (dx, dz) in enumerate(HEADING_STEPS):
-        target = lookup(cells + (dx, dz))
+        target = index.neighbours(cells, dx, dz)
         ok = target >= 0
         if dx != 0 and dz != 0:
-            ok &= lookup(cells + (dx, 0)) >= 0
-            ok &= lookup(cells + (0, dz)) >= 0
+            ok &= index.neighbours(cells, dx, 0) >= 0
+            ok &= index.neighbours(cells, 0, dz) >= 0
         move_cell[:, h] = np.where(ok, target, np.arange(n))
 
     n_hor = len(HORIZONS)
@@ -153,5 +200,7 @@ def build_pose_graph(scene: Scene) -> PoseGraph:
     nxt[:, Action.LOOK_UP] = pid(cell, heading, np.maximum(hor - 1, 0))
     nxt[:, Action.LOOK_DOWN] = pid(cell, heading, np.minimum(hor + 1, n_hor - 1))
     nxt[:, Action.DONE] = np.arange(n * POSES_PER_CELL)
-    return PoseGraph(cells=cells, next_pose=nxt, grid_size=scene.grid_size,
-                     n_cells_total=int(len(np.unique(scene.reachable, axis=0))))
+    graph = PoseGraph(cells=cells, next_pose=nxt, grid_size=scene.grid_size,
+                      n_cells_total=len(unique_cells(scene.reachable)))
+    object.__setattr__(graph, "_index", index)  # reused by pose_id
+    return graph

@@ -13,6 +13,7 @@ import hashlib
 import json
 import logging
 import zipfile
+import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -27,7 +28,8 @@ log = logging.getLogger(__name__)
 #: Only these containers hide what they hold when closed (a Toilet is "openable" but hides nothing).
 HIDING_CONTAINERS = frozenset(
     {"Fridge", "Cabinet", "Drawer", "Microwave", "Safe", "Box", "LaundryHamper"})
-CACHE_VERSION = 1
+#: Bumped whenever the cache layout changes (2: categories stored beside instances).
+CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -197,14 +199,26 @@ class VisibilityTable:
 
 
 def _category_matrix(scene: Scene, instances: np.ndarray, vocab: tuple[str, ...]) -> np.ndarray:
+    """(P, V) bool: some instance of each category visible, an OR over each category's columns.
+
+    Done with ``np.logical_or.reduceat``, not a float matmul with a one-hot matrix, whose BLAS
+    threads made it 2 to 5 times slower than this on the busy 2-core machine (docs/scenes.md).
+    """
     index = {t: i for i, t in enumerate(vocab)}
-    onehot = np.zeros((len(scene.objects), len(vocab)), dtype=np.float32)
-    for i, o in enumerate(scene.objects):
+    for o in scene.objects:
         if o.type not in index:
             raise ValueError(f"scene {scene.name}: object {o.id} has type {o.type!r} outside the "
                              "vocabulary; build the vocabulary from the same scene file")
-        onehot[i, index[o.type]] = 1.0
-    return (instances.astype(np.float32) @ onehot) > 0
+    out = np.zeros((instances.shape[0], len(vocab)), dtype=bool)
+    if not scene.objects:
+        return out
+    col = np.array([index[o.type] for o in scene.objects], dtype=np.int64)  # (M,)
+    order = np.argsort(col, kind="stable")
+    sorted_col = col[order]
+    starts = np.flatnonzero(np.r_[True, sorted_col[1:] != sorted_col[:-1]])
+    grouped = np.ascontiguousarray(np.asarray(instances, dtype=bool).T[order])  # (M, P)
+    out[:, sorted_col[starts]] = np.logical_or.reduceat(grouped, starts, axis=0).T
+    return out
 
 
 def compute_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
@@ -220,21 +234,45 @@ def _cache_path(scene: Scene, cfg: DetectorConfig, vocab: tuple[str, ...]) -> Pa
     return cache_dir() / "visibility" / f"{scene.name}-{scene.digest()}-{cfg.geometry_key()}-{vh}-v{CACHE_VERSION}.npz"
 
 
+def _unpack(z: np.lib.npyio.NpzFile, name: str, shape: tuple[int, int]) -> np.ndarray:
+    """A packed bool array of the cache, checked against the shape it must have.
+
+    ``np.unpackbits(count=...)`` pads a short array with zeros, so a truncated array in an
+    otherwise valid zip would silently read as "nothing visible": its length is checked first.
+    """
+    packed = z[name]
+    n = shape[0] * shape[1]
+    if packed.dtype != np.uint8 or packed.shape != ((n + 7) // 8,):
+        raise ValueError(f"{name}: {packed.dtype} {packed.shape}, expected uint8 ({(n + 7) // 8},)")
+    return np.unpackbits(packed, count=n).view(bool).reshape(shape)
+
+
+def _read_cache(path: Path, n_poses: int, n_objects: int,
+                n_vocab: int) -> tuple[np.ndarray, np.ndarray]:
+    """The table stored at ``path``; raises ValueError (or a zip/IO error) if it is not exactly
+    the table this key names."""
+    with np.load(path, allow_pickle=False) as z:
+        if str(z["key"]) != path.stem:
+            raise ValueError(f"stored key {str(z['key'])!r} != {path.stem!r}")
+        inst = _unpack(z, "instances", (n_poses, n_objects))
+        cats = _unpack(z, "categories", (n_poses, n_vocab))
+    return inst, cats
+
+
 def load_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
                     cfg: DetectorConfig, use_cache: bool = True) -> VisibilityTable:
-    """Visibility from the disk cache, or computed and cached. A corrupt cache is rebuilt."""
+    """Visibility from the disk cache, or computed and cached.
+
+    The cache file is named by the scene's digest, the detector geometry, the vocabulary and
+    ``CACHE_VERSION``, and stores that name as its key; a file that cannot be read, has another
+    key or arrays of the wrong size is corrupt: it is logged, deleted and rebuilt, never used.
+    """
     path = _cache_path(scene, cfg, vocab)
-    m = len(scene.objects)
     if use_cache and path.exists():
         try:
-            with np.load(path, allow_pickle=False) as z:
-                if str(z["key"]) != path.stem:
-                    raise ValueError("key mismatch")
-                inst = np.unpackbits(z["instances"], count=graph.n_poses * m).reshape(graph.n_poses, m)
-            return VisibilityTable(instances=inst.astype(bool),
-                                   categories=_category_matrix(scene, inst.astype(bool), vocab),
-                                   vocab=vocab)
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
+            inst, cats = _read_cache(path, graph.n_poses, len(scene.objects), len(vocab))
+            return VisibilityTable(instances=inst, categories=cats, vocab=vocab)
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
             log.warning("visibility cache %s is corrupt (%s); rebuilding it", path, exc)
             path.unlink(missing_ok=True)
     table = compute_visibility(scene, graph, vocab, cfg)
@@ -244,7 +282,8 @@ def load_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
         def write(tmp: Path) -> None:
             with open(tmp, "wb") as f:
                 np.savez_compressed(f, key=np.array(path.stem),
-                                    instances=np.packbits(table.instances.reshape(-1)))
+                                    instances=np.packbits(table.instances.reshape(-1)),
+                                    categories=np.packbits(table.categories.reshape(-1)))
 
         atomic_write(path, write)
     return table

@@ -40,7 +40,7 @@ def test_strict_done_ends_a_failed_episode(world):
 def test_step_limit_truncates(world):
     env = GridNavEnv(world, "Mug", Pose(0.0, 0.0, 180, 0), max_steps=3)
     env.reset()
-    for i in range(3):
+    for _ in range(3):
         _, _, term, trunc, _ = env.step(Action.MOVE_AHEAD)  # blocked: costs a step, no move
     assert trunc and not term and env.pose == Pose(0.0, 0.0, 180, 0)
 

@@ -1,16 +1,22 @@
 import numpy as np
+import pytest
 
 from loat_graph.scenes import Pose
 from loat_graph.sim.grid import build_pose_graph
-from loat_graph.sim.visibility import DetectorConfig, hidden_instances, load_visibility, visibility_at
+from loat_graph.sim.visibility import (
+    DetectorConfig,
+    hidden_instances,
+    load_visibility,
+    visibility_at,
+)
 from loat_graph.sim.world import make_world
 from tests.conftest import make_scene, obj
 
 LINE = [(0, z) for z in range(12)]  # a corridor along +z, 0.25 m cells
 
 
-def vis(scene, pose: Pose, cfg=DetectorConfig()):
-    return visibility_at(scene, np.array([[pose.x, pose.z]]), cfg, rotations=[pose.rotation],
+def vis(scene, pose: Pose, cfg: DetectorConfig | None = None):
+    return visibility_at(scene, np.array([[pose.x, pose.z]]), cfg or DetectorConfig(), rotations=[pose.rotation],
                          horizons=(pose.horizon,))[0, 0, 0]
 
 
@@ -73,3 +79,58 @@ def test_table_matches_direct_computation_and_cache_is_rebuilt_when_corrupt(tmp_
     key_changed = load_visibility(scene, g, vocab, DetectorConfig(max_distance=1.0))
     assert key_changed.instances.sum() < w.visibility.instances.sum()
     assert len(list((tmp_cache / "visibility").glob("*.npz"))) == 2
+
+
+def _rewrite(path, **arrays):
+    """Rewrite a cache file as a valid zip holding ``arrays`` (the original ones by default)."""
+    with np.load(path) as z:
+        doc = {k: z[k] for k in z.files}
+    doc.update(arrays)
+    doc = {k: v for k, v in doc.items() if v is not None}
+    with open(path, "wb") as f:
+        np.savez_compressed(f, **doc)
+
+
+@pytest.mark.parametrize("corruption", ["truncated", "key", "old_layout", "bad_member", "garbage"])
+def test_corrupt_cache_is_detected_and_rebuilt_never_used(tmp_cache, caplog, corruption):
+    scene = make_scene(LINE, [obj("Mug", 0.0, 1.5, y=1.2, size=0.1), obj("Cup", 0.0, 0.5)])
+    vocab = ("Cup", "Mug")
+    g = build_pose_graph(scene)
+    good = load_visibility(scene, g, vocab, DetectorConfig())
+    (path,) = (tmp_cache / "visibility").glob("*.npz")
+    with np.load(path) as z:
+        packed, key = z["instances"], str(z["key"])
+    if corruption == "truncated":  # a valid zip whose array lost its tail: would unpack as zeros
+        _rewrite(path, instances=packed[: len(packed) // 2])
+    elif corruption == "key":  # e.g. a file copied over from another scene or detector
+        _rewrite(path, key=np.array(key.replace("Tiny1", "Tiny2")))
+    elif corruption == "old_layout":  # CACHE_VERSION 1 had no categories
+        _rewrite(path, categories=None)
+    elif corruption == "bad_member":
+        _rewrite(path, instances=np.array(["not", "bits"]))
+    else:
+        path.write_bytes(path.read_bytes()[:-40])  # a cut-off zip
+    caplog.clear()
+    again = load_visibility(scene, g, vocab, DetectorConfig())
+    assert "corrupt" in caplog.text and "rebuilding" in caplog.text
+    assert (again.instances == good.instances).all()
+    assert (again.categories == good.categories).all()
+    caplog.clear()
+    load_visibility(scene, g, vocab, DetectorConfig())  # the rebuilt file is whole again
+    assert "corrupt" not in caplog.text
+
+
+def test_category_table_is_the_or_over_instances():
+    from loat_graph.sim.visibility import _category_matrix
+
+    scene = make_scene(LINE, [obj("Mug", 0.0, 1.0), obj("Cup", 0.0, 2.0), obj("Mug", 0.0, 2.5)])
+    inst = np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0], [0, 0, 0]], dtype=bool)
+    cats = _category_matrix(scene, inst, ("Apple", "Cup", "Mug"))
+    assert cats.tolist() == [[False, False, True], [False, False, True], [False, True, False],
+                             [False, False, False]]
+
+
+def test_object_type_outside_the_vocabulary_is_refused(tmp_cache):
+    scene = make_scene(LINE, [obj("Mug", 0.0, 1.0), obj("Spork", 0.0, 2.0)], name="Mine1")
+    with pytest.raises(ValueError, match=r"scene Mine1: object .* type 'Spork' outside the vocab"):
+        make_world(scene, vocab=("Mug",))
