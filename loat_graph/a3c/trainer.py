@@ -172,7 +172,8 @@ class _Run:
         s = evaluate_policy(self.s.method, self.s.model, self.s.val_episodes)
         vals = {"val_sr": s["sr"], "val_spl": s["spl"], "val_sr_long": s["sr_long"],
                 "val_spl_long": s["spl_long"]}
-        self.history.append({"decisions": self.counters["decisions"], **vals})
+        self.history.append({"decisions": self.counters["decisions"], "wall_s": self._wall(),
+                             **vals})
         self.log_row(vals)
         if s["spl"] > self.best_val:
             self.best_val = s["spl"]

@@ -1,0 +1,190 @@
+"""docs/results.md and its learning-curve figure, from the study's results.json document."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from loat_graph.io import atomic_write_text
+
+ORDER = ["random", "random_zone", "nearest_unvisited", "llm_greedy", "llm_greedy_weighted", "savn", "hoz_lowlevel",
+         "hoz", "hoz_ea", "hoz_ga", "loat", "oracle_zone", "oracle"]
+LABELS = {
+    "random": "random actions", "random_zone": "random zone",
+    "nearest_unvisited": "nearest unvisited zone", "llm_greedy": "LLM-greedy zone (no learning)",
+    "llm_greedy_weighted": "LLM-greedy zone, weighted score (no learning)",
+    "savn": "A3C low-level (SAVN, non-adaptive)", "hoz_lowlevel": "HOZ low-level (sub-goal zone)",
+    "hoz": "HOZ zone policy (no affinity)", "hoz_ea": "HOZ + E.A.", "hoz_ga": "HOZ + G.A.",
+    "loat": "HOZ + LOAT (two stages)", "oracle_zone": "oracle zone (privileged)",
+    "oracle": "shortest-path oracle",
+}
+
+
+def _cell(b: dict, key: str) -> str:
+    if not b or not b.get("n"):
+        return "-"
+    ci = b.get(f"{key}_ci")
+    sd = b.get(f"{key}_seed_sd", 0.0)
+    seeds = b.get("seeds", 1)
+    return (f"{100 * b[key]:.1f}" + (f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else "")
+            + (f" ±{100 * sd:.1f}" if seeds > 1 else ""))
+
+
+def _methods(summary: dict) -> list[str]:
+    return [m for m in ORDER if m in summary] + sorted(set(summary) - set(ORDER))
+
+
+def _suite_table(summary: dict, suite: str) -> str:
+    rows = ["| method | n | SR | SPL | n (L>=5) | SR (L>=5) | SPL (L>=5) |",
+            "|---|---|---|---|---|---|---|"]
+    for m in _methods(summary):
+        s = summary[m][suite]
+        rows.append(f"| {LABELS.get(m, m)} | {s['all']['n']} | {_cell(s['all'], 'sr')} | "
+                    f"{_cell(s['all'], 'spl')} | {s['long']['n']} | {_cell(s['long'], 'sr')} | "
+                    f"{_cell(s['long'], 'spl')} |")
+    return "\n".join(rows)
+
+
+def _headline(summary: dict) -> str:
+    rows = ["| method | SPL seen (L>=5) | SPL unseen (L>=5) | SR seen (L>=5) | SR unseen (L>=5) |",
+            "|---|---|---|---|---|"]
+    for m in _methods(summary):
+        ps = summary[m]["small"]["per_seen"]
+        rows.append(f"| {LABELS.get(m, m)} | {_cell(ps['seen']['long'], 'spl')} | "
+                    f"{_cell(ps['unseen']['long'], 'spl')} | {_cell(ps['seen']['long'], 'sr')} | "
+                    f"{_cell(ps['unseen']['long'], 'sr')} |")
+    return "\n".join(rows)
+
+
+def _rooms(summary: dict, suite: str) -> str:
+    rooms = sorted(next(iter(summary.values()))[suite]["per_room"])
+    rows = ["| method | " + " | ".join(f"{r} SPL (L>=5)" for r in rooms) + " |",
+            "|---|" + "---|" * len(rooms)]
+    for m in _methods(summary):
+        pr = summary[m][suite]["per_room"]
+        rows.append(f"| {LABELS.get(m, m)} | "
+                    + " | ".join(_cell(pr[r]["long"], "spl") for r in rooms) + " |")
+    return "\n".join(rows)
+
+
+def _diffs(diffs: dict) -> str:
+    rows = ["| difference | suite | subset | n | SR | SPL |", "|---|---|---|---|---|---|"]
+    for name, by_suite in diffs.items():
+        for suite, blocks in by_suite.items():
+            for subset, b in blocks.items():
+                sr = f"{100 * b['sr']:+.1f} [{100 * b['sr_ci'][0]:+.1f}, {100 * b['sr_ci'][1]:+.1f}]"
+                spl = (f"{100 * b['spl']:+.1f} [{100 * b['spl_ci'][0]:+.1f}, "
+                       f"{100 * b['spl_ci'][1]:+.1f}]")
+                rows.append(f"| {name.replace('-', ' − ')} | {suite} | {subset} | {b['n']} | {sr} | {spl} |")
+    return "\n".join(rows)
+
+
+def _budget(doc: dict) -> str:
+    rows = ["| method | seed | stage | decisions (zone) / actions (low-level) | train s | best val SPL |",
+            "|---|---|---|---|---|---|"]
+    for m, seeds in doc["budget"].items():
+        for seed, stages in zip(doc["seeds"], seeds, strict=True):
+            for st in stages:
+                ts = st["train_seconds"]
+                rows.append(f"| {LABELS.get(m, m)} | {seed} | {st['experiment']} | {st['decisions']:,} | "
+                            f"{ts:.0f} | {100 * st['best_val_spl']:.1f} |")
+    return "\n".join(rows)
+
+
+def _released(doc: dict) -> str:
+    rows = ["| method | seed | file | size | hoz22 test SPL (L>=5) | small test SPL (L>=5) |",
+            "|---|---|---|---|---|---|"]
+    for m, r in doc["released"].items():
+        t = r["test"]
+        rows.append(f"| {LABELS.get(m, m)} | {r['seed']} | `{r['file']}` | {r['bytes'] / 1e6:.2f} MB | "
+                    f"{100 * t['hoz22']['long']['spl']:.2f} | {100 * t['small']['long']['spl']:.2f} |")
+    return "\n".join(rows)
+
+
+def plot_curves(doc: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    for i, (m, seeds) in enumerate(doc["budget"].items()):
+        for j, stages in enumerate(seeds):
+            xs, ys, offset = [], [], 0.0
+            for st in stages:
+                for h in st["history"]:
+                    xs.append((offset + h.get("wall_s", 0.0)) / 60)
+                    ys.append(100 * h["val_spl"])
+                offset += st["train_seconds"] or 0.0
+            ax.plot(xs, ys, color=f"C{i}", alpha=0.8, marker=".",
+                    label=LABELS.get(m, m) if j == 0 else None)
+    ax.set_xlabel("wall-clock minutes of training")
+    ax.set_ylabel("val SPL (%)")
+    ax.set_title("Validation SPL during training (each line a seed)")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def write_report(doc: dict, docs: Path) -> Path:
+    s, diffs = doc["summary"], doc["differences"]
+    plot_curves(doc, docs / "img" / "results" / "curves.png")
+    text = f"""# Results
+
+Written by `{doc['command']}` (through `scripts/study.sh`) in {doc['study_seconds'] / 60:.0f} minutes
+on this project's 2-core CPU machine. Every learned method was trained with seeds
+{', '.join(map(str, doc['seeds']))} under the same wall-clock budget of **{doc['minutes_per_run']} minutes
+per seed** (periodic validation included; LOAT's two stages share it, 3/4 and 1/4), on the train
+scenes with the `study` targets (HOZ's 22 classes and the seen classes of `small`; the 12 unseen
+classes of `small` are never trained on). Checkpoints were selected on the val episodes of
+`hoz22` and `small` (200 spread over both), never on test. Test episodes: the committed
+`data/episodes/{{hoz22,small}}_test.json.gz`, 1000 each.
+
+Cells: mean over seeds in %, [95% clustered-bootstrap interval of the seed-averaged per-episode
+values], ±standard deviation of the per-seed means. Training-free agents that do not use
+randomness are run once. Differences are paired on the same episodes.
+
+## Headline: `small`, test, long trials (L >= 5), seen and unseen targets
+
+{_headline(s)}
+
+## `small`, test, all targets
+
+{_suite_table(s, 'small')}
+
+## `hoz22`, test
+
+{_suite_table(s, 'hoz22')}
+
+## Per room type, long trials
+
+`small`:
+
+{_rooms(s, 'small')}
+
+`hoz22`:
+
+{_rooms(s, 'hoz22')}
+
+## Differences against HOZ (paired, seed-averaged per episode)
+
+{_diffs(diffs)}
+
+## Budget actually used
+
+{_budget(doc)}
+
+![learning curves](img/results/curves.png)
+
+## Released checkpoints
+
+The best seed (by val SPL) of each learned method, without optimizer state. `scripts/demo.sh`
+evaluates them; `loat-eval checkpoint=FILE suite=S split=test` reproduces these rows exactly.
+
+{_released(doc)}
+"""
+    path = docs / "results.md"
+    atomic_write_text(path, text)
+    return path

@@ -1,0 +1,179 @@
+#!/usr/bin/env python
+"""The study: train every learned method with several seeds under one wall-clock budget, select
+checkpoints on val, evaluate on test, and write docs/results.md and docs/results.json.
+
+    scripts/study.sh                       # the whole study (see docs/results.md for its time)
+    python scripts/study.py --minutes 1.5 --seeds 0 1 2
+    python scripts/study.py --report-only  # re-aggregate finished runs
+
+Runs that finished (summary.json present) are not trained again, so a stopped study resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
+from loat_graph.eval.evaluate import run_episodes  # noqa: E402
+from loat_graph.io import atomic_write, atomic_write_json, read_json  # noqa: E402
+from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
+from loat_graph.paths import REPO_ROOT  # noqa: E402
+from loat_graph.policy.checkpoint import load_agent, read_checkpoint  # noqa: E402
+from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
+from loat_graph.study.report import write_report  # noqa: E402
+
+#: Learned methods: (experiment, share of the budget) per stage.
+LEARNED = {
+    "savn": [("savn", 1.0)],
+    "hoz_lowlevel": [("hoz_lowlevel", 1.0)],
+    "hoz": [("hoz", 1.0)],
+    "hoz_ea": [("hoz_ea", 1.0)],
+    "hoz_ga": [("hoz_ga", 1.0)],
+    "loat": [("loat_stage1", 0.75), ("loat_stage2", 0.25)],
+}
+#: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
+TRAINING_FREE = {"random": True, "random_zone": True, "nearest_unvisited": False,
+                 "llm_greedy": False, "llm_greedy_weighted": False, "oracle_zone": False,
+                 "oracle": False}
+SUITES = ("hoz22", "small")
+
+
+def train_method(method: str, seed: int, minutes: float, root: Path) -> Path:
+    """Train (or find) one seed of a method; returns the run folder of its final stage."""
+    previous = None
+    for experiment, share in LEARNED[method]:
+        out = root / method / f"seed{seed}" / experiment
+        if not (out / "summary.json").exists():
+            args = [f"experiment={experiment}", f"seed={seed}", f"out_dir={out}", "suite=study",
+                    "val_suites=[hoz22,small]", "val_episodes=200", "progress=false",
+                    f"algo.max_minutes={minutes * share}", "algo.total_decisions=1000000000",
+                    f"name={method}"]
+            if previous is not None:
+                args.append(f"init_checkpoint={previous / 'best.pt'}")
+            print(f"[study] train {method} seed {seed} ({experiment}, {minutes * share:.2f} min)",
+                  flush=True)
+            p = subprocess.run([sys.executable, "-m", "loat_graph.cli.train", *args],
+                               capture_output=True, text=True)
+            (out / "train.log").write_text(p.stdout + p.stderr) if out.exists() else None
+            if p.returncode != 0:
+                raise RuntimeError(f"training {method} seed {seed} failed:\n{p.stderr[-3000:]}")
+        previous = out
+    return previous
+
+
+def _results(doc: dict) -> list[EpisodeResult]:
+    return [EpisodeResult(**e) for e in doc["episodes"]]
+
+
+def evaluate_agent(make_agent, name: str, suite: str, out: Path, seed: int = 0) -> list:
+    path = out / f"test_{suite}.json"
+    if path.exists():
+        return _results(read_json(path))
+    episodes = load_episodes(suite_episode_file(suite, "test"))
+    t0 = time.time()
+    results = run_episodes(make_agent(), episodes, seed=seed, progress=False)
+    atomic_write_json(path, {"method": name, "suite": suite, "seed": seed,
+                             "seconds": time.time() - t0, "episodes": results_to_json(results)})
+    print(f"[study] eval {name} on {suite}: {time.time() - t0:.0f} s", flush=True)
+    return results
+
+
+def training_free_agent(name: str):
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    with initialize_config_dir(str(REPO_ROOT / "conf"), version_base="1.3"):
+        cfg = compose("eval", overrides=[f"agent={name}"])
+    return instantiate(cfg.agent)
+
+
+def release(method: str, run: Path, dest: Path) -> dict:
+    """The best seed's checkpoint without its optimizer state (small), for loat-eval."""
+    doc = read_checkpoint(run / "best.pt")
+    doc["optimizer"] = None
+    doc["history"] = doc.get("history", [])[-50:]
+    path = dest / f"{method}.pt"
+    atomic_write(path, lambda tmp: torch.save(doc, tmp))
+    rel = path.relative_to(REPO_ROOT) if path.is_relative_to(REPO_ROOT) else path
+    return {"file": str(rel), "bytes": path.stat().st_size}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--minutes", type=float, default=1.5, help="wall-clock budget per method and seed")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--methods", nargs="+", default=list(LEARNED))
+    ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")
+    ap.add_argument("--docs", type=Path, default=REPO_ROOT / "docs")
+    ap.add_argument("--release", type=Path, default=REPO_ROOT / "data" / "checkpoints")
+    ap.add_argument("--n-boot", type=int, default=1000)
+    ap.add_argument("--report-only", action="store_true")
+    args = ap.parse_args()
+    t_start = time.time()
+    results: dict[str, dict[str, list]] = {}
+    runs: dict[str, list[Path]] = {}
+    for method in args.methods:
+        runs[method] = []
+        for seed in args.seeds:
+            run = (args.root / method / f"seed{seed}" / LEARNED[method][-1][0]) if args.report_only \
+                else train_method(method, seed, args.minutes, args.root)
+            runs[method].append(run)
+            for suite in SUITES:
+                res = evaluate_agent(lambda run=run: load_agent(run / "best.pt"), method, suite, run)
+                results.setdefault(method, {}).setdefault(suite, []).append(res)
+    for name, is_random in TRAINING_FREE.items():
+        seeds = args.seeds if is_random else [0]
+        for seed in seeds:
+            out = args.root / "training_free" / name / f"seed{seed}"
+            out.mkdir(parents=True, exist_ok=True)
+            for suite in SUITES:
+                res = evaluate_agent(lambda name=name: training_free_agent(name), name, suite, out,
+                                     seed=seed)
+                results.setdefault(name, {}).setdefault(suite, []).append(res)
+    summary = {m: {s: summarize_seeds(r, n_boot=args.n_boot) for s, r in by.items()}
+               for m, by in results.items()}
+    diffs = {}
+    for other in ("hoz_ea", "hoz_ga", "loat"):
+        if other in results and "hoz" in results:
+            diffs[f"{other}-hoz"] = {s: paired_seed_difference(results[other][s], results["hoz"][s],
+                                                               n_boot=args.n_boot)
+                                     for s in SUITES}
+    budget = {}
+    for method, paths in runs.items():
+        budget[method] = []
+        for path in paths:
+            stages = []
+            for experiment, _ in LEARNED[method]:
+                s = read_json(path.parent / experiment / "summary.json")
+                stages.append({"experiment": experiment, "decisions": s["decisions"],
+                               "train_seconds": s.get("train_seconds"),
+                               "best_val_spl": s["best_val_spl"], "history": s["history"]})
+            budget[method].append(stages)
+    released = {}
+    args.release.mkdir(parents=True, exist_ok=True)
+    for method, paths in runs.items():
+        best = max(range(len(paths)), key=lambda i: budget[method][i][-1]["best_val_spl"])
+        released[method] = {"seed": args.seeds[best], **release(method, paths[best], args.release),
+                            "test": {s: summarize_seeds([results[method][s][best]], n_boot=0)
+                                     for s in SUITES}}
+    doc = {"command": " ".join(["scripts/study.py", *sys.argv[1:]]), "minutes_per_run": args.minutes,
+           "seeds": args.seeds, "summary": summary, "differences": diffs, "budget": budget,
+           "released": released, "study_seconds": time.time() - t_start}
+    atomic_write_json(args.docs / "results.json", doc)
+    write_report(doc, args.docs)
+    print(f"[study] wrote {args.docs / 'results.md'} in {time.time() - t_start:.0f} s")
+
+
+
+if __name__ == "__main__":
+    main()
