@@ -1,44 +1,81 @@
 #!/usr/bin/env python
-"""The main job: evaluate the agents on the committed test episodes of both suites, print tables.
+"""The main job (run through scripts/demo.sh): build the zone graphs, evaluate the released
+checkpoints and the training-free baselines on the long test trials (L >= 5) of both suites,
+print the tables and write the pictures.
 
-Writes docs/img/ pictures and outputs/demo/*.json. Run through scripts/demo.sh.
+    scripts/demo.sh                  # everything, a few minutes on 2 cores
+    python scripts/demo.py --all     # all test episodes instead of the long trials only
+
+Outputs: outputs/demo/graphs/ (zone graphs, priors), outputs/demo/<suite>_<method>.json,
+outputs/demo/img/ (an episode, affinities and gamma of the released LOAT checkpoint).
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import time
 from pathlib import Path
 
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
 from loat_graph.episodes import load_episodes, suite_episode_file
-from loat_graph.eval.agents import OracleAgent, RandomAgent
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
-from loat_graph.metrics import results_to_json
+from loat_graph.metrics import LONG_TRIAL, results_to_json
+from loat_graph.paths import REPO_ROOT, data_dir
+from loat_graph.policy.checkpoint import load_agent
+
+TRAINING_FREE = ["random", "random_zone", "nearest_unvisited", "llm_greedy",
+                 "llm_greedy_weighted", "oracle_zone", "oracle"]
+RELEASED_ORDER = ["savn", "hoz_lowlevel", "hoz", "hoz_ea", "hoz_ga", "loat"]
 
 
-def agents() -> dict:
-    return {"random": RandomAgent(), "oracle (shortest path)": OracleAgent()}
+def agent_from_conf(name: str):  # noqa: ANN201 - an Agent
+    with initialize_config_dir(str(REPO_ROOT / "conf"), version_base="1.3"):
+        return instantiate(compose("eval", overrides=[f"agent={name}"]).agent)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", type=Path, default=Path("outputs/demo"))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--out", type=Path, default=REPO_ROOT / "outputs" / "demo")
     ap.add_argument("--n-boot", type=int, default=500)
+    ap.add_argument("--all", action="store_true", help="all test episodes, not only L >= 5")
     args = ap.parse_args()
     t0 = time.time()
+    py = sys.executable
+    print("== building the zone graphs of all 120 scenes (loat-build-graphs)", flush=True)
+    subprocess.run([py, "-m", "loat_graph.cli.build_graphs", f"out={args.out / 'graphs'}",
+                    "progress=false"], check=True)
+    ckpts = {p.stem: p for p in sorted((data_dir() / "checkpoints").glob("*.pt"))}
+    released = [m for m in RELEASED_ORDER if m in ckpts] + sorted(set(ckpts) - set(RELEASED_ORDER))
+    if not released:
+        print("no released checkpoints in data/checkpoints (run scripts/study.sh)")
     for suite in ("hoz22", "small"):
         episodes = load_episodes(suite_episode_file(suite, "test"))
+        if not args.all:
+            episodes = [e for e in episodes if e.shortest_path >= LONG_TRIAL]
         rows = {}
-        for name, agent in agents().items():
+        for name in TRAINING_FREE + released:
+            agent = load_agent(ckpts[name]) if name in ckpts else agent_from_conf(name)
+            label = f"{name} (released checkpoint)" if name in ckpts else name
             summary, results = evaluate(agent, episodes, n_boot=args.n_boot, progress=False)
-            rows[name] = summary
-            atomic_write_json(args.out / f"{suite}_test_{name.split()[0]}.json",
+            rows[label] = summary
+            atomic_write_json(args.out / f"{suite}_{name}.json",
                               {**summary, "episodes": results_to_json(results)})
-        print(f"\n## {suite}, test split ({len(episodes)} episodes; SR/SPL in %, 95% clustered "
-              "bootstrap intervals)\n")
+            print(f"  {suite}: {label} done ({time.time() - t0:.0f} s)", flush=True)
+        what = "all test episodes" if args.all else f"test, long trials (L >= {LONG_TRIAL})"
+        print(f"\n## {suite}, {what}: {len(episodes)} episodes; SR/SPL in %, 95% clustered "
+              "bootstrap intervals\n")
         print(markdown_table(rows))
-    print(f"\ndemo finished in {time.time() - t0:.0f} s; JSON in {args.out}/")
+        print()
+    if "loat" in ckpts:
+        print("== pictures of the released LOAT checkpoint", flush=True)
+        subprocess.run([py, str(REPO_ROOT / "scripts" / "render_examples.py"), "--checkpoint",
+                        str(ckpts["loat"]), "--out", str(args.out / "img")], check=True)
+    print(f"\ndemo finished in {time.time() - t0:.0f} s; results and pictures in {args.out}/")
 
 
 if __name__ == "__main__":

@@ -157,7 +157,10 @@ class ZonePolicy(nn.Module):
         if deterministic:
             action = logits.argmax(-1)
         else:
-            action = torch.multinomial(log_p.exp(), 1).squeeze(-1)
+            # Inverse-CDF sampling: cheaper than torch.multinomial at batch 1.
+            u = torch.rand(log_p.shape[0], 1).clamp_min(1e-7)  # never pick a p = 0 zone
+            cdf = log_p.exp().cumsum(-1)
+            action = (cdf < u * cdf[:, -1:]).sum(-1).clamp_max(log_p.shape[-1] - 1)
         return PolicyOutput(action, log_p.gather(-1, action[:, None]).squeeze(-1), entropy, value,
                             hidden, gamma, a_f, logits)
 
