@@ -232,8 +232,11 @@ def _prepare_model(s: TrainSetup) -> None:
 
 
 def train(cfg: RunConfig) -> dict:
-    """Train a zone-subgoal policy with A3C; returns the run summary (also in summary.json)."""
+    """Train a policy with A3C; returns the run summary (also in summary.json)."""
     torch.manual_seed(cfg.seed)
+    # Batch-1 models: one thread is fastest, and validation in this process must not fight
+    # the workers for the cores (with 2 threads it ran 40x slower under training load).
+    torch.set_num_threads(1)
     s = setup(cfg)
     _prepare_model(s)
     optimizer = SharedAdam(_trainable(s.model), lr=cfg.algo.lr)
