@@ -41,6 +41,7 @@ LEARNED = {
     "hoz_ga": [("hoz_ga", 1.0)],
     "loat": [("loat_stage1", 0.75), ("loat_stage2", 0.25)],
 }
+LOW_LEVEL = ("savn", "hoz_lowlevel")  # their experiment files set eval_every in actions
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {"random": True, "random_zone": True, "nearest_unvisited": False,
                  "llm_greedy": False, "llm_greedy_weighted": False, "oracle_zone": False,
@@ -60,6 +61,8 @@ def train_method(method: str, seed: int, minutes: float, root: Path) -> Path:
                     f"name={method}"]
             if previous is not None:
                 args.append(f"init_checkpoint={previous / 'best.pt'}")
+            if method not in LOW_LEVEL:
+                args.append("eval_every=20000")  # ~6 validations in a 2-minute budget
             print(f"[study] train {method} seed {seed} ({experiment}, {minutes * share:.2f} min)",
                   flush=True)
             p = subprocess.run([sys.executable, "-m", "loat_graph.cli.train", *args],
@@ -110,7 +113,7 @@ def release(method: str, run: Path, dest: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--minutes", type=float, default=1.5, help="wall-clock budget per method and seed")
+    ap.add_argument("--minutes", type=float, default=2.0, help="wall-clock budget per method and seed")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
     ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")

@@ -6,7 +6,8 @@ tau: 1.0
 entropy_coef: 0.01
 value_coef: 0.5
 max_grad_norm: 100.0
-rollout: 10              # decisions per update
+rollout: 10              # decisions per update, on each of the worker's episodes
+envs_per_worker: 4       # episodes a worker steps in lockstep (batched policy calls); 1 = HOZ
 workers: 2
 backend: local           # single | local (torch.multiprocessing) | ray
 ray_address: null        # null: start a local Ray; "auto" or host:port: join a cluster

@@ -18,7 +18,10 @@ class A3CConfig:
     Args:
         lr: Adam learning rate (1e-4).  gamma: discount (0.99).  tau: GAE lambda (1.0).
         entropy_coef: 0.01.  value_coef: 0.5.  max_grad_norm: gradient clipping (100, as SAVN/HOZ).
-        rollout: decisions per update (n-step).  workers: worker processes (or Ray actors).
+        rollout: decisions per update (n-step) on each of a worker's episodes.
+        envs_per_worker: episodes a worker steps in lockstep, batching their policy calls
+            (A2C-style inside each asynchronous worker; 1 is HOZ's one episode per worker).
+        workers: worker processes (or Ray actors).
         backend: ``single`` (one process, for debugging and tests), ``local`` (torch
             multiprocessing) or ``ray``.  ray_address: ``auto`` or ``host:port`` of a running
             cluster (None starts a local one).
@@ -32,6 +35,7 @@ class A3CConfig:
     value_coef: float = 0.5
     max_grad_norm: float = 100.0
     rollout: int = 10
+    envs_per_worker: int = 4
     workers: int = 2
     backend: str = "local"
     ray_address: str | None = None
@@ -42,8 +46,9 @@ class A3CConfig:
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
             raise ValueError(f"algo.backend={self.backend!r}: expected one of {BACKENDS}")
-        if self.workers < 1 or self.rollout < 1:
-            raise ValueError(f"algo.workers={self.workers} and algo.rollout={self.rollout} must be >= 1")
+        if self.workers < 1 or self.rollout < 1 or self.envs_per_worker < 1:
+            raise ValueError(f"algo.workers={self.workers}, algo.rollout={self.rollout} and "
+                             f"algo.envs_per_worker={self.envs_per_worker} must be >= 1")
         if not 0 < self.gamma <= 1 or not 0 <= self.tau <= 1:
             raise ValueError(f"algo.gamma={self.gamma} must be in (0, 1], algo.tau={self.tau} in [0, 1]")
 

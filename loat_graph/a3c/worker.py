@@ -17,7 +17,7 @@ from loat_graph.a3c.returns import a3c_loss
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.inputs import zone_batch
-from loat_graph.policy.model import ZonePolicy
+from loat_graph.policy.model import ZoneBatch, ZonePolicy
 from loat_graph.policy.zone_env import ZoneNavEnv
 from loat_graph.sim.env import GridNavEnv
 from loat_graph.metrics import spl
@@ -38,64 +38,80 @@ class NonFiniteLoss(RuntimeError):
     pass
 
 
+@dataclass
+class _Episode:
+    env: GridNavEnv
+    zenv: ZoneNavEnv
+    obs: object
+
+
 class A3CWorker:
-    """Collects ``cfg.algo.rollout`` decisions with a local copy of the policy and returns the
-    gradients of the A3C loss (episodes continue across rollouts, bootstrapped by the critic)."""
+    """Collects ``cfg.algo.rollout`` decisions on each of ``cfg.algo.envs_per_worker`` episodes
+    stepped in lockstep (their policy calls batched) and returns the gradients of the A3C loss.
+    Episodes continue across rollouts, bootstrapped by the critic; a finished episode is
+    replaced at once, its LSTM state reset with ``(1 - done) * state``."""
 
     def __init__(self, rank: int, cfg: RunConfig, model: ZonePolicy, sampler: EpisodeSampler,
                  graphs: SceneGraphs) -> None:
         self.rank, self.cfg, self.model = rank, cfg, model
         self.sampler, self.graphs = sampler, graphs
-        self.zenv: ZoneNavEnv | None = None
+        self.episodes: list[_Episode] | None = None
         self.obs = None
         torch.manual_seed(cfg.seed * 1000 + rank)
 
-    def _new_episode(self) -> None:
+    def _new_episode(self) -> _Episode:
         world, target, start = self.sampler.sample()
         env = GridNavEnv(world, target, start, seed=int(self.sampler.rng.integers(2**31)))
         env.reset()
         graph, prior = self.graphs.get(world.scene.name)
-        self.env = env
-        self.zenv = ZoneNavEnv(graph, prior, look_around=self.cfg.look_around)
-        self.obs = self.zenv.reset(env)
-        self.hidden = self.model.initial_hidden(1)
+        zenv = ZoneNavEnv(graph, prior, look_around=self.cfg.look_around)
+        return _Episode(env, zenv, zenv.reset(env))
+
+    def _batch(self) -> ZoneBatch:
+        return ZoneBatch.stack([zone_batch(e.obs, e.zenv.graph) for e in self.episodes])
 
     def rollout(self) -> tuple[torch.Tensor, RolloutStats]:
         """Run one rollout and return (loss tensor with its graph, stats)."""
         a = self.cfg.algo
-        if self.zenv is None or self.obs is None:
-            self._new_episode()
+        n = a.envs_per_worker
+        if self.episodes is None:
+            self.episodes = [self._new_episode() for _ in range(n)]
+            self.hidden = self.model.initial_hidden(n)
         self.hidden = (self.hidden[0].detach(), self.hidden[1].detach())
-        log_probs, values, entropies, rewards, gammas = [], [], [], [], []
+        log_probs, values, entropies, rewards, dones, gammas = [], [], [], [], [], []
         finished: list[dict] = []
-        bootstrap = torch.zeros(())
         for _ in range(a.rollout):
-            batch = zone_batch(self.obs, self.zenv.graph)
-            out = self.model.act(batch, self.hidden)
-            self.hidden = out.hidden
-            self.obs, res = self.zenv.step(int(out.action[0]))
-            log_probs.append(out.log_prob[0])
-            values.append(out.value[0])
-            entropies.append(out.entropy[0])
-            rewards.append(res.reward)
-            gammas.append(float(out.gamma[0, 0]))
-            if res.done:
-                env = self.env
-                finished.append({"success": env.success, "steps": env.steps,
-                                 "spl": spl(env.success, env.shortest_path, env.steps),
-                                 "scene": env.world.scene.name, "target": env.target})
-                self.obs = None
-                break
-        if self.obs is not None:
-            with torch.no_grad():
-                bootstrap = self.model.get_value(zone_batch(self.obs, self.zenv.graph), self.hidden)[0]
+            out = self.model.act(self._batch(), self.hidden)  # (n,) each
+            step_rewards, step_dones = [], []
+            for i, (ep, zone) in enumerate(zip(self.episodes, out.action.tolist(), strict=True)):
+                ep.obs, res = ep.zenv.step(int(zone))
+                step_rewards.append(res.reward)
+                step_dones.append(res.done)
+                if res.done:
+                    env = ep.env
+                    finished.append({"success": env.success, "steps": env.steps,
+                                     "spl": spl(env.success, env.shortest_path, env.steps),
+                                     "scene": env.world.scene.name, "target": env.target})
+                    self.episodes[i] = self._new_episode()
+            done = torch.tensor(step_dones)
+            keep = (~done).float()[:, None]
+            self.hidden = (out.hidden[0] * keep, out.hidden[1] * keep)
+            log_probs.append(out.log_prob)
+            values.append(out.value)
+            entropies.append(out.entropy)
+            rewards.append(torch.tensor(step_rewards, dtype=torch.float32))
+            dones.append(done)
+            gammas.append(float(out.gamma.mean()))
+        with torch.no_grad():
+            bootstrap = self.model.get_value(self._batch(), self.hidden)  # (n,)
         loss = a3c_loss(torch.stack(log_probs), torch.stack(values), torch.stack(entropies),
-                        torch.tensor(rewards, dtype=torch.float32), bootstrap, a.gamma, a.tau,
-                        a.entropy_coef, a.value_coef)
+                        torch.stack(rewards), bootstrap, a.gamma, a.tau, a.entropy_coef,
+                        a.value_coef, dones=torch.stack(dones))
         if not math.isfinite(float(loss.total.detach())):
-            raise NonFiniteLoss(f"worker {self.rank}: loss is {float(loss.total)}")
-        stats = RolloutStats(len(rewards), float(loss.total.detach()), float(loss.policy.detach()),
-                             float(loss.value.detach()), float(loss.entropy.detach()) / len(rewards),
+            raise NonFiniteLoss(f"worker {self.rank}: loss is {float(loss.total.detach())}")
+        decisions = a.rollout * n
+        stats = RolloutStats(decisions, float(loss.total.detach()), float(loss.policy.detach()),
+                             float(loss.value.detach()), float(loss.entropy.detach()) / decisions,
                              sum(gammas) / len(gammas), tuple(finished))
         return loss.total, stats
 

@@ -36,3 +36,19 @@ def test_a3c_loss_by_hand():
     loss.total.backward()
     assert lp.grad.tolist() == pytest.approx([-3.0, -1.0])  # advantages are constants
     assert v.grad.tolist() == pytest.approx([-1.5, -0.5])  # 0.5 * 0.5 * 2 * (V - R)
+
+
+def test_episode_ends_stop_bootstrapping_and_streams_are_independent():
+    r = torch.tensor([[1.0, 1.0], [2.0, 0.0], [0.0, 3.0]])  # (T=3, B=2)
+    dones = torch.tensor([[False, False], [True, False], [False, False]])
+    boot = torch.tensor([10.0, 10.0])
+    ret = discounted_returns(r, boot, 0.5, dones)
+    # stream 0: episode ends at t=1 -> R1 = 2, R0 = 1 + 0.5*2 = 2; t=2 starts anew: R2 = 0 + 5
+    # stream 1: R2 = 3 + 5 = 8, R1 = 0 + 4 = 4, R0 = 1 + 2 = 3
+    assert ret.tolist() == [[2.0, 3.0], [2.0, 4.0], [5.0, 8.0]]
+    v = torch.zeros(3, 2)
+    assert gae(r, v, boot, 0.5, 1.0, dones).tolist() == ret.tolist()
+    single = discounted_returns(r[:, 1], 10.0, 0.5)
+    assert single.tolist() == ret[:, 1].tolist()
+    loss = a3c_loss(torch.zeros(3, 2), v, torch.zeros(3, 2), r, boot, 0.5, 1.0, 0.0, 1.0, dones)
+    assert loss.value.item() == pytest.approx(0.5 * float((ret**2).sum()))
