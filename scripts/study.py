@@ -12,8 +12,6 @@ Runs that finished (summary.json present) are not trained again, so a stopped st
 from __future__ import annotations
 
 import argparse
-import json
-
 import subprocess
 import sys
 import time

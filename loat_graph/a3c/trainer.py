@@ -18,8 +18,8 @@ from tqdm import tqdm
 
 from loat_graph.a3c.config import RunConfig
 from loat_graph.a3c.logger import RunLogger
-from loat_graph.a3c.shared_optim import SharedAdam
 from loat_graph.a3c.method import Method, load_method
+from loat_graph.a3c.shared_optim import SharedAdam
 from loat_graph.a3c.worker import NonFiniteLoss, RolloutStats, worker_seed
 from loat_graph.episodes import EpisodeSampler, load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes

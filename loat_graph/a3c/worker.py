@@ -15,12 +15,12 @@ import torch
 from loat_graph.a3c.config import RunConfig
 from loat_graph.a3c.returns import a3c_loss
 from loat_graph.episodes import EpisodeSampler
+from loat_graph.metrics import spl
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.inputs import zone_batch
 from loat_graph.policy.model import ZoneBatch, ZonePolicy
 from loat_graph.policy.zone_env import ZoneNavEnv
 from loat_graph.sim.env import GridNavEnv
-from loat_graph.metrics import spl
 
 
 @dataclass(frozen=True)

@@ -50,10 +50,12 @@ def markdown_table(rows: dict[str, dict], with_ci: bool = True) -> str:
     head = "| method | n | SR | SPL | n (L>=5) | SR (L>=5) | SPL (L>=5) |\n|---|---|---|---|---|---|---|"
     lines = [head]
     for name, s in rows.items():
-        ci = (lambda k: s.get(k)) if with_ci else (lambda k: None)
-        lines.append(f"| {name} | {s['n']} | {_fmt(s['sr'], ci('sr_ci'))} | "
-                     f"{_fmt(s['spl'], ci('spl_ci'))} | {s['n_long']} | "
-                     f"{_fmt(s['sr_long'], ci('sr_long_ci'))} | {_fmt(s['spl_long'], ci('spl_long_ci'))} |")
+        ci = {k: s.get(k) if with_ci else None
+              for k in ("sr_ci", "spl_ci", "sr_long_ci", "spl_long_ci")}
+        lines.append(f"| {name} | {s['n']} | {_fmt(s['sr'], ci['sr_ci'])} | "
+                     f"{_fmt(s['spl'], ci['spl_ci'])} | {s['n_long']} | "
+                     f"{_fmt(s['sr_long'], ci['sr_long_ci'])} | "
+                     f"{_fmt(s['spl_long'], ci['spl_long_ci'])} |")
     return "\n".join(lines)
 
 

@@ -6,8 +6,13 @@ from dataclasses import dataclass
 
 import torch
 
-from loat_graph.affinity import CachedEncoder, EmbeddingFallback, TableWithFallback
-from loat_graph.affinity import load_relevance_table, relevance_matrix
+from loat_graph.affinity import (
+    CachedEncoder,
+    EmbeddingFallback,
+    TableWithFallback,
+    load_relevance_table,
+    relevance_matrix,
+)
 from loat_graph.policy.model import AFFINITY_MODES, ZonePolicy
 from loat_graph.scenes import vocabulary
 

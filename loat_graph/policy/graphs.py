@@ -10,7 +10,6 @@ from dataclasses import asdict
 import numpy as np
 
 import loat_graph
-
 from loat_graph.graph import FORMAT_VERSION, ZoneGraph, ZoneSettings, build_zone_graph
 from loat_graph.graph.prior import build_room_priors, load_priors, match_to_prior, save_priors
 from loat_graph.paths import cache_dir
