@@ -98,13 +98,18 @@ def training_free_agent(name: str):
     return instantiate(cfg.agent)
 
 
-def release(method: str, run: Path, dest: Path) -> dict:
-    """The best seed's checkpoint without its optimizer state (small), for loat-eval."""
+def release(method: str, run: Path, dest: Path, results: dict[str, list]) -> dict:
+    """The best seed's checkpoint without its optimizer state (small), for loat-eval, and its
+    per-episode test outcomes (``<method>.results.json``), which tests/test_released.py checks
+    the checkpoint still reproduces."""
     doc = read_checkpoint(run / "best.pt")
     doc["optimizer"] = None
     doc["history"] = doc.get("history", [])[-50:]
     path = dest / f"{method}.pt"
     atomic_write(path, lambda tmp: torch.save(doc, tmp))
+    atomic_write_json(dest / f"{method}.results.json", {
+        suite: {"ids": [r.id for r in res], "success": [int(r.success) for r in res],
+                "steps": [r.steps for r in res]} for suite, res in results.items()}, indent=None)
     rel = path.relative_to(REPO_ROOT) if path.is_relative_to(REPO_ROOT) else path
     return {"file": str(rel), "bytes": path.stat().st_size}
 
@@ -164,7 +169,9 @@ def main() -> None:
     args.release.mkdir(parents=True, exist_ok=True)
     for method, paths in runs.items():
         best = max(range(len(paths)), key=lambda i: budget[method][i][-1]["best_val_spl"])
-        released[method] = {"seed": args.seeds[best], **release(method, paths[best], args.release),
+        best_results = {s: results[method][s][best] for s in SUITES}
+        released[method] = {"seed": args.seeds[best],
+                            **release(method, paths[best], args.release, best_results),
                             "test": {s: summarize_seeds([results[method][s][best]], n_boot=0)
                                      for s in SUITES}}
     doc = {"command": " ".join(["scripts/study.py", *sys.argv[1:]]), "minutes_per_run": args.minutes,
