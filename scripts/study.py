@@ -174,9 +174,17 @@ def main() -> None:
                             **release(method, paths[best], args.release, best_results),
                             "test": {s: summarize_seeds([results[method][s][best]], n_boot=0)
                                      for s in SUITES}}
-    doc = {"command": " ".join(["scripts/study.py", *sys.argv[1:]]), "minutes_per_run": args.minutes,
+    seconds, command = time.time() - t_start, " ".join(["scripts/study.py", *sys.argv[1:]])
+    previous = args.docs / "results.json"
+    if args.report_only and previous.exists():  # keep the figures of the run that trained
+        old = read_json(previous)
+        seconds, command = old["study_seconds"], old["command"]
+        notes = old.get("notes", [])
+    else:
+        notes = []
+    doc = {"command": command, "minutes_per_run": args.minutes,
            "seeds": args.seeds, "summary": summary, "differences": diffs, "budget": budget,
-           "released": released, "study_seconds": time.time() - t_start}
+           "released": released, "study_seconds": seconds, "notes": notes}
     atomic_write_json(args.docs / "results.json", doc)
     write_report(doc, args.docs)
     print(f"[study] wrote {args.docs / 'results.md'} in {time.time() - t_start:.0f} s")

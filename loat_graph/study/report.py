@@ -130,6 +130,7 @@ def plot_curves(doc: dict, path: Path) -> None:
 
 def write_report(doc: dict, docs: Path) -> Path:
     s, diffs = doc["summary"], doc["differences"]
+    notes = "\n".join(f"- {n}" for n in doc.get("notes", [])) or "- none"
     plot_curves(doc, docs / "img" / "results" / "curves.png")
     text = f"""# Results
 
@@ -177,6 +178,10 @@ randomness are run once. Differences are paired on the same episodes.
 {_budget(doc)}
 
 ![learning curves](img/results/curves.png)
+
+## Notes
+
+{notes}
 
 ## Released checkpoints
 
