@@ -147,6 +147,24 @@ Cells: mean over seeds in %, [95% clustered-bootstrap interval of the seed-avera
 values], ±standard deviation of the per-seed means. Training-free agents that do not use
 randomness are run once. Differences are paired on the same episodes.
 
+## Methods
+
+- Training-free (`loat-eval agent=...`, `conf/agent/`): `random` (uniform over the six actions,
+  strict Done), `random_zone`, `nearest_unvisited` (by anchor distance), `llm_greedy` (the unvisited
+  zone whose recorded objects the LLM relevance table rates most relevant, zones recording the
+  target first; `llm_greedy_weighted` weights the score by object frequency, chosen on val).
+- Learned low-level (six actions, `loat_graph/lowlevel/`): `savn` (SAVN's non-adaptive A3C on
+  detections, the target embedding and the previous action, with an LSTM) and `hoz_lowlevel`
+  (HOZ's own design: the same plus the sub-goal zone from Dijkstra on the room-type prior graph).
+- Learned zone-subgoal policies (`loat_graph/policy/`, docs/training.md): `hoz` (no affinity),
+  `hoz_ea` (E.A. only), `hoz_ga` (G.A. only), `loat` (stage 1 E.A., stage 2 fusion only).
+- References: `oracle_zone` (privileged: knows where the target is seen from and picks zones with a
+  two-decision lookahead) and `oracle` (the shortest path).
+
+The unseen-target analysis of the affinities is in [unseen.md](unseen.md); example episodes,
+affinity maps and gamma along an episode of the released LOAT checkpoint are in
+[img/examples](img/examples) (`scripts/render_examples.py`).
+
 ## Headline: `small`, test, long trials (L >= 5), seen and unseen targets
 
 {_headline(s)}
