@@ -5,6 +5,7 @@
 defaults:
   - graph: position   # position | hoz (conf/graph/)
   - _self_
+  - override hydra/job_logging: stdout   # no <job>.log file in the working directory
 
 scenes: ithor         # ithor (the committed scene file) or the path of a scene file
 names: null           # a list of scene names (default: all)

@@ -7,6 +7,7 @@ defaults:
   - suite: hoz22      # committed suite: hoz22 | small (conf/suite/)
   - detector: exact
   - _self_
+  - override hydra/job_logging: stdout   # no <job>.log file in the working directory
 
 split: test           # val | test
 episodes: null        # path to an episode file; overrides suite/split

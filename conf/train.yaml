@@ -12,6 +12,7 @@ defaults:
   - suite: hoz22
   - experiment: null
   - debug: null
+  - override hydra/job_logging: stdout   # no <job>.log file in the working directory
 
 name: ${hydra:runtime.choices.experiment}
 out_dir: runs/${name}

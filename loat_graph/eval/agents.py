@@ -6,6 +6,7 @@ agents (which walk with the grid controller) are scored on the same low-level ac
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any, Protocol
 
 import numpy as np
@@ -21,14 +22,15 @@ class Agent(Protocol):
     def run_episode(self, env: GridNavEnv, seed: int) -> None: ...
 
 
-class StepAgent:
+class StepAgent(ABC):
     """An agent that picks one low-level action per observation."""
 
-    def reset(self, env: GridNavEnv, seed: int) -> None:
-        """Called at the start of each episode."""
+    def reset(self, env: GridNavEnv, seed: int) -> None:  # noqa: B027 - an optional hook
+        """Called at the start of each episode (default: nothing to reset)."""
 
+    @abstractmethod
     def act(self, obs: dict[str, Any], env: GridNavEnv) -> int:
-        raise NotImplementedError
+        """The next action (``loat_graph.sim.grid.Action``)."""
 
     def run_episode(self, env: GridNavEnv, seed: int) -> None:
         obs = env._obs()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import numpy as np
 import torch
 
@@ -12,7 +14,7 @@ from loat_graph.policy.zone_env import ZoneNavEnv, ZoneObs
 from loat_graph.sim.env import GridNavEnv
 
 
-class ZoneAgent:
+class ZoneAgent(ABC):
     """Drives a ``ZoneNavEnv`` decision by decision; subclasses choose the zone."""
 
     def __init__(self, graphs: SceneGraphs | None = None, look_around: bool = False) -> None:
@@ -24,8 +26,9 @@ class ZoneAgent:
     def begin(self, env: ZoneNavEnv, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
 
+    @abstractmethod
     def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
-        raise NotImplementedError
+        """The zone to walk to (or to search, when the agent is already at its anchor)."""
 
     def run_episode(self, env: GridNavEnv, seed: int) -> None:
         """Run one episode; ``self.trace`` then holds one dict per decision: ``zone``, ``steps``,
