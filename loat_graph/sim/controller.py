@@ -85,11 +85,6 @@ class GridController:
                 plan.step(Action.ROTATE_RIGHT)
         return plan.result(arrived)
 
-    def stop_if_seen(self, env: GridNavEnv) -> WalkResult:
-        """Issue Done if the target is detected here (no move otherwise)."""
-        plan = _Walk(env, self.stop_on_target)
-        return plan.result(True)
-
 
 class _Walk:
     """Bookkeeping of one walk: checks the detector at every pose it reaches."""

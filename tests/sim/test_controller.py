@@ -9,12 +9,18 @@ from tests.conftest import make_scene, obj
 CORRIDOR = [(0, z) for z in range(12)]
 
 
-def test_walks_shortest_and_stops_when_target_seen(tmp_cache):
+def corridor_task(start: Pose, goal_pose: Pose) -> tuple[GridNavEnv, np.ndarray]:
+    """A Mug at the far end of a corridor; the goal mask holds one pose."""
     w = make_world(make_scene(CORRIDOR, [obj("Mug", 0.0, 2.75, y=1.2, size=0.1)]), vocab=("Mug",))
-    env = GridNavEnv(w, "Mug", Pose(0.0, 0.0, 0, 0))
+    env = GridNavEnv(w, "Mug", start)
     env.reset()
     goal = np.zeros(w.graph.n_poses, dtype=bool)
-    goal[w.graph.pose_id(Pose(0.0, 2.5, 0, 0))] = True
+    goal[w.graph.pose_id(goal_pose)] = True
+    return env, goal
+
+
+def test_walks_shortest_and_stops_when_target_seen(tmp_cache):
+    env, goal = corridor_task(Pose(0.0, 0.0, 0, 0), Pose(0.0, 2.5, 0, 0))
     res = GridController().go_to(env, goal)
     # 5 moves reach z = 1.25, where the Mug is seen: Done follows at once.
     assert res.done and res.success and res.steps == 6 and not res.arrived
@@ -22,11 +28,7 @@ def test_walks_shortest_and_stops_when_target_seen(tmp_cache):
 
 
 def test_arrives_and_looks_around(tmp_cache):
-    w = make_world(make_scene(CORRIDOR, [obj("Mug", 0.0, 2.75, y=1.2, size=0.1)]), vocab=("Mug",))
-    env = GridNavEnv(w, "Mug", Pose(0.0, 1.25, 180, 0))
-    env.reset()
-    goal = np.zeros(w.graph.n_poses, dtype=bool)
-    goal[w.graph.pose_id(Pose(0.0, 0.5, 180, 0))] = True
+    env, goal = corridor_task(Pose(0.0, 1.25, 180, 0), Pose(0.0, 0.5, 180, 0))
     res = GridController(look_around=True).go_to(env, goal)
     assert res.arrived and not res.done and res.steps == 3 + 8
     assert env.pose == Pose(0.0, 0.5, 180, 0)
