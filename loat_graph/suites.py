@@ -7,7 +7,7 @@ from pathlib import Path
 
 import yaml
 
-from loat_graph.paths import REPO_ROOT
+from loat_graph.paths import conf_dir
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class Suite:
 
 
 def suite_dir() -> Path:
-    return REPO_ROOT / "conf" / "suite"
+    return conf_dir() / "suite"
 
 
 def load_suite(name_or_path: str | Path) -> Suite:

@@ -25,7 +25,7 @@ from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
-from loat_graph.paths import REPO_ROOT, data_dir
+from loat_graph.paths import REPO_ROOT, conf_dir, data_dir
 from loat_graph.policy.checkpoint import load_agent
 
 TRAINING_FREE = ["random", "random_zone", "nearest_unvisited", "llm_greedy",
@@ -34,7 +34,7 @@ RELEASED_ORDER = ["savn", "hoz_lowlevel", "hoz", "hoz_ea", "hoz_ga", "loat"]
 
 
 def agent_from_conf(name: str):  # noqa: ANN201 - an Agent
-    with initialize_config_dir(str(REPO_ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
         return instantiate(compose("eval", overrides=[f"agent={name}"]).agent)
 
 

@@ -25,7 +25,7 @@ from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.io import atomic_write, atomic_write_json, read_json  # noqa: E402
 from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
-from loat_graph.paths import REPO_ROOT  # noqa: E402
+from loat_graph.paths import REPO_ROOT, conf_dir, data_dir  # noqa: E402
 from loat_graph.policy.checkpoint import load_agent, read_checkpoint  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
 from loat_graph.study.report import write_report  # noqa: E402
@@ -93,7 +93,7 @@ def training_free_agent(name: str):
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
 
-    with initialize_config_dir(str(REPO_ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
         cfg = compose("eval", overrides=[f"agent={name}"])
     return instantiate(cfg.agent)
 
@@ -121,7 +121,7 @@ def main() -> None:
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
     ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")
     ap.add_argument("--docs", type=Path, default=REPO_ROOT / "docs")
-    ap.add_argument("--release", type=Path, default=REPO_ROOT / "data" / "checkpoints")
+    ap.add_argument("--release", type=Path, default=data_dir() / "checkpoints")
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--report-only", action="store_true")
     args = ap.parse_args()

@@ -6,9 +6,9 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from loat_graph.paths import REPO_ROOT
+from loat_graph.paths import conf_dir
 
-CONF = REPO_ROOT / "conf"
+CONF = conf_dir()
 
 
 def names(group: str) -> list[str]:

@@ -23,7 +23,7 @@ from loat_graph.graph import (
     save_pyg,
 )
 from loat_graph.io import atomic_write_json
-from loat_graph.paths import REPO_ROOT
+
 from loat_graph.scenes import load_scenes, vocabulary
 from loat_graph.sim.world import World, load_world, make_world
 
@@ -88,7 +88,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     return summary
 
 
-@hydra.main(version_base="1.3", config_path=str(REPO_ROOT / "conf"), config_name="build_graphs")
+@hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="build_graphs")
 def main(cfg: DictConfig) -> None:
     run(cfg)
 

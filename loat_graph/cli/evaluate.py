@@ -14,7 +14,7 @@ from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
-from loat_graph.paths import REPO_ROOT
+
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +53,7 @@ def run(cfg: DictConfig) -> dict:
     return out
 
 
-@hydra.main(version_base="1.3", config_path=str(REPO_ROOT / "conf"), config_name="eval")
+@hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="eval")
 def main(cfg: DictConfig) -> None:
     try:
         run(cfg)

@@ -11,7 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from loat_graph.a3c.config import LowLevelConfig, RunConfig
 from loat_graph.a3c.trainer import train, write_config
-from loat_graph.paths import REPO_ROOT
+
 
 
 def run_config(cfg: DictConfig) -> RunConfig:
@@ -33,7 +33,7 @@ def run_config(cfg: DictConfig) -> RunConfig:
                      lowlevel=lowlevel, **plain)
 
 
-@hydra.main(version_base="1.3", config_path=str(REPO_ROOT / "conf"), config_name="train")
+@hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="train")
 def main(cfg: DictConfig) -> None:
     try:
         rc = run_config(cfg)

@@ -8,9 +8,9 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from loat_graph.affinity import AffinityFusion, ExperientialAffinity, TableWithFallback
-from loat_graph.paths import REPO_ROOT
+from loat_graph.paths import conf_dir
 
-CONF = REPO_ROOT / "conf"
+CONF = conf_dir()
 FILES = sorted(p.stem for p in (CONF / "affinity").glob("*.yaml"))
 
 

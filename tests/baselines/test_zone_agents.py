@@ -19,7 +19,7 @@ from loat_graph.baselines import (
     zone_relevance_scores,
 )
 from loat_graph.eval.evaluate import run_episodes
-from loat_graph.paths import REPO_ROOT
+from loat_graph.paths import conf_dir
 from loat_graph.policy.agent import ZoneAgent
 from loat_graph.scenes import vocabulary
 from tests.baselines.conftest import zone_env
@@ -35,7 +35,7 @@ def llm():
 
 @pytest.mark.parametrize("name", sorted(AGENTS))
 def test_config_instantiates(name):
-    with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         cfg = compose(config_name="eval", overrides=[f"agent={name}"])
     agent = instantiate(cfg.agent)
     assert type(agent) is AGENTS[name] and isinstance(agent, ZoneAgent)

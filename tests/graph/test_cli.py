@@ -6,9 +6,9 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from loat_graph.graph import ZoneSettings, load_graph, load_priors, load_pyg
-from loat_graph.paths import REPO_ROOT
+from loat_graph.paths import conf_dir
 
-CONF = str(REPO_ROOT / "conf")
+CONF = str(conf_dir())
 
 
 @pytest.mark.parametrize("graph", ["position", "hoz"])
