@@ -110,7 +110,9 @@ class GridNavEnv(gym.Env):
         return self._obs(), {"shortest_path": self.shortest_path}
 
     def _obs(self) -> dict[str, Any]:
-        return {"detected": self.detector(self.pose_id), "pose": self.pose_id,
+        # A copy: the noise-free detector returns a row of the shared visibility table, and a
+        # caller may keep observations (gymnasium's check_env). step_raw stays copy-free.
+        return {"detected": self.detector(self.pose_id).copy(), "pose": self.pose_id,
                 "target": self.target_idx}
 
     def step(self, action: int):

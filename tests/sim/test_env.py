@@ -74,3 +74,18 @@ def test_noisy_detector_misses_and_false_alarms(tmp_cache):
     env.reset()
     draws = np.array([env.detector(env.pose_id) for _ in range(400)])
     assert 0.35 < draws[:, 1].mean() < 0.65  # Mug not visible: false alarms only
+
+
+def test_gymnasium_check_env_passes():
+    """Gymnasium's own checker: spaces, seeding determinism, and reset()/step() observations
+    that are not views of shared memory (a buffer that keeps them must not see them change)."""
+    from gymnasium.utils.env_checker import check_env
+
+    env = GridNavEnv(load_world("FloorPlan1"), "Toaster", seed=0)
+    check_env(env, skip_render_check=True)
+    first, _ = env.reset(seed=1)
+    kept = first["detected"].copy()
+    env.reset(seed=2)
+    env.step(Action.MOVE_AHEAD)
+    np.testing.assert_array_equal(first["detected"], kept)
+    assert not np.shares_memory(first["detected"], env.world.visibility.categories)
