@@ -295,6 +295,11 @@ def _load_file(path: str) -> tuple[Scene, ...]:
     return tuple(_parse_scene(s, float(doc["grid_size"])) for s in doc["scenes"])
 
 
+def clear_scene_cache() -> None:
+    """Forget the scene files read by this process: the next load reads and validates again."""
+    _load_file.cache_clear()
+
+
 def load_scenes(path: str | Path | None = None, split: str | None = None,
                 room_type: str | None = None, names: list[str] | None = None) -> list[Scene]:
     """Load scenes from a scene file (default: the committed iTHOR file), optionally filtered."""

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from loat_graph.scenes import Scene, _load_file, load_scenes
+from loat_graph.scenes import Scene, clear_scene_cache, load_scenes
 from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.grid import Action
 from loat_graph.sim.vec_env import BatchGridNav
@@ -64,7 +64,7 @@ def bench_batched_env(worlds: Sequence[World], targets: Sequence[str], n_envs: i
 
 def bench_scene_loading(path: str | None = None) -> tuple[list[Scene], dict]:
     """Seconds to read and validate the scene file with the process cache cleared."""
-    _load_file.cache_clear()
+    clear_scene_cache()
     t0 = time.perf_counter()
     scenes = load_scenes(path)
     return scenes, {"scenes": len(scenes), "scene_load_s": time.perf_counter() - t0}
