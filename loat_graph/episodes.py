@@ -13,6 +13,7 @@ import numpy as np
 from loat_graph.io import atomic_write_json, read_json
 from loat_graph.paths import data_dir
 from loat_graph.scenes import ROOM_TYPES, Pose
+from loat_graph.sim.env import eligible_pairs, valid_starts
 from loat_graph.sim.world import World
 
 FORMAT = "loat_graph.episodes"
@@ -30,21 +31,6 @@ class EpisodeSpec:
     seen: bool
     start: Pose
     shortest_path: int
-
-
-def eligible_pairs(worlds: Sequence[World], targets: Sequence[str]) -> list[tuple[World, str]]:
-    """(world, category) pairs where the category is a target and visible from some pose."""
-    pairs = []
-    for w in worlds:
-        eligible = set(w.eligible_categories())
-        pairs.extend((w, t) for t in targets if t in eligible)
-    return pairs
-
-
-def valid_starts(world: World, target: str) -> np.ndarray:
-    """Pose ids from which no target instance is visible (and the target can be reached)."""
-    d = world.distances(target)
-    return np.flatnonzero(d > 1)
 
 
 def generate_episodes(worlds: Sequence[World], targets: Sequence[str], unseen: Sequence[str] = (),

@@ -8,6 +8,7 @@ it finds (SAVN's strict Done); the episode is truncated at the step limit (100, 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +21,21 @@ from loat_graph.sim.world import World
 
 STEP_PENALTY = -0.01
 SUCCESS_REWARD = 5.0
+
+
+def eligible_pairs(worlds: Sequence[World], targets: Sequence[str]) -> list[tuple[World, str]]:
+    """(world, category) pairs where the category is a target and visible from some pose."""
+    pairs = []
+    for w in worlds:
+        eligible = set(w.eligible_categories())
+        pairs.extend((w, t) for t in targets if t in eligible)
+    return pairs
+
+
+def valid_starts(world: World, target: str) -> np.ndarray:
+    """Pose ids from which no target instance is visible (and the target can be reached)."""
+    d = world.distances(target)
+    return np.flatnonzero(d > 1)
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from loat_graph.episodes import eligible_pairs, valid_starts
-from loat_graph.sim.env import STEP_PENALTY, SUCCESS_REWARD
+from loat_graph.sim.env import STEP_PENALTY, SUCCESS_REWARD, eligible_pairs, valid_starts
 from loat_graph.sim.grid import Action
 from loat_graph.sim.world import World
 
