@@ -1,0 +1,362 @@
+"""The zone-level environment batched over N episodes in numpy: the rules of
+:class:`~loat_graph.policy.zone_env.ZoneNavEnv` (anchor walks, local searches, exhausted zones,
+first sight and Done, step limits, the online HOZ update) applied to N episodes in lockstep.
+
+Every scene's tables are concatenated once (:class:`ZoneTables`): the pose graph, the visibility
+table, each zone's anchor distances and, for local searches, the distance from every pose to
+every cell. A decision of N episodes is then a loop over low-level steps in which every episode
+still walking takes its next greedy action together: the controller's walk becomes next-hop
+look-ups in those tables, first sight a row of the visibility table. ``tests/policy/
+test_vec_zone_env.py`` checks that it reproduces ``ZoneNavEnv`` decision for decision (poses,
+steps, rewards, features, masks) on random zone choices.
+
+Rewards (SAVN's, as ``GridNavEnv``): -0.01 per low-level action, +5 for the successful Done.
+A decision that took k actions returns their sum (``reward``), its k (``steps``) and, for
+semi-MDP credit, the rewards discounted inside the decision, sum_j gamma^j r_j
+(``discounted_reward``, with ``step_gamma``); the learner then discounts the next decision by
+gamma^k.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from loat_graph.policy.graphs import SceneGraphs
+from loat_graph.policy.model import ZoneBatch
+from loat_graph.policy.zone_env import anchor_distances
+from loat_graph.sim.env import STEP_PENALTY, SUCCESS_REWARD
+from loat_graph.sim.grid import POSES_PER_CELL, Action
+from loat_graph.sim.paths import distance_to_goals
+from loat_graph.sim.world import World
+
+#: Distance stored for "unreachable" in the int16 tables (larger than any real walk).
+FAR = np.int16(32000)
+N_MOVES = int(Action.DONE)  # MoveAhead, RotateLeft, RotateRight, LookUp, LookDown
+_CELL_DIST: dict[str, np.ndarray] = {}
+
+
+def cell_distances(world: World) -> np.ndarray:
+    """(C, P) int16 actions (no Done) from every pose to the nearest pose of each cell; FAR
+    where unreachable. Memoised per process, and on disk in the cache folder keyed by a digest
+    of the pose graph."""
+    from loat_graph.paths import cache_dir
+
+    g = world.graph
+    key = hashlib.sha256(np.ascontiguousarray(g.next_pose).tobytes()).hexdigest()[:16]
+    name = f"{world.scene.name}-{key}"
+    if name in _CELL_DIST:
+        return _CELL_DIST[name]
+    path = cache_dir() / "cell_dist" / f"{name}.npy"
+    out = None
+    if path.exists():
+        try:
+            out = np.load(path, allow_pickle=False)
+            if out.shape != (g.n_cells, g.n_poses) or out.dtype != np.int16:
+                out = None
+        except (OSError, ValueError):
+            out = None
+    if out is None:
+        out = np.empty((g.n_cells, g.n_poses), np.int16)
+        goal = np.zeros(g.n_poses, bool)
+        for c in range(g.n_cells):
+            goal[:] = False
+            goal[c * POSES_PER_CELL:(c + 1) * POSES_PER_CELL] = True
+            d = distance_to_goals(g.next_pose, goal, count_done=False, reverse=world.reverse)
+            out[c] = np.where(d < 0, FAR, d)
+        from loat_graph.io import atomic_write
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, lambda tmp: np.save(open(tmp, "wb"), out))
+    _CELL_DIST[name] = out
+    return out
+
+
+class ZoneTables:
+    """Every scene's zone-level tables, concatenated (global pose ids ``offset[s] + p``).
+
+    Shapes (S scenes, P poses in all, K zones, V categories, U the most cells of a zone):
+        next_pose (P, 5) int64 global; vis (P, V) bool; pose_zone (P,) int64; pose_cell (P,)
+        int64 local cell id; anchor_dist (P, K) int16 (to the anchors of the pose's scene);
+        zone_cells (S, K, U) int64 local cell ids, -1 padded; features0, prior (S, K, V) float32;
+        proximity (S, K, K) float32.
+    """
+
+    def __init__(self, worlds: Sequence[World], graphs: SceneGraphs,
+                 with_cell_dist: bool = True) -> None:
+        self.worlds = list(worlds)
+        self.names = [w.scene.name for w in self.worlds]
+        self.index = {n: i for i, n in enumerate(self.names)}
+        gs = [graphs.get(n) for n in self.names]
+        ks = {g.n_zones for g, _ in gs}
+        if len(ks) != 1:
+            raise ValueError(f"ZoneTables: every scene needs the same number of zones, got {ks}")
+        self.k = k = ks.pop()
+        self.vocab = self.worlds[0].vocab
+        self.v = len(self.vocab)
+        n_poses = np.array([w.graph.n_poses for w in self.worlds])
+        self.n_poses = n_poses
+        self.offset = np.concatenate([[0], np.cumsum(n_poses)[:-1]]).astype(np.int64)
+        self.next_pose = np.concatenate(
+            [w.graph.next_pose[:, :N_MOVES] + o for w, o in zip(self.worlds, self.offset,
+                                                                strict=True)]).astype(np.int64)
+        self.vis = np.concatenate([w.visibility.categories for w in self.worlds])
+        self.pose_zone = np.concatenate([g.pose_zone for g, _ in gs]).astype(np.int64)
+        self.pose_cell = np.concatenate([np.arange(p) // POSES_PER_CELL for p in n_poses])
+        self.anchor_dist = np.concatenate(
+            [np.clip(np.where(anchor_distances(g, w) < 0, FAR, anchor_distances(g, w)), 0, FAR)
+             .T.astype(np.int16) for (g, _), w in zip(gs, self.worlds, strict=True)])
+        cells = [[np.unique(g.members(z) // POSES_PER_CELL) for z in range(k)] for g, _ in gs]
+        u = max(len(c) for zs in cells for c in zs)
+        self.zone_cells = np.full((len(gs), k, u), -1, np.int64)
+        for s, zs in enumerate(cells):
+            for z, c in enumerate(zs):
+                self.zone_cells[s, z, :len(c)] = c
+        self.n_cells = np.array([w.graph.n_cells for w in self.worlds])
+        self.features0 = np.stack([g.features for g, _ in gs]).astype(np.float32)
+        self.prior = np.stack([p for _, p in gs]).astype(np.float32)
+        self.proximity = np.stack([g.proximity for g, _ in gs]).astype(np.float32)
+        self.max_steps = np.array([w.max_steps for w in self.worlds])
+        self.cell_dist = None
+        if with_cell_dist:
+            blocks = [cell_distances(w).reshape(-1) for w in self.worlds]
+            self.cd_base = np.concatenate([[0], np.cumsum([len(b) for b in blocks])[:-1]])
+            self.cell_dist = np.concatenate(blocks)
+
+
+@dataclass
+class VecStep:
+    """What one batched decision returns (arrays over the N episodes)."""
+
+    reward: np.ndarray  # (N,) summed step rewards of the decision
+    discounted_reward: np.ndarray  # (N,) sum_j step_gamma^j r_j
+    steps: np.ndarray  # (N,) low-level actions the decision took
+    done: np.ndarray  # (N,) the episode ended (Done or step limit)
+    success: np.ndarray  # (N,)
+
+
+class VecZoneEnv:
+    """N zone-level episodes stepped together (see the module docstring).
+
+    Args:
+        tables: the scenes' tables.
+        n: number of episodes N.
+        alpha: HOZ's online update rate (as ``OnlineZoneGraph``).
+        step_gamma: discount per low-level action for ``discounted_reward``.
+    """
+
+    def __init__(self, tables: ZoneTables, n: int, alpha: float = 0.5,
+                 step_gamma: float = 0.99) -> None:
+        if tables.cell_dist is None:
+            raise ValueError("VecZoneEnv needs ZoneTables(with_cell_dist=True) for local searches")
+        self.t, self.n, self.alpha, self.step_gamma = tables, n, float(alpha), float(step_gamma)
+        k, v = tables.k, tables.v
+        self.scene = np.zeros(n, np.int64)
+        self.pose = np.zeros(n, np.int64)  # global pose id
+        self.target = np.zeros(n, np.int64)
+        self.steps = np.zeros(n, np.int64)
+        self.max_steps = np.ones(n, np.int64)
+        self.shortest = np.ones(n, np.int64)
+        self.done = np.ones(n, bool)
+        self.success = np.zeros(n, bool)
+        self.feats = np.zeros((n, k, v), np.float32)
+        self.seen = np.zeros((n, v), bool)
+        self.visited = np.zeros((n, k), bool)
+        self.visited_cells = np.zeros((n, int(tables.n_cells.max())), bool)
+
+    # -- episodes --------------------------------------------------------------------------
+    def reset_one(self, i: int, scene: str, target: str, start_pose_id: int,
+                  shortest_path: int, max_steps: int | None = None) -> None:
+        """Start episode ``i``: ``target`` in ``scene`` from local pose ``start_pose_id``."""
+        t = self.t
+        s = t.index[scene]
+        ti = t.vocab.index(target)
+        self.scene[i], self.target[i] = s, ti
+        self.pose[i] = t.offset[s] + start_pose_id
+        self.steps[i], self.done[i], self.success[i] = 0, False, False
+        self.max_steps[i] = max_steps or t.max_steps[s]
+        self.shortest[i] = shortest_path
+        self.feats[i] = t.features0[s]
+        self.seen[i] = False
+        self.visited[i] = False
+        self.visited_cells[i] = False
+        self._observe(np.array([i]))
+
+    def _observe(self, idx: np.ndarray) -> np.ndarray:
+        """Online update at the current pose of episodes ``idx``; returns their detections."""
+        t, p = self.t, self.pose[idx]
+        det = t.vis[p]  # (n, V)
+        self.visited_cells[idx, t.pose_cell[p]] = True
+        z = t.pose_zone[p]
+        a = self.alpha
+        self.feats[idx, z] = a * det + (1.0 - a) * self.feats[idx, z]
+        self.seen[idx] |= det
+        return det
+
+    # -- observations ----------------------------------------------------------------------
+    def exhausted(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n, K) zones whose every cell was reached in the episode."""
+        idx = np.arange(self.n) if idx is None else idx
+        zc = self.t.zone_cells[self.scene[idx]]  # (n, K, U)
+        vc = np.take_along_axis(self.visited_cells[idx], np.maximum(zc, 0).reshape(len(idx), -1),
+                                1).reshape(zc.shape)
+        return (vc | (zc < 0)).all(-1)
+
+    def valid(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n, K) zones that may be chosen (ZoneNavEnv's rule: not an exhausted zone whose
+        anchor the agent stands at; everything when that leaves none)."""
+        idx = np.arange(self.n) if idx is None else idx
+        dist = self.t.anchor_dist[self.pose[idx]]  # (n, K)
+        valid = ~(self.exhausted(idx) & (dist == 0))
+        valid[~valid.any(1)] = True
+        return valid
+
+    def batch(self) -> ZoneBatch:
+        """The policy inputs of all N episodes (what ``zone_batch`` gives for each)."""
+        t, n = self.t, self.n
+        ar = np.arange(n)
+        zone = t.pose_zone[self.pose]
+        in_zone = np.zeros((n, t.k), np.float32)
+        in_zone[ar, zone] = 1.0
+        dist = t.anchor_dist[self.pose].astype(np.float32) / 100.0
+        prior_t = t.prior[self.scene, :, self.target]  # (n, K)
+        feat_t = self.feats[ar, :, self.target]  # (n, K)
+        scalars = np.stack([in_zone, self.visited.astype(np.float32), dist, prior_t, feat_t], -1)
+        context = np.stack([self.steps / self.max_steps, self.visited.mean(1),
+                            self.seen.mean(1)], -1).astype(np.float32)
+        present = (self.feats > 0).any(1) | self.seen
+        return ZoneBatch(features=torch.from_numpy(self.feats.copy()),
+                         present=torch.from_numpy(present),
+                         scalars=torch.from_numpy(scalars.astype(np.float32)),
+                         adjacency=torch.from_numpy(t.proximity[self.scene]),
+                         valid=torch.from_numpy(self.valid()),
+                         target=torch.from_numpy(self.target.copy()),
+                         context=torch.from_numpy(context))
+
+    # -- one decision ----------------------------------------------------------------------
+    def step(self, zones: np.ndarray, active: np.ndarray | None = None) -> VecStep:
+        """Every active, unfinished episode walks to (or searches) its zone in ``zones`` (N,)."""
+        t, n = self.t, self.n
+        zones = np.asarray(zones, np.int64)
+        if zones.shape != (n,) or (zones < 0).any() or (zones >= t.k).any():
+            raise ValueError(f"VecZoneEnv.step: zones must be (N,) = ({n},) in [0, {t.k})")
+        act = ~self.done if active is None else (np.asarray(active, bool) & ~self.done)
+        reward = np.zeros(n, np.float64)
+        disc = np.zeros(n, np.float64)
+        steps0 = self.steps.copy()
+        idx = np.flatnonzero(act)
+        z = zones[idx]
+        here = self.pose[idx]
+        at_anchor = t.anchor_dist[here, z] == 0
+        search = at_anchor | (self.visited[idx, z] & (t.pose_zone[here] == z))
+        # Local searches: the goal is the zone's cells not reached yet at the decision's start.
+        zc = t.zone_cells[self.scene[idx], z]  # (n, U)
+        unvisited = (zc >= 0) & ~np.take_along_axis(self.visited_cells[idx], np.maximum(zc, 0), 1)
+        walks = ~search | unvisited.any(1)
+        w_idx = idx[walks]
+        self._walk(w_idx, z[walks], search[walks], zc[walks], unvisited[walks], reward, disc)
+        # Nothing left to do there (a search of a fully reached zone): it still costs a step.
+        idle = act & (self.steps == steps0) & ~self.done
+        if idle.any():
+            j = np.flatnonzero(idle)
+            self._apply(j, np.full(len(j), int(Action.ROTATE_RIGHT)), steps0, reward, disc)
+            j = j[~self.done[j]]
+            det = self._observe(j)
+            self._done_if_seen(j, det, steps0, reward, disc)
+        self.visited[idx, z] = True
+        return VecStep(reward, disc, self.steps - steps0, self.done & act, self.success & act)
+
+    def _apply(self, j: np.ndarray, actions: np.ndarray, steps0: np.ndarray, reward: np.ndarray,
+               disc: np.ndarray) -> None:
+        """One low-level action for episodes ``j`` (GridNavEnv.step_raw's rules)."""
+        is_done = actions == int(Action.DONE)
+        gj = self.step_gamma ** (self.steps[j] - steps0[j])
+        moving = j[~is_done]
+        self.pose[moving] = self.t.next_pose[self.pose[moving], actions[~is_done]]
+        self.steps[j] += 1
+        r = np.full(len(j), STEP_PENALTY)
+        if is_done.any():
+            dj = j[is_done]
+            ok = self.t.vis[self.pose[dj], self.target[dj]]
+            self.success[dj] = ok
+            self.done[dj] = True
+            r[is_done] = np.where(ok, SUCCESS_REWARD, STEP_PENALTY)
+        self.done[moving] |= self.steps[moving] >= self.max_steps[moving]
+        reward[j] += r
+        disc[j] += gj * r
+
+    def _done_if_seen(self, j: np.ndarray, det: np.ndarray, steps0: np.ndarray,
+                      reward: np.ndarray, disc: np.ndarray) -> np.ndarray:
+        """Issue Done for the episodes of ``j`` whose detections hold the target; returns the
+        mask of those that did."""
+        seen = det[np.arange(len(j)), self.target[j]]
+        if seen.any():
+            self._apply(j[seen], np.full(int(seen.sum()), int(Action.DONE)), steps0, reward, disc)
+        return seen
+
+    def _walk(self, idx: np.ndarray, zones: np.ndarray, search: np.ndarray, cells: np.ndarray,
+              goal: np.ndarray, reward: np.ndarray, disc: np.ndarray) -> None:
+        """The controller's walks of episodes ``idx`` in lockstep: anchor walks (greedy on the
+        anchor's distance table) and searches (greedy on the distance to the nearest goal cell,
+        then a full circle of RotateRight), watching for the target at every pose."""
+        if len(idx) == 0:
+            return
+        t = self.t
+        steps0 = self.steps.copy()
+        # GridController's first check: the target in view where the walk starts.
+        det = t.vis[self.pose[idx]]
+        live = ~self._done_if_seen(idx, det, steps0, reward, disc)
+        rot_left = np.where(search, 8, 0)
+        arrived = np.zeros(len(idx), bool)
+        base = t.cd_base[self.scene[idx]]
+        width = t.n_poses[self.scene[idx]]
+        off = t.offset[self.scene[idx]]
+        cells = np.where(goal, cells, 0)
+        while live.any():
+            li = np.flatnonzero(live)
+            j = idx[li]
+            p = self.pose[j]
+            nxt = t.next_pose[p]  # (m, 5)
+            d_here = np.empty(len(li), np.int64)
+            d_next = np.empty((len(li), N_MOVES), np.int64)
+            s_mask = search[li]
+            a_li = ~s_mask
+            if a_li.any():
+                zz = zones[li[a_li]][:, None]
+                d_here[a_li] = t.anchor_dist[p[a_li], zones[li[a_li]]]
+                d_next[a_li] = np.take_along_axis(t.anchor_dist[nxt[a_li]], zz[:, :, None],
+                                                  2)[..., 0]
+            if s_mask.any():
+                sl = li[s_mask]
+                g = goal[sl]  # (m, U)
+                rows = base[sl][:, None] + cells[sl] * width[sl][:, None]  # (m, U)
+                loc_here = p[s_mask] - off[sl]
+                dh = t.cell_dist[rows + loc_here[:, None]]
+                d_here[s_mask] = np.where(g, dh, FAR).min(1)
+                loc_next = nxt[s_mask] - off[sl][:, None]  # (m, 5)
+                dn = t.cell_dist[rows[:, None, :] + loc_next[:, :, None]]  # (m, 5, U)
+                d_next[s_mask] = np.where(g[:, None, :], dn, FAR).min(2)
+            moving = (d_here > 0) & ~arrived[li]
+            arrived[li[~moving]] = True
+            turning = ~moving & (rot_left[li] > 0)
+            stop = ~moving & ~turning  # arrived, nothing more to do
+            live[li[stop]] = False
+            go = moving | turning
+            if not go.any():
+                break
+            first = (d_next == (d_here[:, None] - 1)).argmax(1)
+            actions = np.where(moving, first, int(Action.ROTATE_RIGHT))
+            rot_left[li[turning]] -= 1
+            gj = j[go]
+            self._apply(gj, actions[go], steps0, reward, disc)
+            ended = self.done[gj]
+            live[li[go][ended]] = False
+            cont = gj[~ended]
+            if len(cont):
+                det = self._observe(cont)
+                seen = self._done_if_seen(cont, det, steps0, reward, disc)
+                live[li[go][~ended][seen]] = False

@@ -1,0 +1,83 @@
+"""The batched zone environment reproduces ZoneNavEnv decision for decision."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from loat_graph.episodes import EpisodeSampler
+from loat_graph.policy.graphs import SceneGraphs
+from loat_graph.policy.inputs import zone_batch
+from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
+from loat_graph.policy.zone_env import ZoneNavEnv
+from loat_graph.scenes import load_scenes
+from loat_graph.sim.env import GridNavEnv
+from loat_graph.sim.world import load_world
+from loat_graph.suites import load_suite
+
+SCENES = ("FloorPlan1", "FloorPlan201", "FloorPlan301", "FloorPlan401", "FloorPlan2")
+
+
+@pytest.fixture(scope="module")
+def setup():
+    names = {s.name for s in load_scenes()}
+    worlds = [load_world(n) for n in SCENES if n in names]
+    graphs = SceneGraphs()
+    return worlds, graphs, ZoneTables(worlds, graphs)
+
+
+def test_matches_zone_env_on_random_choices(setup):
+    worlds, graphs, tables = setup
+    n = 24
+    sampler = EpisodeSampler(worlds, load_suite("study").seen, seed=3)
+    rng = np.random.default_rng(0)
+    vec = VecZoneEnv(tables, n, step_gamma=0.9)
+    ref = []
+    for i in range(n):
+        world, target, start = sampler.sample()
+        env = GridNavEnv(world, target, start)
+        env.reset()
+        graph, prior = graphs.get(world.scene.name)
+        zenv = ZoneNavEnv(graph, prior)
+        obs = zenv.reset(env)
+        vec.reset_one(i, world.scene.name, target, world.graph.pose_id(start), env.shortest_path)
+        ref.append([env, zenv, obs])
+    decisions = searches = 0
+    for _ in range(40):
+        if all(r[2] is None for r in ref):
+            break
+        b = vec.batch()
+        zones = np.zeros(n, np.int64)
+        for i, (env, zenv, obs) in enumerate(ref):
+            if obs is None:
+                continue
+            one = zone_batch(obs, zenv.graph)
+            for f in ("features", "present", "scalars", "adjacency", "valid", "target", "context"):
+                np.testing.assert_allclose(getattr(b, f)[i].numpy(), getattr(one, f)[0].numpy(),
+                                           rtol=1e-6, atol=1e-6, err_msg=f)
+            # Prefer re-choosing the current zone now and then: local searches get exercised.
+            if rng.random() < 0.4 and obs.valid[obs.agent_zone]:
+                zones[i] = obs.agent_zone
+            else:
+                zones[i] = rng.choice(np.flatnonzero(obs.valid))
+        active = np.array([r[2] is not None for r in ref])
+        out = vec.step(zones, active)
+        for i, r in enumerate(ref):
+            if r[2] is None:
+                continue
+            env, zenv = r[0], r[1]
+            searches += int(zenv._dist[zones[i]][env.pose_id] == 0)
+            steps0 = env.steps
+            obs, res = zenv.step(int(zones[i]))
+            r[2] = obs
+            decisions += 1
+            assert out.steps[i] == res.steps == env.steps - steps0
+            assert out.reward[i] == pytest.approx(res.reward)
+            assert out.done[i] == res.done and out.success[i] == env.success
+            assert vec.pose[i] - tables.offset[vec.scene[i]] == env.pose_id
+            r_j = np.full(res.steps, -0.01)
+            if res.success:
+                r_j[-1] = 5.0
+            assert out.discounted_reward[i] == pytest.approx((0.9 ** np.arange(res.steps) * r_j).sum())
+    assert decisions > 100 and searches > 10
+
