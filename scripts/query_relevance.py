@@ -7,7 +7,9 @@ the package's prompt (loat_graph.affinity.prompt).
 
 Only the pairs the table lacks are asked (``--overwrite`` asks all again). The table is written
 atomically after each batch, so an interrupted run leaves a valid table and a rerun resumes.
-The key is read from the variable named by --api-key-env and never printed.
+The key is read from the variable named by --api-key-env and never printed; it is sent to the
+--base-url host only (redirects elsewhere are refused). --timeout bounds each whole request.
+An endpoint that keeps failing ends the run with one line naming it on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -17,7 +19,13 @@ import logging
 import sys
 from pathlib import Path
 
-from loat_graph.affinity.llm_client import ChatCompletionsClient, EndpointSettings, fill_table
+from loat_graph.affinity.llm_client import (
+    ChatCompletionsClient,
+    EndpointError,
+    EndpointSettings,
+    fill_table,
+)
+from loat_graph.affinity.prompt import MalformedAnswerError
 from loat_graph.affinity.relevance import default_table_path
 from loat_graph.scenes import check_category, vocabulary
 from loat_graph.suites import load_suite, suite_dir
@@ -61,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--overwrite", action="store_true", help="ask again for covered pairs")
     ap.add_argument("--batch-size", type=int, default=None, help="object types per request")
-    ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument(
+        "--timeout", type=float, default=60.0, help="seconds for each whole request (each try)"
+    )
     ap.add_argument("--retries", type=int, default=4)
     ap.add_argument("--backoff", type=float, default=1.0)
     ap.add_argument(
@@ -84,14 +94,19 @@ def main(argv: list[str] | None = None) -> int:
         backoff_s=args.backoff,
         json_mode=not args.no_json_mode,
     )
-    table = fill_table(
-        ChatCompletionsClient(settings),
-        args.table,
-        targets,
-        objects,
-        overwrite=args.overwrite,
-        batch_size=args.batch_size,
-    )
+    try:
+        table = fill_table(
+            ChatCompletionsClient(settings),
+            args.table,
+            targets,
+            objects,
+            overwrite=args.overwrite,
+            batch_size=args.batch_size,
+        )
+    except (EndpointError, MalformedAnswerError) as exc:
+        # one line naming the endpoint (never the key); the table keeps every finished batch
+        print(f"query_relevance.py: error: {exc}", file=sys.stderr)
+        return 2
     print(f"{args.table}: {len(table.rows)} targets x {len(table.objects)} object types")
     return 0
 

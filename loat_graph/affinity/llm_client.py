@@ -8,11 +8,15 @@ variable named in the settings at request time; it is never stored, logged or pu
 from __future__ import annotations
 
 import datetime as _dt
+import http.client
 import json
 import logging
 import os
+import socket
+import threading
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -36,6 +40,132 @@ class EndpointError(RuntimeError):
     """The endpoint could not be reached or kept failing after all retries."""
 
 
+class _Refused(Exception):
+    """An answer that is not retried and not followed (a redirect elsewhere, a bad URL)."""
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _origin(url: str) -> tuple[str, str, int | None]:
+    """(scheme, host, port) of a URL, the default port filled in."""
+    parts = urllib.parse.urlsplit(url)
+    scheme = parts.scheme.lower()
+    try:
+        port = parts.port
+    except ValueError:  # a port that is not a number
+        port = -1
+    return scheme, (parts.hostname or "").lower(), port or {"http": 80, "https": 443}.get(scheme)
+
+
+class _Deadline:
+    """Shuts down the connections of one request when ``seconds`` have passed since it started.
+
+    A socket timeout bounds each read, so a server sending a byte now and then would keep a
+    request alive for ever; shutting the connection down from a timer thread ends the blocked
+    read (with an EOF or an ``OSError``), and ``expired`` tells the caller it was the deadline.
+    The deadline holds a duplicate of each socket (shutting it down shuts the connection down,
+    TLS handshake included), closed when the request ends, so no descriptor is ever reused.
+    """
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+        self.expired = False
+        self._socks: list[socket.socket] = []
+        self._lock = threading.Lock()
+        self._timer = threading.Timer(seconds, self._expire)
+        self._timer.daemon = True
+
+    def __enter__(self) -> _Deadline:
+        self._timer.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._timer.cancel()
+        with self._lock:
+            for sock in self._socks:
+                sock.close()
+            self._socks.clear()
+
+    def watch(self, sock: socket.socket) -> None:
+        dup = sock.dup()
+        with self._lock:
+            self._socks.append(dup)
+            if self.expired:
+                _shutdown(dup)
+
+    def _expire(self) -> None:
+        with self._lock:
+            self.expired = True
+            for sock in self._socks:
+                _shutdown(sock)
+
+
+def _shutdown(sock: socket.socket) -> None:
+    try:
+        sock.shutdown(socket.SHUT_RDWR)
+    except OSError:
+        pass  # the peer closed it already
+
+
+def _watched(base: type[http.client.HTTPConnection], deadline: _Deadline) -> Callable[..., Any]:
+    """A connection class whose TCP socket the deadline watches from the moment it connects."""
+
+    def create_connection(*args: Any, **kwargs: Any) -> socket.socket:
+        sock = socket.create_connection(*args, **kwargs)
+        deadline.watch(sock)
+        return sock
+
+    class Watched(base):  # type: ignore[valid-type, misc]
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self._create_connection = create_connection
+
+    return Watched
+
+
+class _HTTPHandler(urllib.request.HTTPHandler):
+    def __init__(self, deadline: _Deadline) -> None:
+        super().__init__()
+        self._deadline = deadline
+
+    def http_open(self, req: urllib.request.Request) -> http.client.HTTPResponse:
+        return self.do_open(_watched(http.client.HTTPConnection, self._deadline), req)
+
+
+class _HTTPSHandler(urllib.request.HTTPSHandler):
+    def __init__(self, deadline: _Deadline) -> None:
+        super().__init__()
+        self._deadline = deadline
+
+    def https_open(self, req: urllib.request.Request) -> http.client.HTTPResponse:
+        return self.do_open(_watched(http.client.HTTPSConnection, self._deadline), req)
+
+
+class _SameOriginRedirects(urllib.request.HTTPRedirectHandler):
+    """Follows only 307 and 308 (which keep the method and the body) to the same scheme, host and
+    port; every other redirect is refused, so the key never reaches another host and a POST
+    never turns into a GET."""
+
+    max_redirections = 3
+
+    def redirect_request(self, req: urllib.request.Request, fp: Any, code: int, msg: str,
+                         headers: Any, newurl: str) -> urllib.request.Request:
+        fp.close()
+        if code in (307, 308) and _origin(newurl) == _origin(req.full_url):
+            new = urllib.request.Request(newurl, data=req.data, headers=dict(req.headers),
+                                         method=req.get_method())
+            for k, v in req.unredirected_hdrs.items():
+                new.add_unredirected_header(k, v)
+            return new
+        why = ("another host" if _origin(newurl) != _origin(req.full_url)
+               else "a redirect that would turn the POST into a GET")
+        raise _Refused(f"HTTP {code} from {req.full_url} redirects to {newurl}: refused ({why}; "
+                       "the key is sent to the configured endpoint only); set the base URL to "
+                       "the final address")
+
+
 @dataclass(frozen=True)
 class EndpointSettings:
     """Where and how to ask.
@@ -45,9 +175,11 @@ class EndpointSettings:
         model (str): the model name the endpoint knows.
         api_key_env (str, optional): name of the environment variable holding the key;
             ``None`` sends no key (local servers). (default: ``"OPENAI_API_KEY"``)
-        timeout_s (float): per-request timeout. (default: ``60``)
-        max_retries (int): retries after the first try, on timeouts, connection errors, HTTP 429
-            and 5xx and malformed answers. (default: ``4``)
+        timeout_s (float): deadline of one try, the whole request: connecting, sending and
+            reading every byte of the answer (not each socket read). (default: ``60``)
+        max_retries (int): retries after the first try, on timeouts, transport errors (refused
+            or dropped connections, truncated bodies, garbage status lines), HTTP 429 and 5xx and
+            malformed answers. (default: ``4``)
         backoff_s (float): first wait; doubled after each failure. (default: ``1``)
         backoff_max_s (float): longest wait. (default: ``30``)
         temperature (float): sampling temperature. (default: ``0``)
@@ -70,7 +202,13 @@ class EndpointSettings:
 
 
 class ChatCompletionsClient:
-    """Sends chat requests with timeouts and exponential backoff.
+    """Sends chat requests with a whole-request deadline and exponential backoff.
+
+    Redirects are followed only when they keep the method, the body and the origin (307 and 308
+    to the same scheme, host and port); any other is refused, and the key is an unredirected
+    header, so it is sent to the configured endpoint only. Every failure that ends a call is an
+    :class:`EndpointError` (or a :class:`MalformedAnswerError` for answers that never parse)
+    whose message is one line naming the endpoint URL, never the key.
 
     Args:
         settings (EndpointSettings): endpoint, model, key variable, retry policy.
@@ -80,10 +218,16 @@ class ChatCompletionsClient:
     def __init__(
         self, settings: EndpointSettings, sleep: Callable[[float], None] = time.sleep
     ) -> None:
-        if settings.max_retries < 0 or settings.timeout_s <= 0:
+        if settings.max_retries < 0 or not settings.timeout_s > 0:
             raise ValueError(
                 f"EndpointSettings: max_retries ({settings.max_retries}) must be >= 0 "
                 f"and timeout_s ({settings.timeout_s}) > 0"
+            )
+        scheme, host, port = _origin(settings.base_url)
+        if scheme not in ("http", "https") or not host or port == -1:
+            raise EndpointError(
+                f"base URL {settings.base_url!r} is not an http:// or https:// address with a "
+                "host, e.g. https://api.openai.com/v1"
             )
         self.settings = settings
         self._sleep = sleep
@@ -102,26 +246,54 @@ class ChatCompletionsClient:
         return key
 
     def _scrub(self, text: str, key: str | None) -> str:
-        return text.replace(key, "***") if key else text
+        return _one_line(text.replace(key, "***") if key else text)
 
     def _post(self, body: dict[str, Any], key: str | None) -> dict[str, Any]:
-        headers = {"Content-Type": "application/json", "Accept": "application/json"}
-        if key:
-            headers["Authorization"] = f"Bearer {key}"
+        """One try: the answer's JSON object, read whole within ``timeout_s``.
+
+        Raises ``urllib.error.HTTPError`` (its body already read), ``TimeoutError`` when the
+        deadline ended the try, ``OSError`` or ``http.client.HTTPException`` for transport
+        errors, :class:`_Refused` for a refused redirect, :class:`MalformedAnswerError`.
+        """
+        s = self.settings
         req = urllib.request.Request(
-            self.settings.url, data=json.dumps(body).encode(), headers=headers, method="POST"
+            s.url,
+            data=json.dumps(body).encode(),
+            headers={"Content-Type": "application/json", "Accept": "application/json"},
+            method="POST",
         )
-        with urllib.request.urlopen(req, timeout=self.settings.timeout_s) as resp:
-            raw = resp.read()
+        if key:  # not copied to a redirected request by urllib
+            req.add_unredirected_header("Authorization", f"Bearer {key}")
+        deadline = _Deadline(s.timeout_s)
+        opener = urllib.request.build_opener(
+            _HTTPHandler(deadline), _HTTPSHandler(deadline), _SameOriginRedirects()
+        )
+        try:
+            with deadline:
+                try:
+                    with opener.open(req, timeout=s.timeout_s) as resp:
+                        raw = resp.read()
+                except urllib.error.HTTPError as exc:
+                    exc.detail = exc.read(300)  # type: ignore[attr-defined]
+                    exc.close()
+                    raise
+        except _Refused:
+            raise
+        except Exception as exc:
+            if deadline.expired:
+                raise TimeoutError(f"no complete answer within {s.timeout_s:g} s") from None
+            if isinstance(exc, ValueError):  # urllib's "unknown url type" and the like
+                raise _Refused(f"cannot send to {s.url}: {exc}") from None
+            raise
         try:
             doc = json.loads(raw)
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise MalformedAnswerError(
-                f"{self.settings.url} answered non-JSON: {raw[:200]!r}"
+                f"{s.url} answered non-JSON: {raw[:200]!r}"
             ) from exc
         if not isinstance(doc, dict):
             raise MalformedAnswerError(
-                f"{self.settings.url} answered {type(doc).__name__}, not a chat-completions object"
+                f"{s.url} answered {type(doc).__name__}, not a chat-completions object"
             )
         return doc
 
@@ -134,21 +306,28 @@ class ChatCompletionsClient:
                 return call()
             except urllib.error.HTTPError as exc:
                 retry = exc.code == 429 or exc.code >= 500
-                detail = self._scrub(exc.read()[:300].decode("utf-8", "replace"), key)
+                raw = getattr(exc, "detail", b"")
+                detail = self._scrub(raw.decode("utf-8", "replace"), key)
                 err = f"HTTP {exc.code} from {s.url}: {detail}"
                 if not retry:
                     raise EndpointError(
                         f"{what}: {err} (not retried; check the model name, the "
                         f"key in {s.api_key_env} and the base URL)"
                     ) from None
-            except (urllib.error.URLError, TimeoutError, ConnectionError) as exc:
-                err = self._scrub(f"{type(exc).__name__} from {s.url}: {exc}", key)
+            except _Refused as exc:
+                raise EndpointError(f"{what}: {self._scrub(str(exc), key)}") from None
+            except (OSError, http.client.HTTPException) as exc:
+                # TimeoutError, ConnectionError, URLError, IncompleteRead, BadStatusLine,
+                # RemoteDisconnected, ...: the transport failed, the next try may not
+                reason = getattr(exc, "reason", None) or exc
+                text = f"{type(reason).__name__}: {reason}" if str(reason) else type(reason).__name__
+                err = self._scrub(f"{text} from {s.url}", key)
             except MalformedAnswerError as exc:
+                err = self._scrub(str(exc), key)
                 if attempt == s.max_retries:
                     raise MalformedAnswerError(
-                        f"{what}: still malformed after {attempt + 1} tries: {exc}"
+                        f"{what}: still malformed after {attempt + 1} tries from {s.url}: {err}"
                     ) from None
-                err = str(exc)
             if attempt == s.max_retries:
                 raise EndpointError(
                     f"{what}: giving up after {attempt + 1} tries; last error: {err}"
