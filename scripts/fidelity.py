@@ -1,6 +1,7 @@
-"""Fidelity report: how faithful the grid benchmark is to AI2-THOR. Writes docs/fidelity.md.
+"""Fidelity report: how faithful the grid benchmark is to AI2-THOR (docs/fidelity.md).
 
-    .venv/bin/python scripts/fidelity.py --json /tmp/fidelity.json
+    .venv/bin/python scripts/fidelity.py --doc docs/fidelity.md        # rewrite the tracked report
+    .venv/bin/python scripts/fidelity.py --json /tmp/fidelity.json    # figures only, docs untouched
 
 Measures metadata/layout agreement, the detector's recall on ALFRED's openable poses, grid
 shortest paths against AllenAct's NavMesh lengths (skipped when ../shared is absent), eligible
@@ -25,7 +26,7 @@ from loat_graph.bench.navmesh import (  # noqa: E402
 )
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.io import atomic_write_json, atomic_write_text  # noqa: E402
-from loat_graph.paths import REPO_ROOT, shared_dir  # noqa: E402
+from loat_graph.paths import shared_dir  # noqa: E402
 from loat_graph.scenes import load_scenes  # noqa: E402
 from loat_graph.sim.world import load_world  # noqa: E402
 from loat_graph.suites import load_suite  # noqa: E402
@@ -254,8 +255,9 @@ def render(doc: dict, command: str) -> str:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, default=None, help="write the figures to this file")
-    parser.add_argument("--doc", type=Path, default=REPO_ROOT / "docs" / "fidelity.md",
-                        help="markdown report to write (default docs/fidelity.md)")
+    parser.add_argument("--doc", type=Path, default=None,
+                        help="write the markdown report to this file (docs/fidelity.md is the "
+                             "tracked one; default: no report)")
     parser.add_argument("--scenes", nargs="+", default=None,
                         help="only these scenes (default: all; the report then says so)")
     args = parser.parse_args(argv)
@@ -263,13 +265,17 @@ def main(argv: list[str] | None = None) -> dict:
     command = " ".join([".venv/bin/python scripts/fidelity.py",
                         *(argv if argv is not None else sys.argv[1:])])
     doc["command"] = command
-    atomic_write_text(args.doc, render(doc, command))
+    written = []
+    if args.doc is not None:
+        atomic_write_text(args.doc, render(doc, command))
+        written.append(str(args.doc))
     if args.json is not None:
         atomic_write_json(args.json, doc)
+        written.append(str(args.json))
     print(f"recall on openable poses {_f(doc['visibility_recall_openable'], 4)}; NavMesh "
           f"Pearson {_f(doc['navmesh_path_corr'])}, median ratio "
-          f"{_f(doc['navmesh_median_ratio'])}; wrote {args.doc}"
-          + (f" and {args.json}" if args.json else ""))
+          f"{_f(doc['navmesh_median_ratio'])}; "
+          + (f"wrote {' and '.join(written)}" if written else "wrote nothing (--doc, --json)"))
     return doc
 
 

@@ -186,3 +186,16 @@ def test_fidelity_script_writes_report_and_json(tmp_path):
     assert text.startswith("# Fidelity") and "scripts/fidelity.py --scenes FloorPlan1" in text
     if shared_dir() is None:
         assert doc["navmesh_path_corr"] is None
+
+    # --json alone writes the figures and no report: the tracked docs/fidelity.md is untouched.
+    tracked = REPO_ROOT / "docs" / "fidelity.md"
+    before = tracked.read_bytes() if tracked.exists() else None
+    reports = []
+    real_write_text = module.atomic_write_text
+    module.compute = lambda scenes=None: dict(doc)  # the figures again, without recomputing them
+    module.atomic_write_text = lambda path, text: reports.append(path) or real_write_text(
+        path, text)
+    json_only = tmp_path / "only.json"
+    module.main(["--scenes", "FloorPlan1", "--json", str(json_only)])
+    assert reports == [] and json.loads(json_only.read_text())["split_components"] == ["FloorPlan29"]
+    assert (tracked.read_bytes() if tracked.exists() else None) == before
