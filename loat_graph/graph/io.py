@@ -5,6 +5,7 @@ Both carry the format version and the settings that built them; other versions a
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -35,27 +36,53 @@ def load_graph(path: str | Path) -> ZoneGraph:
     return from_networkx(nx.node_link_graph(doc, directed=True, edges="edges"), where=str(path))
 
 
+#: How :func:`save_pyg` stores the PyG objects: their ``to_dict()`` (tensors, strings, lists),
+#: which ``torch.load(weights_only=True)`` reads without unpickling any class.
+PYG_LAYOUT = "to_dict"
+
+
 def save_pyg(graph: ZoneGraph, path: str | Path) -> Path:
-    """Write ``{"format", "version", "settings", "hetero": HeteroData, "zone": Data}`` with torch."""
-    obj = {"format": FORMAT, "version": FORMAT_VERSION, "scene": graph.scene,
-           "settings": graph.settings, "hetero": to_hetero_data(graph),
-           "zone": to_zone_data(graph)}
+    """Write ``{"format", "version", "settings", "hetero", "zone"}`` with torch, the PyG objects
+    as plain dicts (:func:`load_pyg` rebuilds them)."""
+    obj = {"format": FORMAT, "version": FORMAT_VERSION, "layout": PYG_LAYOUT, "scene": graph.scene,
+           "settings": graph.settings, "hetero": to_hetero_data(graph).to_dict(),
+           "zone": to_zone_data(graph).to_dict()}
     return atomic_write(path, lambda p: torch.save(obj, p))
 
 
 def load_pyg(path: str | Path) -> dict[str, Any]:
-    """Read a ``.pt`` written by :func:`save_pyg`. It unpickles PyG objects
-    (``weights_only=False``): load only files you built or trust."""
+    """Read a ``.pt`` written by :func:`save_pyg`: ``{..., "hetero": HeteroData, "zone": Data}``.
+
+    Read with ``weights_only=True``, so a file naming code (or any class) is refused, never run;
+    every unreadable or foreign file raises a one-line ``ValueError`` naming it.
+    """
+    from torch_geometric.data import Data, HeteroData
+
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
-    obj = torch.load(path, weights_only=False)
+    try:
+        with warnings.catch_warnings():  # torch warns about pickle protocols of foreign files
+            warnings.simplefilter("ignore")
+            obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for a truncated or foreign file
+        why = "empty file" if path.stat().st_size == 0 else type(exc).__name__
+        raise ValueError(f"{path}: not a readable PyG zone graph file ({why}); this loat_graph "
+                         "reads only plain-tensor files written by save_pyg; rebuild it with "
+                         "loat-build-graphs") from None
     if not isinstance(obj, dict) or obj.get("format") != FORMAT \
-            or obj.get("version") != FORMAT_VERSION:
-        found = (obj.get("format"), obj.get("version")) if isinstance(obj, dict) else type(obj)
+            or obj.get("version") != FORMAT_VERSION or obj.get("layout") != PYG_LAYOUT:
+        found = ((obj.get("format"), obj.get("version"), obj.get("layout"))
+                 if isinstance(obj, dict) else type(obj).__name__)
         raise ValueError(f"{path}: PyG zone graph {found}; this loat_graph reads {FORMAT!r} "
-                         f"version {FORMAT_VERSION}; rebuild it with loat-build-graphs")
-    return obj
+                         f"version {FORMAT_VERSION} layout {PYG_LAYOUT!r}; rebuild it with "
+                         "loat-build-graphs")
+    try:
+        return {**obj, "hetero": HeteroData.from_dict(obj["hetero"]),
+                "zone": Data.from_dict(obj["zone"])}
+    except (KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ValueError(f"{path}: PyG zone graph file with malformed graphs ({type(exc).__name__}: "
+                         f"{exc}); rebuild it with loat-build-graphs") from None
 
 
 def graph_summary(graph: ZoneGraph) -> dict[str, Any]:

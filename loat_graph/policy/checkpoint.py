@@ -6,6 +6,9 @@ and the evaluation agent, so ``loat-eval checkpoint=PATH`` works for every learn
 
 from __future__ import annotations
 
+import pickle
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -30,20 +33,70 @@ def save_checkpoint(path: str | Path, model: torch.nn.Module, architecture: dict
     return atomic_write(path, lambda tmp: torch.save(doc, tmp))
 
 
+#: Paragraphs of torch's load errors that give advice, never right for this package (retrying
+#: with ``weights_only=False`` would run whatever code the file names).
+_TORCH_ADVICE = re.compile(r"weights_only|weights only load failed|file an issue|documentation "
+                           r"of torch\.load", re.IGNORECASE)
+#: Entries a checkpoint needs besides format and version, with the type each must have.
+_REQUIRED = {"config": dict, "architecture": dict, "model": dict}
+
+
+def _load_failure(path: Path, exc: BaseException) -> str:
+    """Why torch could not read ``path``: the exception's class and its first plain statement,
+    without torch's advice (``weights_only=False``) and on one line."""
+    if path.is_file() and path.stat().st_size == 0:
+        return "empty file"
+    kept = [p.strip() for p in str(exc).splitlines() if p.strip() and not _TORCH_ADVICE.search(p)]
+    reason = " ".join(kept[0].split())[:200] if kept else ""
+    if not reason and isinstance(exc, pickle.UnpicklingError):
+        reason = "not a plain tensor file"
+    return f"{type(exc).__name__}: {reason}" if reason else type(exc).__name__
+
+
+def _first_non_finite(state: dict[str, Any]) -> str | None:
+    """The first key of a state dict whose floating (or complex) tensor holds NaN or inf."""
+    for key, value in state.items():
+        if (isinstance(value, torch.Tensor) and (value.is_floating_point() or value.is_complex())
+                and not bool(torch.isfinite(value).all())):
+            return str(key)
+    return None
+
+
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The document of a checkpoint written by :func:`save_checkpoint`, read with
+    ``weights_only=True`` (a file naming code is refused, never run).
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` (one line naming the file)
+    for an empty, truncated or foreign file, another format version, a missing ``config``,
+    ``architecture`` or ``model`` entry, and NaN or inf in any floating tensor of ``model``.
+    """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} not found")
     try:
-        doc = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns about pickle protocols of foreign files
+            warnings.simplefilter("ignore")
+            doc = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a truncated or foreign file
-        raise ValueError(f"{path}: not a readable loat_graph checkpoint ({exc})") from exc
+        raise ValueError(f"{path}: not a readable loat_graph checkpoint "
+                         f"({_load_failure(path, exc)})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise ValueError(f"{path}: not a loat_graph checkpoint (format {FORMAT!r} expected)")
     if doc.get("version") != VERSION:
         raise ValueError(f"{path}: checkpoint format version {doc.get('version')} is not "
                          f"supported by loat_graph {loat_graph.__version__} (needs {VERSION}); "
                          "retrain or use the package version that wrote it")
+    for key, kind in _REQUIRED.items():
+        if key not in doc:
+            raise ValueError(f"{path}: checkpoint has no {key!r} entry; it was not written by "
+                             "loat-train (save_checkpoint writes config, architecture and model)")
+        if not isinstance(doc[key], kind):
+            raise ValueError(f"{path}: checkpoint entry {key!r} is a {type(doc[key]).__name__}, "
+                             f"not a {kind.__name__}")
+    bad = _first_non_finite(doc["model"])
+    if bad is not None:
+        raise ValueError(f"{path}: weight {bad!r} holds NaN or inf; the checkpoint is unusable "
+                         "(a diverged run?); use an earlier checkpoint or retrain")
     return doc
 
 
