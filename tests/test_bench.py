@@ -8,11 +8,11 @@ from __future__ import annotations
 import importlib.util
 import json
 
-import pytest
-
 from loat_graph.bench import speed
 from loat_graph.paths import REPO_ROOT
 from loat_graph.scenes import get_scene
+from loat_graph.sim.env import GridNavEnv
+from loat_graph.sim.vec_env import BatchGridNav
 from loat_graph.sim.world import load_world
 
 ENV_KEYS = {"scenes", "scene_load_s", "visibility_scenes", "visibility_precompute_s",
@@ -27,13 +27,56 @@ def _script():
     return module
 
 
-def test_single_and_batched_env_counts():
+class FakeClock:
+    """``time.perf_counter`` advancing 0.25 s per call: the rates become exact numbers."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def perf_counter(self) -> float:
+        self.t += 0.25
+        return self.t
+
+
+def _count_calls(monkeypatch, cls, name: str) -> list[int]:
+    calls = []
+    real = getattr(cls, name)
+
+    def counted(self, *args, **kwargs):
+        calls.append(1)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(cls, name, counted)
+    return calls
+
+
+def test_single_env_steps_and_rates(monkeypatch):
     world = load_world("FloorPlan1")
+    step = _count_calls(monkeypatch, GridNavEnv, "step")
+    raw = _count_calls(monkeypatch, GridNavEnv, "step_raw")
+    monkeypatch.setattr(speed, "time", FakeClock())
     single = speed.bench_single_env(world, "Fridge", steps=300)
-    assert single["single_steps"] == 300
-    assert single["single_step_per_s"] > 0 and single["single_step_raw_per_s"] > 0
+    # 300 steps through step() (each also calls step_raw), then 300 through step_raw alone,
+    # each loop timed over one 0.25 s tick of the fake clock
+    assert len(step) == 300 and len(raw) == 600
+    assert single == {"single_steps": 300, "single_step_per_s": 1200.0,
+                      "single_step_raw_per_s": 1200.0}
+
+
+def test_batched_env_steps_and_rate(monkeypatch):
+    world = load_world("FloorPlan1")
+    sizes = []
+    real = BatchGridNav.step
+
+    def step(self, actions):
+        sizes.append(len(actions))
+        return real(self, actions)
+
+    monkeypatch.setattr(BatchGridNav, "step", step)
+    monkeypatch.setattr(speed, "time", FakeClock())
     batched = speed.bench_batched_env([world], ["Fridge"], n_envs=4, iterations=3)
-    assert batched == {"batched_4_steps": 12, "batched_4_step_per_s": batched["batched_4_step_per_s"]}
+    assert sizes == [4, 4, 4]  # 3 batch steps of 4 environments, one timed 0.25 s span
+    assert batched == {"batched_4_steps": 12, "batched_4_step_per_s": 48.0}
 
 
 def test_visibility_bench_returns_worlds_equal_to_the_cached_ones():
@@ -60,13 +103,20 @@ def test_bench_script_env_writes_json(tmp_path, capsys):
     assert "single_step_per_s" in capsys.readouterr().out
 
 
-def test_bench_script_registry_and_graphs_hook():
+def test_bench_script_registry_and_graphs_hook(tmp_path, monkeypatch):
     module = _script()
-    assert {"env", "graphs"} <= set(module.BENCHES)
+    assert {"env", "graphs", "train", "policy"} <= set(module.BENCHES)
     for name, (fn, _) in module.BENCHES.items():
         assert fn.__name__ == f"bench_{name}"
-    try:
-        import loat_graph.graph.bench  # noqa: F401
-    except ModuleNotFoundError:
-        with pytest.raises(SystemExit, match="not there yet"):
-            module.main(["graphs"])
+    # `bench.py graphs` runs loat_graph.graph.bench.bench_graphs and records what it returns
+    # (the real one builds all 120 scenes' graphs twice: too slow for a unit test)
+    import loat_graph.graph.bench as graph_bench
+
+    calls = []
+    monkeypatch.setattr(graph_bench, "bench_graphs",
+                        lambda: calls.append(1) or {"n_scenes": 120, "position": {"build_s": 1.5}})
+    out = tmp_path / "graphs.json"
+    figures = module.main(["graphs", "--json", str(out)])
+    assert calls == [1]
+    assert figures["bench"] == "graphs" and figures["position"] == {"build_s": 1.5}
+    assert json.loads(out.read_text())["n_scenes"] == 120
