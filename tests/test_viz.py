@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 
@@ -64,6 +63,10 @@ def test_gamma_picture(tmp_path, loat_record):
 
 def test_gamma_needs_a_policy_trace(episode):
     rec = record_episode(LLMGreedyAgent(), episode, seed=0)
+    assert rec.trace and rec.gammas == []  # a baseline's decisions carry no gamma
     with pytest.raises(ValueError, match="no gamma"):
         plot_gamma(rec)
-    assert np.isfinite(rec.steps)
+    # the record keeps the environment's outcome: low-level steps, not decisions
+    assert rec.success and rec.agent == "LLMGreedyAgent"
+    assert episode.shortest_path <= rec.steps <= load_world(episode.scene).max_steps
+    assert rec.steps > len(rec.trace)
