@@ -8,9 +8,11 @@ from __future__ import annotations
 import copy
 import difflib
 import hashlib
+import re
 from collections import Counter
 from dataclasses import dataclass
 from functools import lru_cache
+from math import isfinite
 from pathlib import Path
 from typing import Any
 
@@ -151,16 +153,27 @@ class Pose:
     horizon: int
 
 
+_FLOORPLAN = re.compile(r"FloorPlan([0-9]+)")
+
+
 def scene_split(name: str) -> str:
-    """Split of an iTHOR FloorPlan by the protocol's (HOZ's) split files; ``train`` for others."""
-    try:
-        idx = int(name.removeprefix("FloorPlan")) % 100
-    except ValueError:
-        return "train"
+    """Split of an iTHOR room by the protocol's (HOZ's) split files, from its name.
+
+    Only a name that is exactly ``FloorPlan<N>`` with ``N`` an iTHOR room number (1-30, 201-230,
+    301-330, 401-430) has one: ``N mod 100`` in 21, 23, ..., 29 is val, in 22, 24, ..., 30 test,
+    else train. Any other name (``FloorPlan22_1``, ``FloorPlan_22``, ``MyKitchen``) raises
+    ``ValueError``: such a scene needs a ``split`` of its own in the scene file.
+    """
+    m = _FLOORPLAN.fullmatch(name)
+    n = int(m.group(1)) if m else -1
+    if n < 0 or n // 100 * 100 not in ROOM_BASE.values() or not 1 <= n % 100 <= 30:
+        raise ValueError(f"scene {name!r}: no split can be told from the name (only FloorPlan<N> "
+                         "with N an iTHOR room number, e.g. FloorPlan22, follows HOZ's split "
+                         "files); give the scene a 'split' of train, val or test in the scene file")
     for split, ids in SPLITS.items():
-        if idx in ids:
+        if n % 100 in ids:
             return split
-    return "train"
+    raise AssertionError(f"SPLITS cover 1-30, not {n % 100}")
 
 
 # The bulky parts of a scene file (about 15k reachable cells and 5.5k objects for iTHOR) took
@@ -240,12 +253,45 @@ def _raise_schema_error(doc: Any, where: str, exc: jsonschema.ValidationError) -
     raise ValueError(f"{where}{scene}: invalid scene data at key {key!r}: {exc.message}") from None
 
 
-def validate_scene_file(doc: Any, where: str) -> None:
-    """Check a scene document against ``SCENE_SCHEMA``; the error names file, scene and key.
+def _check_scene_contents(doc: dict, where: str) -> None:
+    """What the schema cannot say: finite numbers, object ids unique within a scene and parents
+    that are objects of the scene. The error names file, scene, object and key."""
+    if not isfinite(doc["grid_size"]):
+        raise ValueError(f"{where}: invalid scene data at key 'grid_size': {doc['grid_size']} is "
+                         "not a finite number")
+    for i, scene in enumerate(doc["scenes"]):
+        name = scene["name"]
+        objects = scene["objects"]
+        ids = {o["id"] for o in objects}
+        if len(ids) != len(objects):
+            seen: set[str] = set()
+            for j, o in enumerate(objects):
+                if o["id"] in seen:
+                    raise ValueError(f"{where}, scene {name!r}: object {o['id']!r} at key "
+                                     f"'scenes/{i}/objects/{j}/id' has the id of an earlier "
+                                     "object; object ids must be unique within a scene")
+                seen.add(o["id"])
+        for j, o in enumerate(objects):
+            for k in _OBJECT_VEC3:
+                v = o.get(k)
+                if v is not None and not (isfinite(v[0]) and isfinite(v[1]) and isfinite(v[2])):
+                    raise ValueError(f"{where}, scene {name!r}: object {o['id']!r} has a "
+                                     f"non-finite {k} {v} at key 'scenes/{i}/objects/{j}/{k}'")
+            for q in o.get("parents", ()):
+                if q not in ids:
+                    raise ValueError(f"{where}, scene {name!r}: object {o['id']!r} names a parent "
+                                     f"{q!r} that is not an object of the scene, at key "
+                                     f"'scenes/{i}/objects/{j}/parents'")
 
-    Same verdict as ``jsonschema.validate(doc, SCENE_SCHEMA)``, 30 to 70 times faster on the
-    iTHOR file: the bulky arrays are checked in plain Python, and only a file that this quick
-    check cannot pass is validated by jsonschema in full (for its verdict and message).
+
+def validate_scene_file(doc: Any, where: str) -> None:
+    """Check a scene document against ``SCENE_SCHEMA`` and for what the schema cannot say
+    (non-finite numbers, duplicate object ids, parents that are not objects of the scene); the
+    error names file, scene and key (and the object).
+
+    The schema's verdict is the same as ``jsonschema.validate(doc, SCENE_SCHEMA)``, 30 to 70 times
+    faster on the iTHOR file: the bulky arrays are checked in plain Python, and only a file that
+    this quick check cannot pass is validated by jsonschema in full (for its verdict and message).
     """
     full, light = _validators()
     error = jsonschema.exceptions.best_match(light.iter_errors(doc))
@@ -257,9 +303,10 @@ def validate_scene_file(doc: Any, where: str) -> None:
                 break
     if error is not None:
         _raise_schema_error(doc, where, error)
+    _check_scene_contents(doc, where)
 
 
-def _parse_scene(s: dict, grid_size: float) -> Scene:
+def _parse_scene(s: dict, grid_size: float, where: str) -> Scene:
     objects = tuple(
         ObjectInstance(
             id=o["id"], type=o["type"], position=tuple(o["position"]),
@@ -275,7 +322,14 @@ def _parse_scene(s: dict, grid_size: float) -> Scene:
                      int(p["rotation"]), int(p["horizon"]))
         for p in s.get("openable_poses", ())
     )
-    return Scene(name=s["name"], room_type=s["room_type"], split=s.get("split", scene_split(s["name"])),
+    if "split" in s:  # the file's own split wins over the name
+        split = s["split"]
+    else:
+        try:
+            split = scene_split(s["name"])
+        except ValueError as exc:
+            raise ValueError(f"{where}, {exc}") from None
+    return Scene(name=s["name"], room_type=s["room_type"], split=split,
                  reachable=np.asarray(s["reachable"], dtype=np.int64).reshape(-1, 2),
                  objects=objects, grid_size=grid_size, openable_poses=poses)
 
@@ -292,7 +346,7 @@ def _load_file(path: str) -> tuple[Scene, ...]:
     if dup:
         raise ValueError(f"{path}: duplicate scene names {dup} at key 'scenes/*/name'; every "
                          "scene needs a name of its own")
-    return tuple(_parse_scene(s, float(doc["grid_size"])) for s in doc["scenes"])
+    return tuple(_parse_scene(s, float(doc["grid_size"]), path) for s in doc["scenes"])
 
 
 def clear_scene_cache() -> None:

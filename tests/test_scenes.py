@@ -2,6 +2,7 @@ import copy
 import functools
 import gzip
 import json
+import re
 
 import pytest
 
@@ -29,7 +30,7 @@ def test_committed_file_has_the_120_ithor_rooms():
 
 def test_splits_follow_hoz():
     assert scene_split("FloorPlan22") == "test" and scene_split("FloorPlan421") == "val"
-    assert scene_split("FloorPlan220") == "train"
+    assert scene_split("FloorPlan220") == "train" and scene_split("FloorPlan301") == "train"
     assert [s.name for s in load_scenes(split="val", room_type="bedroom")] == [
         "FloorPlan321", "FloorPlan323", "FloorPlan325", "FloorPlan327", "FloorPlan329"]
 
@@ -184,6 +185,7 @@ def test_duplicate_scene_names_are_refused(tmp_path):
 def test_a_users_scene_file_loads_with_its_own_vocabulary(tmp_path):
     doc = _small_doc(1)
     doc["scenes"][0]["name"] = "MyKitchen"
+    doc["scenes"][0]["split"] = "train"
     doc["scenes"][0]["objects"][0]["type"] = "Spork"
     doc["scenes"][0]["reachable"][0] = [float(c) for c in doc["scenes"][0]["reachable"][0]]
     mine = tmp_path / "mine.json"
@@ -191,3 +193,75 @@ def test_a_users_scene_file_loads_with_its_own_vocabulary(tmp_path):
     (scene,) = load_scenes(mine)
     assert scene.name == "MyKitchen" and scene.split == "train" and scene.reachable.dtype == "int64"
     assert "Spork" in vocabulary(mine) and "Spork" not in vocabulary()
+
+
+# --- Splits are never guessed; contents the schema cannot check (issue 11) ---
+
+UNPARSED = ["FloorPlan22_1", "FloorPlan22_0", "FloorPlan_22", "FloorPlan1_000", "FloorPlan22a",
+            " FloorPlan22", "FloorPlan", "floorplan22", "FloorPlan\uff12\uff12", "MyKitchen",
+            "FloorPlan50", "FloorPlan231", "FloorPlan500", "FloorPlan0", "FloorPlan100"]
+
+
+@pytest.mark.parametrize("name", UNPARSED)
+def test_scene_split_refuses_names_it_cannot_parse(name):
+    with pytest.raises(ValueError, match=f"scene {re.escape(repr(name))}: no split can be told"):
+        scene_split(name)
+
+
+def test_a_scene_files_own_split_wins_and_a_name_is_never_guessed(tmp_path):
+    doc = _small_doc(3)
+    doc["scenes"][0]["name"], doc["scenes"][0]["split"] = "FloorPlan22_1", "test"
+    doc["scenes"][1]["split"] = "val"  # FloorPlan2 would be train by its name
+    own = tmp_path / "own.json"
+    own.write_text(json.dumps(doc))
+    assert [s.split for s in load_scenes(own)] == ["test", "val", "train"]
+    del doc["scenes"][0]["split"]
+    guessed = tmp_path / "guessed.json"
+    guessed.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"guessed\.json, scene 'FloorPlan22_1': no split can be "
+                                         r"told from the name .* give the scene a 'split'"):
+        load_scenes(guessed)
+
+
+def _refused(tmp_path, doc: dict, match: str) -> None:
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))  # NaN and Infinity are written as JSON's extension tokens
+    with pytest.raises(ValueError, match=r"bad\.json" + match) as info:
+        load_scenes(path)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("key,value", [
+    ("position", [0.0, float("nan"), 1.0]), ("aabb_center", [float("inf"), 0.0, 0.0]),
+    ("aabb_size", [0.1, 0.1, float("-inf")]), ("rotation", [0.0, float("nan"), 0.0]),
+])
+def test_non_finite_numbers_are_refused_naming_scene_and_object(tmp_path, key, value):
+    doc = _small_doc(2)
+    doc["scenes"][1]["objects"][4][key] = value
+    oid = doc["scenes"][1]["objects"][4]["id"]
+    _refused(tmp_path, doc, rf", scene 'FloorPlan2': object {re.escape(repr(oid))} has a "
+                            rf"non-finite {key} .* at key 'scenes/1/objects/4/{key}'")
+
+
+def test_non_finite_grid_size_is_refused(tmp_path):
+    doc = _small_doc(1)
+    doc["grid_size"] = float("inf")
+    _refused(tmp_path, doc, r": invalid scene data at key 'grid_size': inf is not a finite number")
+
+
+def test_duplicate_object_ids_are_refused(tmp_path):
+    doc = _small_doc(2)
+    objects = doc["scenes"][1]["objects"]
+    objects[7]["id"] = objects[2]["id"]
+    _refused(tmp_path, doc, rf", scene 'FloorPlan2': object {re.escape(repr(objects[2]['id']))} "
+                            r"at key 'scenes/1/objects/7/id' has the id of an earlier object")
+
+
+def test_dangling_parents_are_refused(tmp_path):
+    doc = _small_doc(2)
+    child = next(j for j, o in enumerate(doc["scenes"][1]["objects"]) if o.get("parents"))
+    doc["scenes"][1]["objects"][child]["parents"] = ["Nowhere|1"]
+    oid = doc["scenes"][1]["objects"][child]["id"]
+    _refused(tmp_path, doc, rf", scene 'FloorPlan2': object {re.escape(repr(oid))} names a parent "
+                            rf"'Nowhere\|1' that is not an object of the scene, at key "
+                            rf"'scenes/1/objects/{child}/parents'")
