@@ -23,7 +23,6 @@ from loat_graph.graph import (
     save_pyg,
 )
 from loat_graph.io import atomic_write_json
-
 from loat_graph.scenes import load_scenes, vocabulary
 from loat_graph.sim.world import World, load_world, make_world
 

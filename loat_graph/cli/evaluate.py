@@ -15,7 +15,6 @@ from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
 
-
 log = logging.getLogger(__name__)
 
 
