@@ -4,28 +4,96 @@ from __future__ import annotations
 
 import gzip
 import json
+import logging
 import os
+import re
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+log = logging.getLogger(__name__)
+
+#: Temporary files of :func:`atomic_write`: ``.NAME.<pid>.<random>.tmp`` beside ``NAME``.
+_TEMP = re.compile(r"\.(?P<name>.+)\.(?P<pid>[0-9]+)\.[A-Za-z0-9_]+\.tmp")
+
+
+def _fsync_path(path: Path, directory: bool = False) -> None:
+    """Flush a file's (or a folder's entries') data to the disk; a folder that cannot be opened
+    or synced (some platforms and file systems) is skipped."""
+    try:
+        fd = os.open(path, os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0))
+    except OSError:
+        if directory:
+            return
+        raise
+    try:
+        os.fsync(fd)
+    except OSError:
+        if not directory:
+            raise
+    finally:
+        os.close(fd)
+
 
 def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
-    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it over ``path``."""
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, flush it to the disk, then
+    rename it over ``path`` (and flush the folder), so a crash or a kill at any moment leaves
+    the old file or the new one, whole.
+
+    The temporary file is ``.NAME.<pid>.<random>.tmp``; it is removed on an exception, and one
+    left by a killed process is removed by :func:`clean_stale_temps`.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp",
+                               dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
         write(tmp_path)
+        _fsync_path(tmp_path)
         os.chmod(tmp_path, 0o644)
         os.replace(tmp_path, path)
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+    _fsync_path(path.parent, directory=True)
     return path
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    except OSError:
+        return False
+    return True
+
+
+def clean_stale_temps(folder: str | Path) -> list[Path]:
+    """Remove the temporary files that :func:`atomic_write` left in ``folder`` (not its
+    subfolders) when its process was killed: ``.NAME.<pid>.<random>.tmp`` whose process no
+    longer runs. Temporary files of running processes (this one included) and every other file
+    are kept. Returns the removed paths (none for a missing folder)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = []
+    for p in sorted(folder.iterdir()):
+        m = _TEMP.fullmatch(p.name)
+        if m is None or not p.is_file():
+            continue
+        pid = int(m.group("pid"))
+        if pid == os.getpid() or _alive(pid):
+            continue
+        p.unlink(missing_ok=True)
+        removed.append(p)
+        log.info("removed %s, a temporary file left by process %d", p, pid)
+    return removed
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
