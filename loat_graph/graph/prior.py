@@ -7,10 +7,13 @@ averaged over matched zones. Only training-split scenes enter a prior.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -18,6 +21,9 @@ from scipy.optimize import linear_sum_assignment
 from loat_graph.graph.cluster import hoz_distance
 from loat_graph.graph.zones import ZoneGraph
 from loat_graph.io import atomic_write_json, read_json
+
+if TYPE_CHECKING:
+    from loat_graph.scenes import Scene
 
 PRIOR_FORMAT = "loat_graph.room_prior"
 PRIOR_VERSION = 1
@@ -198,21 +204,117 @@ def priors_to_json(priors: dict[str, RoomPrior]) -> dict[str, Any]:
         for room, p in priors.items()}}
 
 
-def save_priors(priors: dict[str, RoomPrior], path: str | Path) -> Path:
-    return atomic_write_json(path, priors_to_json(priors), indent=None)
+def _priors_checksum(priors_doc: Any) -> str:
+    """sha256 of the ``priors`` part of a prior file, in a canonical JSON form (floats written as
+    Python's shortest round-trip form, so a file read back gives the same text)."""
+    text = json.dumps(priors_doc, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
-def load_priors(path: str | Path) -> dict[str, RoomPrior]:
+def priors_cache_key(scenes: Sequence[Scene], vocab: Sequence[str], settings: Any,
+                     detector: Any) -> str:
+    """Digest of everything a cached prior file is built from: the training scenes' records
+    (name, room type, split and :meth:`Scene.digest`), the vocabulary, the zone settings, the
+    detector and the formats and package version that wrote it."""
+    from dataclasses import asdict, is_dataclass
+
+    import loat_graph
+    from loat_graph.graph.zones import FORMAT_VERSION
+
+    inputs = {
+        "formats": [PRIOR_FORMAT, PRIOR_VERSION, FORMAT_VERSION, loat_graph.__version__],
+        "scenes": [[s.name, s.room_type, s.split, s.digest()] for s in scenes],
+        "vocab": hashlib.sha256("|".join(vocab).encode()).hexdigest(),
+        "settings": asdict(settings) if is_dataclass(settings) else settings,
+        "detector": repr(detector),
+    }
+    text = json.dumps(inputs, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def save_priors(priors: dict[str, RoomPrior], path: str | Path, key: str | None = None) -> Path:
+    """Write ``priors`` as JSON with a checksum of their contents (and ``key``, the digest of the
+    inputs, for a cache: :func:`load_priors` with the same key reads it back)."""
+    doc = priors_to_json(priors)
+    if key is not None:
+        doc["key"] = key
+    doc["sha256"] = _priors_checksum(doc["priors"])
+    return atomic_write_json(path, doc, indent=None)
+
+
+_PRIOR_KEYS = ("room_type", "vocab", "features", "proximity", "path_length", "share", "scenes",
+               "assignment", "settings")
+
+
+def _prior_from_json(path: Path, room: str, d: Any, n_zones: int | None) -> RoomPrior:
+    """One :class:`RoomPrior`, every key and shape checked; ValueError names file, room and key."""
+    where = f"{path}: room prior {room!r}"
+    if not isinstance(d, dict):
+        raise ValueError(f"{where} is a {type(d).__name__}, not an object")
+    missing = [k for k in _PRIOR_KEYS if k not in d]
+    if missing:
+        raise ValueError(f"{where} has no {missing[0]!r}")
+    def array(name: str, value: Any, dtype: type) -> np.ndarray:
+        try:
+            return np.asarray(value, dtype=dtype)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: {name} is not an array of numbers ({exc})") from None
+
+    if not isinstance(d["vocab"], list) or not isinstance(d["assignment"], dict):
+        raise ValueError(f"{where}: vocab must be a list and assignment an object")
+    vocab = tuple(str(v) for v in d["vocab"])
+    features = array("features", d["features"], np.float32)
+    proximity = array("proximity", d["proximity"], np.float64)
+    path_length = array("path_length", d["path_length"], np.float64)
+    share = array("share", d["share"], np.float64)
+    assignment = {str(s): array(f"assignment/{s}", a, np.int64)
+                  for s, a in d["assignment"].items()}
+    k = features.shape[0] if features.ndim == 2 else -1
+    expected = {"features": (features, (k, len(vocab))), "proximity": (proximity, (k, k)),
+                "path_length": (path_length, (k, k)), "share": (share, (k,)),
+                **{f"assignment/{s}": (a, (k,)) for s, a in assignment.items()}}
+    for name, (arr, shape) in expected.items():
+        if arr.shape != shape or k < 1:
+            raise ValueError(f"{where}: {name} has shape {arr.shape}, expected {shape} for "
+                             f"{k} zones over {len(vocab)} categories")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{where}: {name} holds NaN or inf")
+    if n_zones is not None and k != n_zones:
+        raise ValueError(f"{where}: {k} zones, expected {n_zones}")
+    bad = [s for s, a in assignment.items() if sorted(a.tolist()) != list(range(k))]
+    if bad or sorted(assignment) != sorted(str(s) for s in d["scenes"]):
+        raise ValueError(f"{where}: assignment is not a permutation of the zones of each scene "
+                         f"(scene {bad[0] if bad else 'list differs'})")
+    return RoomPrior(room_type=str(d["room_type"]), vocab=vocab, features=features,
+                     proximity=proximity, path_length=path_length, share=share,
+                     scenes=tuple(str(s) for s in d["scenes"]), assignment=assignment,
+                     settings=d["settings"] if isinstance(d["settings"], dict) else {})
+
+
+def load_priors(path: str | Path, key: str | None = None,
+                n_zones: int | None = None) -> dict[str, RoomPrior]:
+    """Read a prior file written by :func:`save_priors`.
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` naming the file (and the
+    room and key) for anything else that is wrong: not JSON, another format or version, another
+    ``key`` than the one given (a cache built from other inputs), a checksum that does not match
+    the contents (the checksum is required when ``key`` is given), a missing key, arrays of the
+    wrong shape or with NaN or inf, or priors of another ``n_zones``.
+    """
+    path = Path(path)
     doc = read_json(path)
     if not isinstance(doc, dict) or doc.get("format") != PRIOR_FORMAT \
             or doc.get("version") != PRIOR_VERSION:
         found = (doc.get("format"), doc.get("version")) if isinstance(doc, dict) else type(doc)
         raise ValueError(f"{path}: room prior file {found}; this loat_graph reads "
                          f"{PRIOR_FORMAT!r} version {PRIOR_VERSION}; rebuild with loat-build-graphs")
-    return {room: RoomPrior(
-        room_type=d["room_type"], vocab=tuple(d["vocab"]),
-        features=np.asarray(d["features"], dtype=np.float32), proximity=np.asarray(d["proximity"]),
-        path_length=np.asarray(d["path_length"]), share=np.asarray(d["share"]),
-        scenes=tuple(d["scenes"]),
-        assignment={s: np.asarray(a, dtype=np.int64) for s, a in d["assignment"].items()},
-        settings=d["settings"]) for room, d in doc["priors"].items()}
+    if key is not None and doc.get("key") != key:
+        raise ValueError(f"{path}: built from other inputs (key {str(doc.get('key'))[:16]}, "
+                         f"expected {key[:16]})")
+    if "priors" not in doc or not isinstance(doc["priors"], dict):
+        raise ValueError(f"{path}: room prior file without a 'priors' object")
+    if "sha256" in doc or key is not None:
+        if doc.get("sha256") != _priors_checksum(doc["priors"]):
+            raise ValueError(f"{path}: checksum mismatch (stored {str(doc.get('sha256'))[:16]}); "
+                             "the contents were changed or damaged after writing")
+    return {room: _prior_from_json(path, room, d, n_zones) for room, d in doc["priors"].items()}

@@ -28,8 +28,9 @@ log = logging.getLogger(__name__)
 #: Only these containers hide what they hold when closed (a Toilet is "openable" but hides nothing).
 HIDING_CONTAINERS = frozenset(
     {"Fridge", "Cabinet", "Drawer", "Microwave", "Safe", "Box", "LaundryHamper"})
-#: Bumped whenever the cache layout changes (2: categories stored beside instances).
-CACHE_VERSION = 2
+#: Bumped whenever the cache layout changes (2: categories stored beside instances; 3: a sha256
+#: of the key and the packed arrays).
+CACHE_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -247,13 +248,26 @@ def _unpack(z: np.lib.npyio.NpzFile, name: str, shape: tuple[int, int]) -> np.nd
     return np.unpackbits(packed, count=n).view(bool).reshape(shape)
 
 
+def _checksum(key: str, instances: np.ndarray, categories: np.ndarray) -> str:
+    """sha256 of a cache file's key and packed arrays: zeroed or flipped bits are detected even
+    when the arrays keep their shapes."""
+    h = hashlib.sha256(key.encode())
+    for packed in (instances, categories):
+        h.update(f"|{packed.dtype}{packed.shape}|".encode())
+        h.update(np.ascontiguousarray(packed).tobytes())
+    return h.hexdigest()
+
+
 def _read_cache(path: Path, n_poses: int, n_objects: int,
                 n_vocab: int) -> tuple[np.ndarray, np.ndarray]:
-    """The table stored at ``path``; raises ValueError (or a zip/IO error) if it is not exactly
-    the table this key names."""
+    """The table stored at ``path``; raises ValueError (or a zip/IO error, or KeyError for a
+    missing member) if it is not exactly the table this key names."""
     with np.load(path, allow_pickle=False) as z:
         if str(z["key"]) != path.stem:
             raise ValueError(f"stored key {str(z['key'])!r} != {path.stem!r}")
+        packed_inst, packed_cats = z["instances"], z["categories"]
+        if str(z["sha256"]) != _checksum(path.stem, packed_inst, packed_cats):
+            raise ValueError("checksum mismatch: the arrays were changed after writing")
         inst = _unpack(z, "instances", (n_poses, n_objects))
         cats = _unpack(z, "categories", (n_poses, n_vocab))
     return inst, cats
@@ -264,8 +278,9 @@ def load_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
     """Visibility from the disk cache, or computed and cached.
 
     The cache file is named by the scene's digest, the detector geometry, the vocabulary and
-    ``CACHE_VERSION``, and stores that name as its key; a file that cannot be read, has another
-    key or arrays of the wrong size is corrupt: it is logged, deleted and rebuilt, never used.
+    ``CACHE_VERSION``, and stores that name as its key and a sha256 of key and arrays; a file
+    that cannot be read, lacks a member, has another key, arrays of the wrong size or another
+    checksum is corrupt: it is logged, deleted and rebuilt, never used.
     """
     path = _cache_path(scene, cfg, vocab)
     if use_cache and path.exists():
@@ -279,11 +294,14 @@ def load_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
     if use_cache:
         from loat_graph.io import atomic_write
 
+        packed_inst = np.packbits(table.instances.reshape(-1))
+        packed_cats = np.packbits(table.categories.reshape(-1))
+
         def write(tmp: Path) -> None:
             with open(tmp, "wb") as f:
-                np.savez_compressed(f, key=np.array(path.stem),
-                                    instances=np.packbits(table.instances.reshape(-1)),
-                                    categories=np.packbits(table.categories.reshape(-1)))
+                np.savez_compressed(f, key=np.array(path.stem), instances=packed_inst,
+                                    categories=packed_cats,
+                                    sha256=np.array(_checksum(path.stem, packed_inst, packed_cats)))
 
         atomic_write(path, write)
     return table
