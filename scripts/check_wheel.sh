@@ -74,6 +74,9 @@ EOF
 
 step "loat-eval"
 "$BIN/loat-eval" agent=llm_greedy suite=small split=test limit=20
+step "loat-eval, a released checkpoint shipped in the wheel"
+CKPT="$("$VPY" -c 'from loat_graph.paths import data_dir; print(data_dir() / "checkpoints" / "loat.pt")')"
+"$BIN/loat-eval" checkpoint="$CKPT" suite=small split=test limit=20
 step "loat-build-graphs"
 "$BIN/loat-build-graphs" names='[FloorPlan1,FloorPlan2]' out="$TMP/graphs" progress=false
 test -f "$TMP/graphs/graphs/FloorPlan1.json" -a -f "$TMP/graphs/priors.json" || { echo "check_wheel: no graph written" >&2; exit 1; }
