@@ -28,6 +28,7 @@ class A3CConfig:
         total_decisions: stop after this many decisions.  max_minutes: or after this wall time.
     """
 
+    name: str = "a3c"
     lr: float = 1e-4
     gamma: float = 0.99
     tau: float = 1.0
@@ -44,6 +45,8 @@ class A3CConfig:
     max_worker_restarts: int = 3
 
     def __post_init__(self) -> None:
+        if self.name != "a3c":
+            raise ValueError(f"algo.name={self.name!r}: A3CConfig is algo=a3c")
         if self.backend not in BACKENDS:
             raise ValueError(f"algo.backend={self.backend!r}: expected one of {BACKENDS}")
         if self.workers < 1 or self.rollout < 1 or self.envs_per_worker < 1:
@@ -51,6 +54,96 @@ class A3CConfig:
                              f"algo.envs_per_worker={self.envs_per_worker} must be >= 1")
         if not 0 < self.gamma <= 1 or not 0 <= self.tau <= 1:
             raise ValueError(f"algo.gamma={self.gamma} must be in (0, 1], algo.tau={self.tau} in [0, 1]")
+
+
+@dataclass(frozen=True)
+class A2CConfig:
+    """Synchronous, batched A2C (the synchronous twin of A3C, same loss, averaged over the
+    batch): each of ``workers`` processes steps ``envs_per_worker`` zone episodes in lockstep
+    (``VecZoneEnv``), one batched policy forward per decision; gradients are averaged across
+    workers (``torch.distributed``, gloo) before every optimizer step.
+
+    Args:
+        lr: Adam learning rate.  gamma: discount per low-level action (semi-MDP: a decision
+            that took k actions is discounted by gamma ** k).  tau: GAE lambda.
+        entropy_coef, value_coef, max_grad_norm: as A3C (means instead of sums).
+        rollout: decisions T per update on each episode.  envs_per_worker: N (1-1024).
+        workers: W processes (1 runs in the main process).  backend: ``single`` or ``local``.
+        normalize_advantages: per update (off for A2C by default, as cleanrl's a2c).
+        total_decisions, max_minutes, max_worker_restarts: the budget, as A3C.
+    """
+
+    name: str = "a2c"
+    lr: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.95
+    entropy_coef: float = 0.01
+    value_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    rollout: int = 8
+    envs_per_worker: int = 128
+    workers: int = 2
+    backend: str = "local"
+    normalize_advantages: bool = False
+    total_decisions: int = 2_000_000
+    max_minutes: float | None = None
+    max_worker_restarts: int = 0
+
+    def __post_init__(self) -> None:
+        expected = "ppo" if isinstance(self, PPOConfig) else "a2c"
+        if self.name != expected:
+            raise ValueError(f"algo.name={self.name!r}: expected {expected!r}")
+        if self.backend not in ("single", "local"):
+            raise ValueError(f"algo.backend={self.backend!r}: algo={self.name} runs on "
+                             "'single' or 'local' (Ray serves algo=a3c)")
+        if not 1 <= self.envs_per_worker <= 1024:
+            raise ValueError(f"algo.envs_per_worker={self.envs_per_worker}: must be in [1, 1024]")
+        if not 1 <= self.workers <= 64:
+            raise ValueError(f"algo.workers={self.workers}: must be in [1, 64]")
+        if self.rollout < 1:
+            raise ValueError(f"algo.rollout={self.rollout}: must be >= 1")
+        if not 0 < self.gamma <= 1 or not 0 <= self.tau <= 1:
+            raise ValueError(f"algo.gamma={self.gamma} must be in (0, 1], algo.tau={self.tau} in [0, 1]")
+
+
+@dataclass(frozen=True)
+class PPOConfig(A2CConfig):
+    """PPO over the same batched rollouts (recurrent, as cleanrl's ``ppo_atari_lstm``):
+    ``epochs`` passes over each rollout in ``minibatches`` minibatches of whole episode streams,
+    clipped surrogate with ``clip``; advantages normalised per minibatch."""
+
+    name: str = "ppo"
+    lr: float = 3e-4
+    clip: float = 0.2
+    epochs: int = 4
+    minibatches: int = 4
+    normalize_advantages: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 0 < self.clip < 1:
+            raise ValueError(f"algo.clip={self.clip}: must be in (0, 1)")
+        if self.epochs < 1 or self.minibatches < 1 or self.minibatches > self.envs_per_worker:
+            raise ValueError(f"algo.epochs={self.epochs} must be >= 1 and algo.minibatches="
+                             f"{self.minibatches} in [1, envs_per_worker={self.envs_per_worker}]")
+
+
+ALGOS = {"a3c": A3CConfig, "a2c": A2CConfig, "ppo": PPOConfig}
+
+
+def algo_config(d: dict[str, Any]) -> A3CConfig | A2CConfig:
+    """The algorithm's typed settings from a dict (its ``name`` picks the class)."""
+    d = dict(d)
+    d.pop("_target_", None)
+    name = d.get("name", "a3c")
+    if name not in ALGOS:
+        raise ValueError(f"algo.name={name!r}: expected one of {tuple(ALGOS)}")
+    fields = set(ALGOS[name].__dataclass_fields__)
+    unknown = sorted(set(d) - fields)
+    if unknown:
+        raise ValueError(f"algo.{unknown[0]}: not a setting of algo={name} (its settings: "
+                         f"{sorted(fields)})")
+    return ALGOS[name](**d)
 
 
 @dataclass(frozen=True)
@@ -94,7 +187,7 @@ class RunConfig:
     method: str = "loat_graph.a3c.zone_method.ZoneMethod"
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     lowlevel: LowLevelConfig = field(default_factory=lambda: LowLevelConfig())
-    algo: A3CConfig = field(default_factory=A3CConfig)
+    algo: A3CConfig | A2CConfig = field(default_factory=A3CConfig)
     graph: ZoneSettings = field(default_factory=ZoneSettings)
     look_around: bool = False
     use_prior: bool = True
@@ -120,5 +213,5 @@ class RunConfig:
         if graph.get("categories") is not None:
             graph["categories"] = tuple(graph["categories"])
         return RunConfig(policy=PolicyConfig(**d.pop("policy", {})),
-                         algo=A3CConfig(**d.pop("algo", {})), graph=ZoneSettings(**graph),
+                         algo=algo_config(d.pop("algo", {})), graph=ZoneSettings(**graph),
                          lowlevel=LowLevelConfig(**d.pop("lowlevel", {})), **d)

@@ -16,7 +16,7 @@ import torch
 import torch.multiprocessing as mp
 from tqdm import tqdm
 
-from loat_graph.a3c.config import RunConfig
+from loat_graph.a3c.config import A2CConfig, RunConfig
 from loat_graph.a3c.logger import RunLogger
 from loat_graph.a3c.method import Method, load_method
 from loat_graph.a3c.shared_optim import SharedAdam
@@ -67,7 +67,11 @@ def _spread(episodes: list, n: int) -> list:
 
 
 def evaluate_policy(method: Method, model: torch.nn.Module, episodes: list) -> dict:
-    """Greedy evaluation of a copy of ``model`` (validation: the val split only)."""
+    """Greedy evaluation of a copy of ``model`` (validation: the val split only); batched where
+    the method can (``evaluate_batched``, the same outcomes as its agent's)."""
+    batched = getattr(method, "evaluate_batched", None)
+    if batched is not None:
+        return summarize(batched(copy.deepcopy(model), episodes), n_boot=0)
     agent = method.make_agent(copy.deepcopy(model), deterministic=True)
     return summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
 
@@ -239,6 +243,8 @@ def train(cfg: RunConfig) -> dict:
     torch.set_num_threads(1)
     s = setup(cfg)
     _prepare_model(s)
+    if isinstance(cfg.algo, A2CConfig):
+        return _train_synchronous(s)
     optimizer = SharedAdam(_trainable(s.model), lr=cfg.algo.lr)
     run = _Run(s, optimizer)
     run.restore()
@@ -252,6 +258,27 @@ def train(cfg: RunConfig) -> dict:
         from loat_graph.a3c.ray_backend import train_ray
 
         train_ray(s, optimizer, run)
+    return run.finish()
+
+
+def _train_synchronous(s: TrainSetup) -> dict:
+    """A2C / PPO (``loat_graph.a3c.sync``): the zone method only."""
+    from loat_graph.a3c.sync import NonFiniteTraining, train_sync
+
+    tables = getattr(s.method, "tables", None)
+    if tables is None:
+        raise ValueError(f"algo={s.cfg.algo.name} trains the zone method only; method="
+                         f"{s.cfg.method} trains with algo=a3c")
+    optimizer = torch.optim.Adam(_trainable(s.model), lr=s.cfg.algo.lr, eps=1e-5)
+    run = _Run(s, optimizer)
+    run.restore()
+    run.start()
+    sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, 0))
+    try:
+        train_sync(s.cfg, s.model, optimizer, tables, sampler, run)
+    except NonFiniteTraining as exc:
+        raise RuntimeError(f"{exc} at decision {run.counters['decisions']}; last good "
+                           f"checkpoint: {run.out / 'last.pt'}") from None
     return run.finish()
 
 

@@ -9,9 +9,8 @@ import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from loat_graph.a3c.config import LowLevelConfig, RunConfig
+from loat_graph.a3c.config import LowLevelConfig, RunConfig, algo_config
 from loat_graph.a3c.trainer import train, write_config
-
 
 
 def run_config(cfg: DictConfig) -> RunConfig:
@@ -19,7 +18,8 @@ def run_config(cfg: DictConfig) -> RunConfig:
     if cfg.get("name") in (None, "None", "null"):
         raise ValueError("no experiment chosen: pass experiment=<name> (conf/experiment/) or name=...")
     try:
-        policy, algo, zones = instantiate(cfg.model), instantiate(cfg.algo), instantiate(cfg.zones)
+        policy, zones = instantiate(cfg.model), instantiate(cfg.zones)
+        algo = algo_config(OmegaConf.to_container(cfg.algo, resolve=True))
     except Exception as exc:  # Hydra wraps the dataclass's own ValueError
         raise ValueError(f"bad training config: {exc}") from None
     keys = ("name", "out_dir", "seed", "method", "look_around", "use_prior", "init_checkpoint",

@@ -360,3 +360,53 @@ class VecZoneEnv:
                 det = self._observe(cont)
                 seen = self._done_if_seen(cont, det, steps0, reward, disc)
                 live[li[go][~ended][seen]] = False
+
+
+@torch.no_grad()
+def evaluate_vec(policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence,
+                 n: int = 128) -> list:
+    """Greedy (argmax) outcomes of a zone policy on fixed episodes (``EpisodeSpec``), ``n`` at a
+    time: what ``PolicyAgent`` on ``ZoneNavEnv`` gives, episode by episode, in a fraction of
+    the time. Returns ``EpisodeResult`` in the order of ``episodes``."""
+    from loat_graph.metrics import EpisodeResult
+
+    if not episodes:
+        return []
+    missing = sorted({ep.scene for ep in episodes} - set(tables.index))
+    if missing:
+        raise ValueError(f"evaluate_vec: scenes {missing[:3]} are not in the zone tables")
+    env = VecZoneEnv(tables, min(n, len(episodes)))
+    results: list = [None] * len(episodes)
+    slot = np.full(env.n, -1)
+    hidden = policy.initial_hidden(env.n)
+    queue = iter(range(len(episodes)))
+
+    def fill(s: int) -> None:
+        i = next(queue, None)
+        if i is None:
+            return
+        ep = episodes[i]
+        world = tables.worlds[tables.index[ep.scene]]
+        pid = world.graph.pose_id(ep.start)
+        if int(world.distances(ep.target)[pid]) != ep.shortest_path:
+            raise ValueError(f"episode {ep.id}: file says shortest path {ep.shortest_path}, the "
+                             f"simulator computes {int(world.distances(ep.target)[pid])}")
+        env.reset_one(s, ep.scene, ep.target, pid, ep.shortest_path)
+        slot[s] = i
+
+    for s in range(env.n):
+        fill(s)
+    while (slot >= 0).any():
+        out = policy.act(env.batch(), hidden, deterministic=True)
+        res = env.step(out.action.numpy(), slot >= 0)
+        hidden = out.hidden
+        for s in np.flatnonzero(res.done).tolist():
+            ep = episodes[slot[s]]
+            results[slot[s]] = EpisodeResult(ep.id, ep.scene, ep.room_type, ep.target, ep.seen,
+                                             ep.shortest_path, bool(env.success[s]),
+                                             int(env.steps[s]))
+            slot[s] = -1
+            hidden[0][s] = 0.0
+            hidden[1][s] = 0.0
+            fill(s)
+    return results

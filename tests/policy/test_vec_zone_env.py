@@ -48,7 +48,7 @@ def test_matches_zone_env_on_random_choices(setup):
             break
         b = vec.batch()
         zones = np.zeros(n, np.int64)
-        for i, (env, zenv, obs) in enumerate(ref):
+        for i, (_env, zenv, obs) in enumerate(ref):
             if obs is None:
                 continue
             one = zone_batch(obs, zenv.graph)

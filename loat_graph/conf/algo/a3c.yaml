@@ -1,5 +1,5 @@
 # A3C (loat_graph.a3c.config.A3CConfig); defaults are HOZ's.
-_target_: loat_graph.a3c.config.A3CConfig
+name: a3c
 lr: 1.0e-4
 gamma: 0.99
 tau: 1.0

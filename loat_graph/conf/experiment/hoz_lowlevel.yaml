@@ -4,6 +4,7 @@
 # most likely zone, recomputed every step.
 defaults:
   - override /method: lowlevel
+  - override /algo: a3c        # the low-level worker is asynchronous A3C
 lowlevel:
   subgoal: true
   hidden: 128

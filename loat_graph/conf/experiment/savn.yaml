@@ -3,6 +3,7 @@
 # embedding and previous action through an LSTM to the six actions (strict Done).
 defaults:
   - override /method: lowlevel
+  - override /algo: a3c        # the low-level worker is asynchronous A3C
 lowlevel:
   subgoal: false
   hidden: 128

@@ -1,0 +1,267 @@
+"""Synchronous, batched training of the zone policy: A2C and PPO over ``VecZoneEnv`` rollouts.
+
+One loop, read top to bottom as cleanrl writes it: **rollout** (T decisions of N episodes in
+lockstep, one batched policy forward per decision, under ``no_grad``), **returns** (semi-MDP
+GAE: a decision that took k low-level actions is discounted by gamma ** k), **loss** (A2C's
+actor-critic loss averaged over the batch, or PPO's clipped surrogate over minibatches of whole
+episode streams, re-running the recurrent policy from the rollout's first hidden state),
+**step** (gradients averaged over the W worker processes with ``torch.distributed`` (gloo on
+the loopback), clipped, Adam) and **log** (rank 0 only: counters, validation, checkpoints).
+
+Every process steps its own N episodes; all start from the same weights and apply the same
+averaged gradients, so their models stay equal without sending weights. Worker processes die
+with the main process (``PR_SET_PDEATHSIG``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import signal
+import socket
+import zlib
+from dataclasses import dataclass
+from datetime import timedelta
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.multiprocessing as mp
+
+from loat_graph.a3c.config import A2CConfig, PPOConfig, RunConfig
+from loat_graph.a3c.returns import gae, policy_value_loss, ppo_loss
+from loat_graph.episodes import EpisodeSampler
+from loat_graph.metrics import spl
+from loat_graph.policy.model import ZoneBatch, ZonePolicy
+from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
+
+
+class NonFiniteTraining(RuntimeError):
+    pass
+
+
+def die_with_parent() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies (no orphaned workers)."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:  # not Linux: the gloo timeout still ends an orphan
+        pass
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class TrainingEpisodes:
+    """Fills finished slots of a ``VecZoneEnv`` with new training episodes: a (scene, target)
+    pair uniformly, then a start uniformly among the poses that do not see the target (the
+    distribution of ``EpisodeSampler``)."""
+
+    def __init__(self, sampler: EpisodeSampler, seed: int) -> None:
+        self.pairs = [(w.scene.name, t, w.distances(t)) for w, t in sampler.pairs]
+        self.starts = sampler.starts
+        self.rng = np.random.default_rng(seed)
+
+    def fill(self, env: VecZoneEnv, slots: np.ndarray) -> None:
+        for i in slots.tolist():
+            p = int(self.rng.integers(len(self.pairs)))
+            scene, target, dist = self.pairs[p]
+            start = int(self.starts[p][self.rng.integers(len(self.starts[p]))])
+            env.reset_one(i, scene, target, start, int(dist[start]))
+
+
+@dataclass
+class Rollout:
+    """T decisions of N episodes (time-major)."""
+
+    obs: list[ZoneBatch]  # T batches of N
+    actions: torch.Tensor  # (T, N) long
+    log_probs: torch.Tensor  # (T, N)
+    values: torch.Tensor  # (T, N)
+    rewards: torch.Tensor  # (T, N) rewards discounted inside each decision
+    discounts: torch.Tensor  # (T, N) gamma ** k_t
+    dones: torch.Tensor  # (T, N) bool
+    starts: torch.Tensor  # (T, N) bool: an episode starts at t (LSTM state reset before it)
+    hidden0: tuple[torch.Tensor, torch.Tensor]  # (N, H) each
+    bootstrap: torch.Tensor  # (N,) value after the last decision
+    gamma: float  # mean fusion weight over the rollout
+    episodes: list[dict]
+
+
+class SyncTrainer:
+    """The loop of one process (rank) of a synchronous run."""
+
+    def __init__(self, cfg: RunConfig, model: ZonePolicy, optimizer: torch.optim.Optimizer,
+                 tables: ZoneTables, sampler: EpisodeSampler, rank: int = 0,
+                 world_size: int = 1) -> None:
+        a = cfg.algo
+        assert isinstance(a, A2CConfig)
+        self.cfg, self.a, self.model, self.opt = cfg, a, model, optimizer
+        self.rank, self.world_size = rank, world_size
+        self.params = [p for p in model.parameters() if p.requires_grad]
+        seed = zlib.crc32(f"{cfg.seed}-{rank}".encode())
+        self.episodes = TrainingEpisodes(sampler, seed)
+        self.torch_gen = torch.Generator().manual_seed(seed)
+        self.env = VecZoneEnv(tables, a.envs_per_worker, step_gamma=a.gamma)
+        self.episodes.fill(self.env, np.arange(self.env.n))
+        self.hidden = model.initial_hidden(self.env.n)
+        self.start = torch.ones(self.env.n, dtype=torch.bool)
+
+    # -- rollout ---------------------------------------------------------------------------
+    @torch.no_grad()
+    def rollout(self) -> Rollout:
+        a, env = self.a, self.env
+        obs, acts, logps, vals, rews, discs, dones, starts, gammas = ([] for _ in range(9))
+        finished: list[dict] = []
+        hidden0 = self.hidden
+        for _ in range(a.rollout):
+            batch = env.batch()
+            out = self.model.act(batch, self.hidden, generator=self.torch_gen)
+            res = env.step(out.action.numpy())
+            done = torch.from_numpy(res.done.copy())
+            obs.append(batch)
+            acts.append(out.action)
+            logps.append(out.log_prob)
+            vals.append(out.value)
+            rews.append(torch.from_numpy(res.discounted_reward).float())
+            discs.append(torch.from_numpy(a.gamma ** res.steps.astype(np.float64)).float())
+            dones.append(done)
+            starts.append(self.start)
+            gammas.append(float(out.gamma.mean()))
+            keep = (~done).float()[:, None]
+            self.hidden = (out.hidden[0] * keep, out.hidden[1] * keep)
+            self.start = done
+            ended = np.flatnonzero(res.done)
+            for i in ended.tolist():
+                finished.append({"success": bool(env.success[i]), "steps": int(env.steps[i]),
+                                 "spl": spl(bool(env.success[i]), int(env.shortest[i]),
+                                            int(env.steps[i]))})
+            if len(ended):
+                self.episodes.fill(env, ended)
+        bootstrap = self.model.get_value(env.batch(), self.hidden)
+        return Rollout(obs, torch.stack(acts), torch.stack(logps), torch.stack(vals),
+                       torch.stack(rews), torch.stack(discs), torch.stack(dones),
+                       torch.stack(starts), hidden0, bootstrap, sum(gammas) / len(gammas),
+                       finished)
+
+    # -- returns, loss, step -----------------------------------------------------------------
+    def update(self, ro: Rollout) -> dict:
+        a = self.a
+        adv = gae(ro.rewards, ro.values, ro.bootstrap, ro.discounts, a.tau, ro.dones)  # (T, N)
+        returns = adv + ro.values
+        n = self.env.n
+        if isinstance(a, PPOConfig):
+            epochs, groups = a.epochs, a.minibatches
+        else:
+            epochs, groups = 1, 1
+        stats = []
+        for _ in range(epochs):
+            perm = torch.randperm(n, generator=self.torch_gen) if groups > 1 else torch.arange(n)
+            for mb in torch.tensor_split(perm, groups):
+                obs = [ZoneBatch(*(getattr(b, f)[mb] for f in ZoneBatch.__dataclass_fields__))
+                       for b in ro.obs]
+                h0 = (ro.hidden0[0][mb], ro.hidden0[1][mb])
+                out = self.model.evaluate_actions(obs, ro.actions[:, mb], h0, ro.starts[:, mb])
+                if isinstance(a, PPOConfig):
+                    loss = ppo_loss(out.log_prob, ro.log_probs[:, mb], adv[:, mb],
+                                    returns[:, mb], out.value, out.entropy, a.clip,
+                                    a.entropy_coef, a.value_coef, a.normalize_advantages)
+                else:
+                    adv_mb = adv[:, mb]
+                    if a.normalize_advantages and adv_mb.numel() > 1:
+                        adv_mb = (adv_mb - adv_mb.mean()) / (adv_mb.std() + 1e-8)
+                    loss = policy_value_loss(out.log_prob, adv_mb, returns[:, mb], out.value,
+                                             out.entropy, a.entropy_coef, a.value_coef, "mean")
+                if not math.isfinite(float(loss.total.detach())):
+                    raise NonFiniteTraining(f"rank {self.rank}: loss is "
+                                            f"{float(loss.total.detach())}")
+                self.opt.zero_grad(set_to_none=True)
+                loss.total.backward()
+                self._average_gradients()
+                norm = torch.nn.utils.clip_grad_norm_(self.params, a.max_grad_norm)
+                if not torch.isfinite(norm):
+                    raise NonFiniteTraining(f"rank {self.rank}: gradient norm is {float(norm)}")
+                self.opt.step()
+                stats.append((float(loss.total.detach()), float(loss.policy.detach()),
+                              float(loss.value.detach()),
+                              float(loss.entropy.detach())))
+        m = np.mean(stats, 0)
+        return {"loss": m[0], "policy_loss": m[1], "value_loss": m[2], "entropy": m[3]}
+
+    def _average_gradients(self) -> None:
+        if self.world_size == 1:
+            return
+        grads = [p.grad if p.grad is not None else torch.zeros_like(p) for p in self.params]
+        flat = torch.cat([g.reshape(-1) for g in grads])
+        dist.all_reduce(flat)
+        flat /= self.world_size
+        i = 0
+        for p, g in zip(self.params, grads, strict=True):
+            p.grad = flat[i:i + g.numel()].view_as(g)
+            i += g.numel()
+
+    def should_stop(self, stop: bool) -> bool:
+        """Rank 0's decision, shared with every rank (all of them stop at the same update)."""
+        if self.world_size == 1:
+            return stop
+        flag = torch.tensor([1.0 if stop else 0.0])
+        dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+        return bool(flag.item() > 0)
+
+
+def _worker(rank: int, world_size: int, port: int, cfg: RunConfig, model: ZonePolicy,
+            optimizer: torch.optim.Optimizer, tables: ZoneTables,
+            sampler: EpisodeSampler) -> None:
+    die_with_parent()
+    torch.set_num_threads(1)
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank,
+                            world_size=world_size, timeout=timedelta(seconds=900))
+    trainer = SyncTrainer(cfg, model, optimizer, tables, sampler, rank, world_size)
+    try:
+        while not trainer.should_stop(False):
+            trainer.update(trainer.rollout())
+    except NonFiniteTraining:
+        os._exit(3)
+    finally:
+        dist.destroy_process_group()
+
+
+def train_sync(cfg: RunConfig, model: ZonePolicy, optimizer: torch.optim.Optimizer,
+               tables: ZoneTables, sampler: EpisodeSampler, run) -> None:  # noqa: ANN001 - _Run
+    """Run A2C/PPO until ``run.done()``; ``run`` (rank 0) logs, validates and checkpoints."""
+    from loat_graph.a3c.worker import RolloutStats
+
+    a = cfg.algo
+    world_size = a.workers if a.backend == "local" else 1
+    procs = []
+    if world_size > 1:
+        port = free_port()
+        ctx = mp.get_context("fork")
+        for r in range(1, world_size):
+            p = ctx.Process(target=_worker, daemon=True,
+                            args=(r, world_size, port, cfg, model, optimizer, tables, sampler))
+            p.start()
+            procs.append(p)
+        dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=0,
+                                world_size=world_size, timeout=timedelta(seconds=900))
+    try:
+        trainer = SyncTrainer(cfg, model, optimizer, tables, sampler, 0, world_size)
+        while not trainer.should_stop(run.done()):
+            ro = trainer.rollout()  # 1. rollout
+            losses = trainer.update(ro)  # 2-4. returns, loss, step
+            decisions = a.rollout * trainer.env.n * world_size  # 5. log
+            run.on_stats(RolloutStats(decisions, losses["loss"], losses["policy_loss"],
+                                      losses["value_loss"], losses["entropy"], ro.gamma,
+                                      tuple(ro.episodes)))
+            run.periodic()
+    finally:
+        if world_size > 1:
+            dist.destroy_process_group()
+            for p in procs:
+                p.join(timeout=10)
+                if p.is_alive():
+                    p.kill()
