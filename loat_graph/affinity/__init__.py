@@ -3,7 +3,12 @@ any object-navigation policy: text embeddings of categories, experiential affini
 generalized affinities from an LLM relevance source (eq. 3), dynamic fusion (eq. 4) and the
 activation of semantic maps or graph nodes (eq. 5-7). See docs/affinity.md."""
 
-from loat_graph.affinity.activation import activate_channels, activate_nodes, scaled_affinity
+from loat_graph.affinity.activation import (
+    activate_channels,
+    activate_nodes,
+    node_factor,
+    scaled_affinity,
+)
 from loat_graph.affinity.experiential import ExperientialAffinity, masked_softmax
 from loat_graph.affinity.fusion import (
     CONTEXT_DIM,
@@ -58,6 +63,7 @@ __all__ = [
     "TextEncoder",
     "activate_channels",
     "activate_nodes",
+    "node_factor",
     "build_embedding_cache",
     "build_messages",
     "category_to_words",

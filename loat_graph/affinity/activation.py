@@ -86,13 +86,25 @@ def activate_nodes(
             f"activate_nodes: membership {tuple(membership.shape)} must be "
             f"(*, M={node_emb.shape[-2]}, N={affinity.shape[-1]})"
         )
+    return node_emb * node_factor(membership, affinity, mask, empty_value)[..., None]
+
+
+def node_factor(
+    membership: Tensor, affinity: Tensor, mask: Tensor, empty_value: float = 1.0
+) -> Tensor:
+    r"""The factor of eq. 7 by which :func:`activate_nodes` scales each node embedding,
+    :math:`|O_m|^{-1} \sum_{i \in O_m} |\mathcal{P}|\, A_{F,i}` (``empty_value`` for a node with
+    no present object). Since it is one scalar per node, a linear map of the activated embedding
+    equals the factor times the linear map of the embedding (the zone policy uses this).
+
+    Shapes: membership (*, M, N); affinity, mask (*, N) -> (*, M).
+    """
     w = scaled_affinity(affinity, mask)  # (*, N)
     member = membership.to(w.dtype) * mask.to(w.dtype)[..., None, :]  # (*, M, N)
     count = member.sum(-1)  # (*, M)
     total = (member * w[..., None, :]).sum(-1)  # (*, M)
-    factor = torch.where(
+    return torch.where(
         count > 0,
         total / count.clamp_min(torch.finfo(w.dtype).tiny),
         torch.full_like(total, empty_value),
     )
-    return node_emb * factor[..., None]

@@ -12,14 +12,20 @@ from torch_geometric.nn import DenseGCNConv
 from loat_graph.affinity import (
     AffinityFusion,
     ExperientialAffinity,
-    activate_nodes,
     generalized_affinity,
+    node_factor,
 )
 
 AFFINITY_MODES = ("none", "ea", "ga", "loat")
 #: Per-zone scalar inputs besides the embedding: agent in zone, visited, anchor distance,
 #: the prior's frequency of the target, the online frequency of the target.
 N_SCALARS = 5
+#: Per-zone features the model derives itself: the affinity-weighted evidence for the target,
+#: sum_o f_{k,o} A_F[o] (A_F uniform over the present objects for HOZ), and the number of
+#: objects the zone records / 10.
+N_DERIVED = 2
+#: The layout of the network's parameters; checkpoints of another layout are refused.
+LAYOUT = 2
 
 
 @dataclass(frozen=True)
@@ -77,10 +83,17 @@ class ZonePolicy(nn.Module):
 
     Node input of zone :math:`m`: its embedding :math:`E_N[m]`, the mean text embedding of the
     categories it records, activated by LOAT (eq. 7, :func:`activate_nodes`) with
-    :math:`A_F = \gamma A_G + (1-\gamma) A_E`; plus :data:`N_SCALARS` scalars. Two dense GCN layers
-    (PyG ``DenseGCNConv``, edge weights = HOZ proximity) give node states; their mean and the
-    target embedding feed an LSTM cell across decisions; the actor scores each node state joined
-    with the LSTM state (invalid zones masked), the critic reads the LSTM state.
+    :math:`A_F = \gamma A_G + (1-\gamma) A_E`, conditioned on the target's embedding :math:`t`
+    before the GNN: :math:`x_m = \mathrm{ReLU}(W E_N'[m] + W_t t + (P E_N'[m]) \odot (Q t) + W_s s_m)`
+    (a factorised bilinear term lets a node score its objects against the target), with
+    :data:`N_SCALARS` scalars and :data:`N_DERIVED` derived ones :math:`s_m` (the zone's
+    affinity-weighted evidence for the target). Two dense GCN layers (PyG ``DenseGCNConv``, edge weights = HOZ proximity) give node
+    states x (B, K, H); their mean and max over the valid zones and the target feed an LSTM cell
+    across decisions; the actor scores each node state joined with the LSTM state (invalid zones
+    masked), the critic reads the LSTM state with the mean and max of the node states.
+
+    HOZ, E.A., G.A. and LOAT share this trunk; they differ only in :math:`A_F` (uniform for
+    HOZ), so the ablations stay comparable.
 
     Args:
         embeddings: (V, D) text embeddings of the vocabulary (a buffer; saved in checkpoints).
@@ -104,12 +117,17 @@ class ZonePolicy(nn.Module):
         self.experiential = ExperientialAffinity(d, key_dim) if affinity in ("ea", "loat") else None
         fusion_mode = {"ea": "ea", "ga": "ga", "loat": "learned"}.get(affinity)
         self.fusion = AffinityFusion(hidden, hidden, mode=fusion_mode) if fusion_mode else None
-        self.node_in = nn.Linear(d + N_SCALARS, hidden)
+        # Node input: W [E_N'; (P E_N') * (Q t); t; scalars] in H, computed on the vocabulary
+        # (the mean embedding and eq. 7's scalar factor commute with the linear maps).
+        self.embed_in = nn.Linear(d, 2 * hidden, bias=False)  # E_N -> [W E_N, P E_N]
+        self.target_nodes = nn.Linear(d, 2 * hidden)  # t -> [W_t t, Q t]
+        self.scalars_in = nn.Linear(N_SCALARS + N_DERIVED, hidden)
         self.gnn = nn.ModuleList(DenseGCNConv(hidden, hidden) for _ in range(gnn_layers))
         self.target_in = nn.Linear(d, hidden)
-        self.lstm = nn.LSTMCell(2 * hidden, hidden)
+        self.lstm = nn.LSTMCell(3 * hidden, hidden)
         self.actor = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
-        self.critic = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+        self.critic = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(),
+                                    nn.Linear(hidden, 1))
 
     def initial_hidden(self, batch: int = 1) -> tuple[Tensor, Tensor]:
         z = torch.zeros(batch, self.hidden_dim, device=self.embeddings.device)
@@ -131,34 +149,51 @@ class ZonePolicy(nn.Module):
         return fused.affinity, fused.gamma
 
     def _forward(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]):
+        """Shapes: obs over B decisions, K zones, V categories; hidden (B, H) each ->
+        logits (B, K), value (B,), (h, c) (B, H), gamma (B, 1), A_F (B, V)."""
         h, c = hidden
-        membership = (obs.features > 0).float() * obs.present[:, None, :].float()  # (B, K, V)
+        present = obs.present.float()  # (B, V)
+        # A recorded object (f > 0) is present by construction (``ZoneObs.present``).
+        membership = (obs.features > 0).float()  # (B, K, V)
         count = membership.sum(-1, keepdim=True)  # (B, K, 1)
-        node_emb = membership @ self.embeddings / count.clamp_min(1.0)  # (B, K, D)
         a_f, gamma = self.affinities(obs, h)
+        # E_N[m] projected: the mean over the zone's objects of the projected embeddings.
+        proj = membership @ self.embed_in(self.embeddings) / count.clamp_min(1.0)  # (B, K, 2H)
         if self.affinity_mode != "none":
-            node_emb = activate_nodes(node_emb, membership, a_f, obs.present)  # (B, K, D)
-        x = torch.relu(self.node_in(torch.cat([node_emb, obs.scalars], -1)))  # (B, K, H)
+            # LOAT eq. 7, node-wise activation: E_N'[m] = E_N[m] * mean_{o in m} |P| A_F[o].
+            proj = proj * node_factor(membership, a_f, obs.present)[..., None]
+            weights = a_f  # (B, V)
+        else:
+            weights = present / present.sum(-1, keepdim=True).clamp_min(1.0)  # uniform A_F
+        evidence = obs.features @ weights[:, :, None]  # (B, K, 1)
+        t_emb = self.embeddings[obs.target]  # (B, D)
+        tn = self.target_nodes(t_emb)[:, None, :]  # (B, 1, 2H)
+        hd = self.hidden_dim
+        derived = torch.cat([obs.scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7)
+        x = torch.relu(proj[..., :hd] + tn[..., :hd] + proj[..., hd:] * tn[..., hd:]
+                       + self.scalars_in(derived))  # (B, K, H)
+        k = x.shape[1]
         for conv in self.gnn:
             x = torch.relu(conv(x, obs.adjacency)) + x  # (B, K, H), residual
-        pooled = x.mean(1)  # (B, H)
-        t = torch.relu(self.target_in(self.embeddings[obs.target]))  # (B, H)
-        h, c = self.lstm(torch.cat([pooled, t], -1), (h, c))  # (B, H)
-        k = x.shape[1]
+        valid = obs.valid[:, :, None]  # (B, K, 1)
+        mean = (x * valid).sum(1) / valid.sum(1).clamp_min(1)  # (B, H)
+        top = x.masked_fill(~valid, float("-inf")).amax(1)  # (B, H)
+        t = torch.relu(self.target_in(t_emb))  # (B, H)
+        h, c = self.lstm(torch.cat([mean, top, t], -1), (h, c))  # (B, H)
         logits = self.actor(torch.cat([x, h[:, None, :].expand(-1, k, -1)], -1)).squeeze(-1)
         logits = logits.masked_fill(~obs.valid, float("-inf"))  # (B, K)
-        value = self.critic(h).squeeze(-1)  # (B,)
+        value = self.critic(torch.cat([h, mean, top], -1)).squeeze(-1)  # (B,)
         return logits, value, (h, c), gamma, a_f
 
     def act(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor],
-            deterministic: bool = False) -> PolicyOutput:
+            deterministic: bool = False, generator: torch.Generator | None = None) -> PolicyOutput:
         logits, value, hidden, gamma, a_f = self._forward(obs, hidden)
         log_p, entropy = _log_probs_entropy(logits, obs.valid)
         if deterministic:
             action = logits.argmax(-1)
         else:
             # Inverse-CDF sampling: cheaper than torch.multinomial at batch 1.
-            u = torch.rand(log_p.shape[0], 1).clamp_min(1e-7)  # never pick a p = 0 zone
+            u = torch.rand(log_p.shape[0], 1, generator=generator).clamp_min(1e-7)  # never pick a p = 0 zone
             cdf = log_p.exp().cumsum(-1)
             action = (cdf < u * cdf[:, -1:]).sum(-1).clamp_max(log_p.shape[-1] - 1)
         return PolicyOutput(action, log_p.gather(-1, action[:, None]).squeeze(-1), entropy, value,
