@@ -61,7 +61,7 @@ def search_fallback(obs: ZoneObs, zenv: ZoneNavEnv, keys: Sequence[np.ndarray] =
     return _first(cand, [*keys, search_cost(obs)])
 
 
-def _default_graphs(settings: ZoneSettings | None, use_prior: bool) -> SceneGraphs:
+def default_graphs(settings: ZoneSettings | None, use_prior: bool) -> SceneGraphs:
     return SceneGraphs(settings or ZoneSettings(), use_prior=use_prior)
 
 
@@ -74,7 +74,7 @@ class RandomZoneAgent(ZoneAgent):
     """
 
     def __init__(self, settings: ZoneSettings | None = None, look_around: bool = False) -> None:
-        super().__init__(_default_graphs(settings, use_prior=False), look_around)
+        super().__init__(default_graphs(settings, use_prior=False), look_around)
 
     def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
         return int(self.rng.choice(np.flatnonzero(obs.valid)))
@@ -90,7 +90,7 @@ class NearestUnvisitedAgent(ZoneAgent):
     """
 
     def __init__(self, settings: ZoneSettings | None = None, look_around: bool = False) -> None:
-        super().__init__(_default_graphs(settings, use_prior=False), look_around)
+        super().__init__(default_graphs(settings, use_prior=False), look_around)
 
     def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
         fresh = obs.valid & ~obs.visited
@@ -163,7 +163,7 @@ class LLMGreedyAgent(ZoneAgent):
                  target_first: bool = True, score: str = "mean") -> None:
         if score not in SCORES:
             raise ValueError(f"LLMGreedyAgent: score={score!r}; expected one of {SCORES}")
-        super().__init__(_default_graphs(settings, use_prior=False), look_around)
+        super().__init__(default_graphs(settings, use_prior=False), look_around)
         self.score = score
         self.vocab = vocabulary()
         self.relevance = llm_relevance(self.vocab, relevance_table, threshold=fallback_threshold)
@@ -223,7 +223,7 @@ class OracleZoneAgent(ZoneAgent):
                  depth: int = 2) -> None:
         if depth < 1:
             raise ValueError(f"OracleZoneAgent: depth={depth} must be >= 1")
-        super().__init__(_default_graphs(settings, use_prior=False), look_around)
+        super().__init__(default_graphs(settings, use_prior=False), look_around)
         self.depth = depth
 
     def begin(self, env: ZoneNavEnv, seed: int) -> None:

@@ -1,0 +1,14 @@
+# PONI-style supervised potential (no RL, no privileged input): zones by predicted probability of
+# seeing the target per expected action cost (loat_graph/baselines/potential.py).
+_target_: loat_graph.baselines.potential.PotentialAgent
+settings:
+  _target_: loat_graph.graph.ZoneSettings
+  n_zones: 8
+  map_prior: landmarks
+  method: position
+  seed: 0
+look_around: false
+model: null            # null: the shipped loat_graph/data/potential/potential.pt
+search_cost: 10.0      # actions added to each zone's walk
+lookahead: 0
+failure_cost: 40.0

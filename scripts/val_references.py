@@ -1,0 +1,74 @@
+#!/usr/bin/env python
+"""The references a learned policy must beat, on the validation episodes the trainer selects
+with (the study's: ``val_episodes`` spread over the ``hoz22`` and ``small`` val lists): the
+untrained policy of each seed, every training-free rule, the supervised potential agents and the
+privileged oracle. Writes JSON that ``scripts/plot_curves.py`` draws as lines.
+
+    python scripts/val_references.py --out docs/val_references.json --val-episodes 1000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from loat_graph.a3c.config import RunConfig  # noqa: E402
+from loat_graph.a3c.trainer import evaluate_policy, setup  # noqa: E402
+from loat_graph.eval.evaluate import run_episodes  # noqa: E402
+from loat_graph.io import atomic_write_json  # noqa: E402
+from loat_graph.metrics import summarize  # noqa: E402
+from loat_graph.policy.build import PolicyConfig  # noqa: E402
+
+RULES = ("random_zone", "nearest_unvisited", "llm_greedy", "llm_greedy_weighted", "potential",
+         "potential_lookahead", "oracle_zone")
+
+
+def rule_agent(name: str):  # noqa: ANN201 - an Agent
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    from loat_graph.paths import conf_dir
+
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        cfg = compose("eval", overrides=[f"agent={name}"])
+    return instantiate(cfg.agent)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--val-episodes", type=int, default=1000)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--affinities", nargs="+", default=["none", "ea", "ga", "loat"])
+    ap.add_argument("--rules", nargs="+", default=list(RULES))
+    args = ap.parse_args()
+    out: dict = {"val_episodes": args.val_episodes, "untrained": {}, "rules": {}}
+    for aff in args.affinities:
+        for seed in args.seeds:
+            cfg = RunConfig(seed=seed, suite="study", val_suites=("hoz22", "small"),
+                            val_episodes=args.val_episodes, policy=PolicyConfig(affinity=aff))
+            import torch
+
+            torch.manual_seed(seed)
+            s = setup(cfg)
+            res = evaluate_policy(s.method, s.model, s.val_episodes)
+            out["untrained"].setdefault(aff, {})[str(seed)] = {k: res[k] for k in
+                                                               ("sr", "spl", "sr_long", "spl_long")}
+            print(f"untrained {aff} seed {seed}: SPL {res['spl']:.3f}", flush=True)
+    episodes = s.val_episodes
+    for name in args.rules:
+        t0 = time.time()
+        res = summarize(run_episodes(rule_agent(name), episodes, progress=False), n_boot=0)
+        out["rules"][name] = {k: res[k] for k in ("sr", "spl", "sr_long", "spl_long")}
+        print(f"{name}: SPL {res['spl']:.3f} ({time.time() - t0:.0f} s)", flush=True)
+    atomic_write_json(args.out, out)
+    print(json.dumps(out["rules"], indent=1))
+
+
+if __name__ == "__main__":
+    main()
