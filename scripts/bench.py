@@ -61,15 +61,19 @@ def bench_graphs(args: argparse.Namespace) -> dict:
 
 
 def bench_train(args: argparse.Namespace) -> dict:
-    """Training decisions/s of the zone policy with 1 and 2 workers, and peak memory."""
+    """Training decisions/s of the zone policy (A2C, PPO, A3C), and peak memory."""
     from loat_graph.bench.training import bench_train as run
 
-    return run(seconds=args.seconds, workers=tuple(args.workers), affinity=args.affinity)
+    return run(seconds=args.seconds, algos=tuple(args.algos), workers=args.workers,
+               affinity=args.affinity, n_envs=args.envs)
 
 
 def _add_train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=40.0, help="training time per run (default 40)")
-    p.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--algos", nargs="+", default=["a2c", "ppo", "a3c"],
+                   choices=["a2c", "ppo", "a3c"], help="the first gives decisions_per_s")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--envs", type=int, default=256, help="episodes per A2C/PPO worker")
     p.add_argument("--affinity", default="none", choices=["none", "ea", "ga", "loat"])
 
 
@@ -84,7 +88,7 @@ def _add_policy_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--observations", type=int, default=300)
 
 
-POLICY_GOALS = {"train_decisions_per_s_2w": (">=", 500), "peak_memory_mb_2w": ("<=", 2048),
+POLICY_GOALS = {"decisions_per_s": (">=", 10_000), "peak_memory_mb_a2c": ("<=", 2048),
                 "latency_ms_p99_none": ("<=", 5.0), "latency_ms_p99_loat": ("<=", 5.0)}
 
 #: Subcommand name -> (benchmark, option adder).

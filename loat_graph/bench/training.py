@@ -1,5 +1,5 @@
-"""Speed and size of the zone policy: training decisions/s with 1 and 2 workers, inference
-latency per decision, parameter counts, peak memory of a 2-worker run (``bench.py train|policy``)."""
+"""Speed and size of the zone policy: training decisions/s of A2C, PPO and A3C, inference
+latency per decision, parameter counts, peak memory of each run (``bench.py train|policy``)."""
 
 from __future__ import annotations
 
@@ -15,14 +15,16 @@ import torch
 
 TRAIN_SNIPPET = """
 import json, sys
-from loat_graph.a3c.config import A3CConfig, RunConfig
+from loat_graph.a3c.config import ALGOS, RunConfig
 from loat_graph.a3c.trainer import train
-cfg = RunConfig(name="bench", out_dir=sys.argv[1], val_episodes=8, eval_every=10**12,
-                checkpoint_every=10**12, progress=False,
-                policy=__import__("loat_graph.policy.build", fromlist=["PolicyConfig"]).PolicyConfig(
-                    affinity=sys.argv[4]),
-                algo=A3CConfig(backend="local", workers=int(sys.argv[2]), total_decisions=10**9,
-                               max_minutes=float(sys.argv[3]) / 60))
+from loat_graph.policy.build import PolicyConfig
+out, algo, workers, seconds, affinity, n_envs = sys.argv[1:7]
+extra = {} if algo == "a3c" else {"envs_per_worker": int(n_envs)}
+cfg = RunConfig(name="bench", out_dir=out, suite="study", val_suites=("small",), val_episodes=8,
+                eval_every=10**12, checkpoint_every=10**12, progress=False,
+                policy=PolicyConfig(affinity=affinity),
+                algo=ALGOS[algo](backend="local", workers=int(workers), total_decisions=10**9,
+                                 max_minutes=float(seconds) / 60, **extra))
 s = train(cfg)
 print("RESULT", json.dumps({k: s[k] for k in ("decisions", "train_seconds", "decisions_per_s")}))
 """
@@ -45,11 +47,12 @@ def _tree_pss(pid: int) -> float:
     return total
 
 
-def train_run(workers: int, seconds: float, affinity: str = "none") -> dict:
+def train_run(algo: str, workers: int, seconds: float, affinity: str = "none",
+              n_envs: int = 256) -> dict:
     """One training run in a fresh process; decisions/s exclude set-up and validation."""
     with tempfile.TemporaryDirectory() as tmp:
-        proc = subprocess.Popen([sys.executable, "-c", TRAIN_SNIPPET, tmp, str(workers),
-                                 str(seconds), affinity], stdout=subprocess.PIPE,
+        proc = subprocess.Popen([sys.executable, "-c", TRAIN_SNIPPET, tmp, algo, str(workers),
+                                 str(seconds), affinity, str(n_envs)], stdout=subprocess.PIPE,
                                 stderr=subprocess.DEVNULL, text=True)
         peak = [0.0]
 
@@ -70,16 +73,21 @@ def train_run(workers: int, seconds: float, affinity: str = "none") -> dict:
     return res
 
 
-def bench_train(seconds: float = 40.0, workers: tuple[int, ...] = (1, 2),
-                affinity: str = "none") -> dict:
-    out: dict = {"train_seconds_budget": seconds, "affinity": affinity}
-    for w in workers:
-        r = train_run(w, seconds, affinity)
-        out[f"train_decisions_per_s_{w}w"] = r["decisions_per_s"]
-        out[f"train_decisions_{w}w"] = r["decisions"]
-        out[f"peak_memory_mb_{w}w"] = r["peak_memory_mb"]
-        print(f"{w} worker(s): {r['decisions_per_s']:.0f} decisions/s, "
-              f"peak memory {r['peak_memory_mb']:.0f} MB", flush=True)
+def bench_train(seconds: float = 40.0, algos: tuple[str, ...] = ("a2c", "ppo", "a3c"),
+                workers: int = 2, affinity: str = "none", n_envs: int = 256) -> dict:
+    """Training decisions/s of each algorithm with ``workers`` processes (A2C/PPO: ``n_envs``
+    episodes each). ``decisions_per_s`` is the first algorithm's (the default, A2C)."""
+    out: dict = {"train_seconds_budget": seconds, "affinity": affinity, "workers": workers,
+                 "envs_per_worker": n_envs}
+    for algo in algos:
+        r = train_run(algo, workers, seconds, affinity, n_envs)
+        out[f"decisions_per_s_{algo}"] = r["decisions_per_s"]
+        out[f"decisions_{algo}"] = r["decisions"]
+        out[f"peak_memory_mb_{algo}"] = r["peak_memory_mb"]
+        out[f"minutes_for_2m_decisions_{algo}"] = 2e6 / r["decisions_per_s"] / 60
+        print(f"{algo}: {r['decisions_per_s']:.0f} decisions/s with {workers} worker(s), peak "
+              f"memory {r['peak_memory_mb']:.0f} MB", flush=True)
+    out["decisions_per_s"] = out[f"decisions_per_s_{algos[0]}"]
     return out
 
 

@@ -6,12 +6,15 @@ from pathlib import Path
 
 from loat_graph.io import atomic_write_text
 
-ORDER = ["random", "random_zone", "nearest_unvisited", "llm_greedy", "llm_greedy_weighted", "savn", "hoz_lowlevel",
-         "hoz", "hoz_ea", "hoz_ga", "loat", "oracle_zone", "oracle"]
+ORDER = ["random", "random_zone", "nearest_unvisited", "llm_greedy", "llm_greedy_weighted",
+         "potential", "potential_lookahead", "savn", "hoz_lowlevel", "hoz", "hoz_ea", "hoz_ga",
+         "loat", "oracle_zone", "oracle"]
 LABELS = {
     "random": "random actions", "random_zone": "random zone",
     "nearest_unvisited": "nearest unvisited zone", "llm_greedy": "LLM-greedy zone (no learning)",
     "llm_greedy_weighted": "LLM-greedy zone, weighted score (no learning)",
+    "potential": "supervised potential (PONI-style, no RL)",
+    "potential_lookahead": "supervised potential + expected-cost lookahead",
     "savn": "A3C low-level (SAVN, non-adaptive)", "hoz_lowlevel": "HOZ low-level (sub-goal zone)",
     "hoz": "HOZ zone policy (no affinity)", "hoz_ea": "HOZ + E.A.", "hoz_ga": "HOZ + G.A.",
     "loat": "HOZ + LOAT (two stages)", "oracle_zone": "oracle zone (privileged)",
@@ -101,31 +104,65 @@ def _released(doc: dict) -> str:
 
 
 def plot_curves(doc: dict, path: Path) -> None:
+    """Val SPL against training decisions (actions for the low-level baselines, on their own
+    panel), each line a seed; the untrained policies and the rules drawn as horizontal lines
+    (``docs/val_references.json``, the same val episodes)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    fig, (ax, ax_low) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110,
+                                     gridspec_kw={"width_ratios": [2, 1]})
     for i, (m, seeds) in enumerate(doc["budget"].items()):
+        target = ax_low if m in ("savn", "hoz_lowlevel") else ax
         for j, stages in enumerate(seeds):
-            xs, ys, offset = [], [], 0.0
+            xs, ys = [], []
             for st in stages:
                 for h in st["history"]:
-                    xs.append((offset + h.get("wall_s", 0.0)) / 60)
+                    xs.append(h["decisions"] / 1e6)
                     ys.append(100 * h["val_spl"])
-                offset += st["train_seconds"] or 0.0
-            ax.plot(xs, ys, color=f"C{i}", alpha=0.8, marker=".",
-                    label=LABELS.get(m, m) if j == 0 else None)
-    ax.set_xlabel("wall-clock minutes of training")
+            target.plot(xs, ys, color=f"C{i}", alpha=0.8, marker=".",
+                        label=LABELS.get(m, m) if j == 0 else None)
+    refs = doc.get("val_references") or {}
+    styles = {"llm_greedy_weighted": ("k", "--"), "potential_lookahead": ("grey", "-."),
+              "oracle_zone": ("k", ":")}
+    for name, (color, ls) in styles.items():
+        if name in refs.get("rules", {}):
+            ax.axhline(100 * refs["rules"][name]["spl"], color=color, ls=ls, lw=1,
+                       label=f"{LABELS.get(name, name)} (rule)")
+    untrained = refs.get("untrained", {}).get("none", {})
+    if untrained:
+        mean = sum(v["spl"] for v in untrained.values()) / len(untrained)
+        ax.axhline(100 * mean, color="C3", ls=":", lw=1, label="untrained policy (mean of seeds)")
+    ax.set_xlabel("training decisions (millions)")
     ax.set_ylabel("val SPL (%)")
-    ax.set_title("Validation SPL during training (each line a seed)")
-    ax.legend(fontsize=7)
+    ax.set_title("Zone policies: val SPL during training (each line a seed)")
+    ax.legend(fontsize=6, loc="lower right")
     ax.grid(alpha=0.3)
+    ax_low.set_xlabel("training actions (millions)")
+    ax_low.set_title("Low-level baselines", fontsize=9)
+    ax_low.legend(fontsize=6)
+    ax_low.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
+
+
+def _references(doc: dict) -> str:
+    refs = doc.get("val_references")
+    if not refs:
+        return "(not measured: run `scripts/val_references.py --out docs/val_references.json`)"
+    rows = ["| agent | val SR | val SPL | val SPL (L>=5) |", "|---|---|---|---|"]
+    for aff, seeds in refs.get("untrained", {}).items():
+        for seed, r in seeds.items():
+            rows.append(f"| untrained policy, affinity {aff}, seed {seed} | {100 * r['sr']:.1f} | "
+                        f"{100 * r['spl']:.1f} | {100 * r['spl_long']:.1f} |")
+    for name, r in refs.get("rules", {}).items():
+        rows.append(f"| {LABELS.get(name, name)} | {100 * r['sr']:.1f} | {100 * r['spl']:.1f} | "
+                    f"{100 * r['spl_long']:.1f} |")
+    return "\n".join(rows)
 
 
 def write_report(doc: dict, docs: Path) -> Path:
@@ -135,13 +172,15 @@ def write_report(doc: dict, docs: Path) -> Path:
     text = f"""# Results
 
 Written by `{doc['command']}` (through `scripts/study.sh`) in {doc['study_seconds'] / 60:.0f} minutes
-on this project's 2-core CPU machine. Every learned method was trained with seeds
-{', '.join(map(str, doc['seeds']))} under the same wall-clock budget of **{doc['minutes_per_run']} minutes
-per seed** (periodic validation included; LOAT's two stages share it, 3/4 and 1/4), on the train
-scenes with the `study` targets (HOZ's 22 classes and the seen classes of `small`; the 12 unseen
-classes of `small` are never trained on). Checkpoints were selected on the val episodes of
-`hoz22` and `small` (200 spread over both), never on test. Test episodes: the committed
-`data/episodes/{{hoz22,small}}_test.json.gz`, 1000 each.
+on this project's 2-core CPU machine. Every zone policy (HOZ, E.A., G.A., LOAT) was trained with
+seeds {', '.join(map(str, doc['seeds']))}, `algo={doc.get('algo')}` with the same hyper-parameters and
+the same budget of **{doc.get('decisions_per_run', 0):,} decisions per seed** (LOAT's two stages share
+it, 3/4 and 1/4); the low-level baselines (A3C) got {doc.get('lowlevel_minutes')} minutes per seed, their
+budget in actions in the table "Budget actually used". All trained on the train scenes with the
+`study` targets (HOZ's 22 classes and the seen classes of `small`; the 12 unseen classes of
+`small` are never trained on). Checkpoints were selected on the val episodes of `hoz22` and
+`small` ({doc.get('val_episodes')} spread over both), never on test. Test episodes: the committed
+`loat_graph/data/episodes/{{hoz22,small}}_test.json.gz`, 1000 each.
 
 Cells: mean over seeds in %, [95% clustered-bootstrap interval of the seed-averaged per-episode
 values], ±standard deviation of the per-seed means. Training-free agents that do not use
@@ -187,7 +226,7 @@ affinity maps and gamma along an episode of the released LOAT checkpoint are in
 
 {_rooms(s, 'hoz22')}
 
-## Differences against HOZ (paired, seed-averaged per episode)
+## Differences (paired, seed-averaged per episode): against HOZ, and every learned zone policy against the non-privileged rules
 
 {_diffs(diffs)}
 
@@ -196,6 +235,11 @@ affinity maps and gamma along an episode of the released LOAT checkpoint are in
 {_budget(doc)}
 
 ![learning curves](img/results/curves.png)
+
+The references drawn in the figure, on the same val episodes (`docs/val_references.json`, by
+`scripts/val_references.py --out docs/val_references.json --val-episodes {doc.get('val_episodes')}`):
+
+{_references(doc)}
 
 ## Notes
 
