@@ -91,6 +91,9 @@ def load_episodes(path: str | Path) -> list[EpisodeSpec]:
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: episode #{i} ({e.get('id', '?') if isinstance(e, dict) else e!r}): "
                              f"missing or bad key {exc}") from None
+        if out[-1].room_type not in ROOM_TYPES:
+            raise ValueError(f"{path}: episode #{i} ({out[-1].id}): key 'room_type' is "
+                             f"{out[-1].room_type!r}, not a known room type {ROOM_TYPES}")
     # Results are paired across methods by episode id, so an id must name one episode.
     ids = Counter(e.id for e in out)
     dup = sorted(i for i, k in ids.items() if k > 1)

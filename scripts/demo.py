@@ -21,12 +21,12 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from loat_graph.a3c.method import load_agent
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
 from loat_graph.paths import REPO_ROOT, conf_dir, data_dir
-from loat_graph.policy.checkpoint import load_agent
 
 TRAINING_FREE = ["random", "random_zone", "nearest_unvisited", "llm_greedy",
                  "llm_greedy_weighted", "oracle_zone", "oracle"]

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from loat_graph.a3c.method import load_agent
 from loat_graph.baselines import LLMGreedyAgent
 from loat_graph.baselines.affinities import module_affinities, near_target
 from loat_graph.episodes import EpisodeSpec, load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import episode_seed
 from loat_graph.policy.agent import PolicyAgent, ZoneAgent
-from loat_graph.policy.checkpoint import load_agent
 from loat_graph.scenes import vocabulary
 from loat_graph.sim.world import load_world
 from loat_graph.viz import plot_affinities, plot_episode, plot_gamma, record_episode

@@ -21,12 +21,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from loat_graph.a3c.method import load_agent  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.io import atomic_write, atomic_write_json, read_json  # noqa: E402
 from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
 from loat_graph.paths import REPO_ROOT, conf_dir, data_dir  # noqa: E402
-from loat_graph.policy.checkpoint import load_agent, read_checkpoint  # noqa: E402
+from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
 from loat_graph.study.report import write_report  # noqa: E402
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from loat_graph.a3c.method import load_agent
 from loat_graph.baselines import llm_relevance
 from loat_graph.baselines.affinities import (
     map_objects,
@@ -35,7 +36,6 @@ from loat_graph.baselines.affinities import (
 from loat_graph.graph import ZoneSettings
 from loat_graph.io import atomic_write_json, atomic_write_text
 from loat_graph.policy.agent import PolicyAgent
-from loat_graph.policy.checkpoint import load_agent
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.scenes import load_scenes, vocabulary
 from loat_graph.sim.world import load_world

@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 import torch
 
+from loat_graph.a3c.method import load_agent
 from loat_graph.paths import data_dir
 from loat_graph.policy.checkpoint import (
     FORMAT,
     VERSION,
-    load_agent,
     read_checkpoint,
     save_checkpoint,
 )

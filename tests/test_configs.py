@@ -6,6 +6,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from loat_graph.a3c.registry import METHODS
 from loat_graph.paths import conf_dir
 
 CONF = conf_dir()
@@ -31,7 +32,7 @@ def test_train_composes_with_every_experiment(experiment, debug):
     instantiate(cfg.algo)
     instantiate(cfg.model)
     instantiate(cfg.zones)
-    assert cfg.method.startswith("loat_graph.")
+    assert cfg.method in METHODS
 
 
 @pytest.mark.parametrize("suite", names("suite"))

@@ -40,11 +40,7 @@ ALLOWED_MODULE_CYCLES: list[list[str]] = []
 ALLOWED_COMPONENT_CYCLES: list[list[str]] = []
 # Private names imported across modules, owned by the trainer rewrite (issue 9), to be removed:
 # (importing module, imported module, name).
-ALLOWED_PRIVATE_IMPORTS: set[tuple[str, str, str]] = {
-    ("loat_graph.a3c.ray_backend", "loat_graph.a3c.trainer", "_Run"),
-    ("loat_graph.a3c.ray_backend", "loat_graph.a3c.trainer", "_apply"),
-    ("loat_graph.a3c.ray_backend", "loat_graph.a3c.trainer", "_prepare_model"),
-}
+ALLOWED_PRIVATE_IMPORTS: set[tuple[str, str, str]] = set()
 
 
 @dataclass

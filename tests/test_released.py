@@ -3,11 +3,11 @@ per-episode test outcomes recorded with them, so docs/results.md's released rows
 
 import pytest
 
+from loat_graph.a3c.method import load_agent
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
 from loat_graph.io import read_json
 from loat_graph.paths import data_dir
-from loat_graph.policy.checkpoint import load_agent
 
 RELEASED = sorted((data_dir() / "checkpoints").glob("*.pt"))
 

@@ -5,8 +5,17 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from loat_graph.a3c.registry import method_name
 from loat_graph.graph import ZoneSettings
 from loat_graph.policy.build import PolicyConfig
+from loat_graph.validation import (
+    SettingError,
+    at_least,
+    between,
+    check_fields,
+    greater_than,
+    non_empty,
+)
 
 BACKENDS = ("single", "local", "ray")
 
@@ -47,13 +56,9 @@ class A3CConfig:
     def __post_init__(self) -> None:
         if self.name != "a3c":
             raise ValueError(f"algo.name={self.name!r}: A3CConfig is algo=a3c")
+        check_fields(self, "algo.", A3C_RULES)
         if self.backend not in BACKENDS:
             raise ValueError(f"algo.backend={self.backend!r}: expected one of {BACKENDS}")
-        if self.workers < 1 or self.rollout < 1 or self.envs_per_worker < 1:
-            raise ValueError(f"algo.workers={self.workers}, algo.rollout={self.rollout} and "
-                             f"algo.envs_per_worker={self.envs_per_worker} must be >= 1")
-        if not 0 < self.gamma <= 1 or not 0 <= self.tau <= 1:
-            raise ValueError(f"algo.gamma={self.gamma} must be in (0, 1], algo.tau={self.tau} in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -93,17 +98,10 @@ class A2CConfig:
         expected = "ppo" if isinstance(self, PPOConfig) else "a2c"
         if self.name != expected:
             raise ValueError(f"algo.name={self.name!r}: expected {expected!r}")
+        check_fields(self, "algo.", PPO_RULES if isinstance(self, PPOConfig) else A2C_RULES)
         if self.backend not in ("single", "local"):
             raise ValueError(f"algo.backend={self.backend!r}: algo={self.name} runs on "
                              "'single' or 'local' (Ray serves algo=a3c)")
-        if not 1 <= self.envs_per_worker <= 1024:
-            raise ValueError(f"algo.envs_per_worker={self.envs_per_worker}: must be in [1, 1024]")
-        if not 1 <= self.workers <= 64:
-            raise ValueError(f"algo.workers={self.workers}: must be in [1, 64]")
-        if self.rollout < 1:
-            raise ValueError(f"algo.rollout={self.rollout}: must be >= 1")
-        if not 0 < self.gamma <= 1 or not 0 <= self.tau <= 1:
-            raise ValueError(f"algo.gamma={self.gamma} must be in (0, 1], algo.tau={self.tau} in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -121,11 +119,23 @@ class PPOConfig(A2CConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not 0 < self.clip < 1:
-            raise ValueError(f"algo.clip={self.clip}: must be in (0, 1)")
-        if self.epochs < 1 or self.minibatches < 1 or self.minibatches > self.envs_per_worker:
-            raise ValueError(f"algo.epochs={self.epochs} must be >= 1 and algo.minibatches="
-                             f"{self.minibatches} in [1, envs_per_worker={self.envs_per_worker}]")
+        if self.minibatches > self.envs_per_worker:
+            raise SettingError("algo.minibatches", f"must be <= algo.envs_per_worker="
+                               f"{self.envs_per_worker}, got {self.minibatches}")
+
+
+#: Ranges of the algorithms' settings (types come from the annotations).
+_COMMON_RULES = {
+    "lr": greater_than(0), "gamma": between(0, 1, low_open=True), "tau": between(0, 1),
+    "entropy_coef": at_least(0), "value_coef": at_least(0), "max_grad_norm": greater_than(0),
+    "rollout": at_least(1), "total_decisions": at_least(1), "max_minutes": greater_than(0),
+    "max_worker_restarts": at_least(0),
+}
+A3C_RULES = {**_COMMON_RULES, "envs_per_worker": at_least(1), "workers": at_least(1),
+             "ray_address": non_empty}
+A2C_RULES = {**_COMMON_RULES, "envs_per_worker": between(1, 1024), "workers": between(1, 64)}
+PPO_RULES = {**A2C_RULES, "clip": between(0, 1, low_open=True, high_open=True),
+             "epochs": at_least(1), "minibatches": at_least(1)}
 
 
 ALGOS = {"a3c": A3CConfig, "a2c": A2CConfig, "ppo": PPOConfig}
@@ -136,7 +146,7 @@ def algo_config(d: dict[str, Any]) -> A3CConfig | A2CConfig:
     d = dict(d)
     d.pop("_target_", None)
     name = d.get("name", "a3c")
-    if name not in ALGOS:
+    if not isinstance(name, str) or name not in ALGOS:
         raise ValueError(f"algo.name={name!r}: expected one of {tuple(ALGOS)}")
     fields = set(ALGOS[name].__dataclass_fields__)
     unknown = sorted(set(d) - fields)
@@ -144,6 +154,18 @@ def algo_config(d: dict[str, Any]) -> A3CConfig | A2CConfig:
         raise ValueError(f"algo.{unknown[0]}: not a setting of algo={name} (its settings: "
                          f"{sorted(fields)})")
     return ALGOS[name](**d)
+
+
+def settings_of(cls: type, d: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """``d``, refused (naming ``prefix + key``) if it is not a mapping or has a key that is
+    not a setting of the dataclass ``cls``."""
+    if not isinstance(d, dict):
+        raise SettingError(prefix.rstrip("."), f"expected a mapping of settings, got {d!r}")
+    unknown = sorted(set(d) - set(cls.__dataclass_fields__), key=str)
+    if unknown:
+        raise SettingError(f"{prefix}{unknown[0]}", "not a setting (known: "
+                           f"{sorted(cls.__dataclass_fields__)})")
+    return d
 
 
 @dataclass(frozen=True)
@@ -160,6 +182,9 @@ class LowLevelConfig:
     subgoal: bool = False
     hidden: int = 128
 
+    def __post_init__(self) -> None:
+        check_fields(self, "lowlevel.", {"hidden": at_least(1)})
+
 
 @dataclass(frozen=True)
 class RunConfig:
@@ -168,8 +193,8 @@ class RunConfig:
     Args:
         name: run name (used for the output folder).  out_dir: where checkpoints and logs go.
         suite: target suite; training uses its seen targets on train scenes, val its val episodes.
-        method: import path of the method (``conf/method``): the zone-subgoal policy, or a
-            low-level policy (``loat_graph.lowlevel.method.LowLevelMethod``).
+        method: registered name of the method (``conf/method``, ``loat_graph.a3c.registry``):
+            ``zone``, the zone-subgoal policy, or ``lowlevel``, a low-level policy.
         lowlevel: settings of the low-level methods (unused by the zone method).
         init_checkpoint: start from these weights (LOAT stage 2 starts from stage 1).
         train_only_fusion: freeze everything but the fusion layers (LOAT stage 2).
@@ -184,7 +209,7 @@ class RunConfig:
     out_dir: str = "runs/run"
     seed: int = 0
     suite: str = "hoz22"
-    method: str = "loat_graph.a3c.zone_method.ZoneMethod"
+    method: str = "zone"
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     lowlevel: LowLevelConfig = field(default_factory=lambda: LowLevelConfig())
     algo: A3CConfig | A2CConfig = field(default_factory=A3CConfig)
@@ -201,17 +226,40 @@ class RunConfig:
     resume: bool = False
     progress: bool = True
 
+    def __post_init__(self) -> None:
+        if isinstance(self.val_suites, list):
+            object.__setattr__(self, "val_suites", tuple(self.val_suites))
+        check_fields(self, "", RUN_RULES)
+        object.__setattr__(self, "method", method_name(self.method))  # legacy paths: short names
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> RunConfig:
-        d = dict(d)
-        graph = dict(d.pop("graph", {}))
-        if d.get("val_suites") is not None:
+        """The settings from ``to_dict``'s form (a checkpoint's ``config``); a missing,
+        unknown or bad key is a ``ValueError`` naming it."""
+        d = dict(settings_of(RunConfig, d, ""))
+        graph = dict(settings_of(ZoneSettings, d.pop("graph", {}), "graph."))
+        if isinstance(d.get("val_suites"), list):
             d["val_suites"] = tuple(d["val_suites"])
-        if graph.get("categories") is not None:
+        if isinstance(graph.get("categories"), list):
             graph["categories"] = tuple(graph["categories"])
-        return RunConfig(policy=PolicyConfig(**d.pop("policy", {})),
-                         algo=algo_config(d.pop("algo", {})), graph=ZoneSettings(**graph),
-                         lowlevel=LowLevelConfig(**d.pop("lowlevel", {})), **d)
+        algo = d.pop("algo", {})
+        if not isinstance(algo, dict):
+            raise SettingError("algo", f"expected a mapping of settings, got {algo!r}")
+        return RunConfig(policy=PolicyConfig(**settings_of(PolicyConfig, d.pop("policy", {}),
+                                                           "policy.")),
+                         algo=algo_config(algo), graph=ZoneSettings(**graph),
+                         lowlevel=LowLevelConfig(**settings_of(LowLevelConfig,
+                                                              d.pop("lowlevel", {}),
+                                                              "lowlevel.")), **d)
+
+
+#: Ranges of the run's own settings (types come from the annotations).
+RUN_RULES = {
+    "name": non_empty, "out_dir": non_empty, "seed": at_least(0), "suite": non_empty,
+    "init_checkpoint": non_empty, "eval_every": at_least(1), "val_suites": non_empty,
+    "val_episodes": at_least(1), "checkpoint_every": at_least(1),
+    "log_every_episodes": at_least(1),
+}

@@ -1,21 +1,26 @@
 """What a trainable method gives the A3C trainer: its model, its workers and its evaluation agent.
 
 The trainer (backends, logging, validation, checkpoints) is the same for every method; a method
-is chosen by the import path in ``RunConfig.method`` (``conf/method/*.yaml``), as ``_target_``
-chooses components elsewhere.
+is chosen by its registered short name in ``RunConfig.method`` (``conf/method/*.yaml``), looked
+up in the fixed table ``loat_graph.a3c.registry.METHODS``: a checkpoint names its method by that
+name, so a checkpoint (data) never chooses what is imported.
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, Protocol
 
 from torch import nn
 
 from loat_graph.a3c.config import RunConfig
+from loat_graph.a3c.registry import METHODS, method_name
 from loat_graph.episodes import EpisodeSampler, EpisodeSpec
 from loat_graph.eval.agents import Agent
+from loat_graph.policy.checkpoint import read_checkpoint
+from loat_graph.validation import SettingError
 
 
 class Worker(Protocol):
@@ -47,15 +52,32 @@ class Method(Protocol):
     def model_from_checkpoint(doc: dict[str, Any]) -> nn.Module: ...
 
 
-def method_class(path: str) -> type:
-    """Import ``package.module.Class`` named by ``RunConfig.method``."""
-    module, _, name = path.rpartition(".")
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError, ValueError) as exc:
-        raise ValueError(f"method={path!r} cannot be imported ({exc}); expected e.g. "
-                         "loat_graph.a3c.zone_method.ZoneMethod") from None
+def method_class(name: str) -> type:
+    """The class of the method registered as ``name`` (``RunConfig.method``: ``zone`` or
+    ``lowlevel``; the legacy module paths of released checkpoints are aliases). Any other name
+    is refused with the known ones (``ValueError``), and nothing is imported for it."""
+    module, cls = METHODS[method_name(name)]
+    return getattr(importlib.import_module(module), cls)
 
 
 def load_method(cfg: RunConfig) -> Method:
     return method_class(cfg.method)(cfg)
+
+
+def load_agent(path: str | Path, deterministic: bool = True):  # noqa: ANN201 - an Agent
+    """The evaluation agent of a checkpoint (``loat-eval checkpoint=PATH``), with the settings
+    (zone graphs, ...) the model was trained with. Every error is one ``ValueError`` line that
+    names the file (``FileNotFoundError`` for a missing one)."""
+    doc = read_checkpoint(path)
+    try:
+        cfg = RunConfig.from_dict(doc["config"])
+    except SettingError as exc:  # the key inside the checkpoint's config
+        raise ValueError(f"{path}: bad checkpoint config: config.{exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: bad checkpoint config: {exc}") from None
+    cls = method_class(cfg.method)
+    try:
+        model = cls.model_from_checkpoint(doc)
+    except (KeyError, RuntimeError) as exc:
+        raise ValueError(f"{path}: the weights do not fit method {cfg.method!r} ({exc})") from None
+    return cls(cfg).make_agent(model, deterministic=deterministic)

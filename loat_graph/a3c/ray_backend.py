@@ -1,6 +1,6 @@
 """``algo.backend=ray``: the same worker loop as Ray actors around a parameter holder.
 
-The driver holds the parameters and the optimizer (the same ``_Run`` bookkeeping as the local
+The driver holds the parameters and the optimizer (the same ``Run`` bookkeeping as the local
 backend); each actor builds its own scenes, zone graphs and policy copy once, then repeatedly
 receives the latest weights, runs one rollout and returns its gradients. Gradients are applied
 asynchronously in the order they arrive, as in A3C. To train across machines, start a cluster
@@ -18,7 +18,7 @@ import torch
 from loat_graph.a3c.config import RunConfig
 
 if TYPE_CHECKING:
-    from loat_graph.a3c.trainer import TrainSetup, _Run
+    from loat_graph.a3c.trainer import Run, TrainSetup
 
 
 def _pack(state: dict) -> bytes:
@@ -36,12 +36,12 @@ def _unpack(blob: bytes) -> dict:
 class _WorkerActor:
     def __init__(self, rank: int, cfg: RunConfig, init_state: bytes) -> None:
         torch.set_num_threads(1)
-        from loat_graph.a3c.trainer import _prepare_model, setup
+        from loat_graph.a3c.trainer import prepare_model, setup
         from loat_graph.a3c.worker import worker_seed
         from loat_graph.episodes import EpisodeSampler
 
         s = setup(RunConfig(**{**cfg.__dict__, "val_episodes": 1}))
-        _prepare_model(s)
+        prepare_model(s)
         s.model.load_state_dict(_unpack(init_state))
         self.model = s.model
         sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(cfg, rank))
@@ -57,12 +57,12 @@ class _WorkerActor:
             return None, str(exc)
 
 
-def train_ray(s: TrainSetup, optimizer: torch.optim.Optimizer, run: _Run) -> None:
+def train_ray(s: TrainSetup, optimizer: torch.optim.Optimizer, run: Run) -> None:
     try:
         import ray
     except ImportError as exc:
         raise ImportError("algo.backend=ray needs the ray extra: pip install 'loat_graph[ray]'") from exc
-    from loat_graph.a3c.trainer import _apply
+    from loat_graph.a3c.trainer import TrainingStopped, apply_gradients
 
     cfg = s.cfg
     started_here = not ray.is_initialized()
@@ -82,10 +82,10 @@ def train_ray(s: TrainSetup, optimizer: torch.optim.Optimizer, run: _Run) -> Non
             actor = pending.pop(ref)
             grads, st = ray.get(ref)
             if grads is None:
-                raise RuntimeError(f"{st} at decision {run.counters['decisions']}; the run stopped; "
-                                   f"last good checkpoint: {run.out / 'last.pt'}")
+                raise TrainingStopped(f"{st} at decision {run.counters['decisions']}; the run stopped; "
+                                      f"last good checkpoint: {run.out / 'last.pt'}")
             # Copy out of Ray's object store: the buffers go away with the reference.
-            _apply(s.model, optimizer, [None if g is None else g.clone() for g in grads])
+            apply_gradients(s.model, optimizer, [None if g is None else g.clone() for g in grads])
             del ref, ready
             run.on_stats(st)
             run.periodic()

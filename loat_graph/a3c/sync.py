@@ -15,10 +15,8 @@ with the main process (``PR_SET_PDEATHSIG``).
 
 from __future__ import annotations
 
-import ctypes
 import math
 import os
-import signal
 import socket
 import zlib
 from dataclasses import dataclass
@@ -30,6 +28,7 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 
 from loat_graph.a3c.config import A2CConfig, PPOConfig, RunConfig
+from loat_graph.a3c.process import die_with_parent
 from loat_graph.a3c.returns import gae, policy_value_loss, ppo_loss
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.metrics import spl
@@ -39,15 +38,6 @@ from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
 
 class NonFiniteTraining(RuntimeError):
     pass
-
-
-def die_with_parent() -> None:
-    """Ask Linux to SIGKILL this process when its parent dies (no orphaned workers)."""
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except OSError:  # not Linux: the gloo timeout still ends an orphan
-        pass
 
 
 def free_port() -> int:

@@ -19,11 +19,12 @@ from tqdm import tqdm
 from loat_graph.a3c.config import A2CConfig, RunConfig
 from loat_graph.a3c.logger import RunLogger
 from loat_graph.a3c.method import Method, load_method
+from loat_graph.a3c.process import die_with_parent
 from loat_graph.a3c.shared_optim import SharedAdam
 from loat_graph.a3c.worker import NonFiniteLoss, RolloutStats, worker_seed
 from loat_graph.episodes import EpisodeSampler, load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
-from loat_graph.io import atomic_write_json
+from loat_graph.io import atomic_write_json, atomic_write_text, clean_stale_temps
 from loat_graph.metrics import summarize
 from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
 from loat_graph.scenes import load_scenes
@@ -31,6 +32,11 @@ from loat_graph.sim.world import load_world
 from loat_graph.suites import load_suite
 
 log = logging.getLogger(__name__)
+
+
+class TrainingStopped(RuntimeError):
+    """The run stopped on a fault it cannot go on from (a non-finite loss, a worker that kept
+    dying); the message names the decision and the last good checkpoint."""
 
 
 @dataclass
@@ -76,13 +82,20 @@ def evaluate_policy(method: Method, model: torch.nn.Module, episodes: list) -> d
     return summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
 
 
-class _Run:
-    """Counters, logging, validation and checkpoints shared by every backend."""
+class Run:
+    """Counters, logging, validation and checkpoints shared by every backend (the local and
+    synchronous backends here, Ray's in ``ray_backend``).
+
+    Creating it removes the temporary files that killed writers left in ``out_dir``;
+    :meth:`restore` continues from ``last.pt`` (``resume=true``); :meth:`start` writes
+    ``config.json`` and opens the log, whose rows after the start's decision count are dropped.
+    """
 
     def __init__(self, s: TrainSetup, optimizer: torch.optim.Optimizer) -> None:
         self.s, self.cfg, self.opt = s, s.cfg, optimizer
         self.out = Path(self.cfg.out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
+        clean_stale_temps(self.out)
         self.counters = {"decisions": 0, "episodes": 0, "updates": 0, "wall_s": 0.0}
         self.best_val = -1.0
         self.recent: deque = deque(maxlen=100)
@@ -115,7 +128,8 @@ class _Run:
         self.counters.update(doc["counters"])
         self.best_val = float(doc.get("best_val_spl", -1.0))
         self.history = list(doc.get("history", []))
-        self.next_eval = (self.counters["decisions"] // self.cfg.eval_every + 1) * self.cfg.eval_every
+        every = max(self.cfg.eval_every, 1)  # RunConfig refuses 0; never a ZeroDivisionError
+        self.next_eval = (self.counters["decisions"] // every + 1) * every
         self.next_ckpt = self.counters["decisions"] + self.cfg.checkpoint_every
         log.info("resumed %s at %d decisions", path, self.counters["decisions"])
         print(f"resumed from {path} at {self.counters['decisions']} decisions")
@@ -194,7 +208,10 @@ class _Run:
         return a.max_minutes is not None and self._elapsed() / 60 >= a.max_minutes
 
     def start(self) -> None:
-        self.logger = RunLogger(self.out)
+        """Called once setup and restore succeeded: only now is ``config.json`` written (a
+        failed resume leaves the old one), and the log is cut back to the restored count."""
+        write_config(self.cfg)
+        self.logger = RunLogger(self.out, start_decisions=int(self.counters["decisions"]))
         self.bar = tqdm(total=self.cfg.algo.total_decisions, initial=self.counters["decisions"],
                         desc=self.cfg.name, unit="dec", disable=not self.cfg.progress,
                         mininterval=1.0)
@@ -219,7 +236,8 @@ def _trainable(model: torch.nn.Module) -> list[torch.nn.Parameter]:
     return [p for p in model.parameters() if p.requires_grad]
 
 
-def _prepare_model(s: TrainSetup) -> None:
+def prepare_model(s: TrainSetup) -> None:
+    """Initial weights (``init_checkpoint``) and frozen parameters (``train_only_fusion``)."""
     cfg = s.cfg
     if cfg.init_checkpoint:
         doc = read_checkpoint(cfg.init_checkpoint)
@@ -242,11 +260,11 @@ def train(cfg: RunConfig) -> dict:
     # the workers for the cores (with 2 threads it ran 40x slower under training load).
     torch.set_num_threads(1)
     s = setup(cfg)
-    _prepare_model(s)
+    prepare_model(s)
     if isinstance(cfg.algo, A2CConfig):
         return _train_synchronous(s)
     optimizer = SharedAdam(_trainable(s.model), lr=cfg.algo.lr)
-    run = _Run(s, optimizer)
+    run = Run(s, optimizer)
     run.restore()
     run.start()
     backend = cfg.algo.backend
@@ -270,40 +288,43 @@ def _train_synchronous(s: TrainSetup) -> dict:
         raise ValueError(f"algo={s.cfg.algo.name} trains the zone method only; method="
                          f"{s.cfg.method} trains with algo=a3c")
     optimizer = torch.optim.Adam(_trainable(s.model), lr=s.cfg.algo.lr, eps=1e-5)
-    run = _Run(s, optimizer)
+    run = Run(s, optimizer)
     run.restore()
     run.start()
     sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, 0))
     try:
         train_sync(s.cfg, s.model, optimizer, tables, sampler, run)
     except NonFiniteTraining as exc:
-        raise RuntimeError(f"{exc} at decision {run.counters['decisions']}; last good "
-                           f"checkpoint: {run.out / 'last.pt'}") from None
+        raise TrainingStopped(f"{exc} at decision {run.counters['decisions']}; last good "
+                              f"checkpoint: {run.out / 'last.pt'}") from None
     return run.finish()
 
 
-def _apply(model: torch.nn.Module, optimizer: torch.optim.Optimizer, grads: list) -> None:
+def apply_gradients(model: torch.nn.Module, optimizer: torch.optim.Optimizer,
+                    grads: list) -> None:
+    """One optimizer step of ``model``'s trainable parameters with ``grads`` (in order)."""
     for p, g in zip(_trainable(model), grads, strict=True):
         p.grad = g
     optimizer.step()
 
 
-def _train_single(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
+def _train_single(s: TrainSetup, optimizer: SharedAdam, run: Run) -> None:
     sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, 0))
     worker = s.method.make_worker(0, s.model, sampler)
     while not run.done():
         try:
             grads, st = worker.gradients()
         except NonFiniteLoss as exc:
-            raise RuntimeError(f"{exc} at decision {run.counters['decisions']}; last good "
-                               f"checkpoint: {run.out / 'last.pt'}") from None
-        _apply(s.model, optimizer, grads)
+            raise TrainingStopped(f"{exc} at decision {run.counters['decisions']}; last good "
+                                  f"checkpoint: {run.out / 'last.pt'}") from None
+        apply_gradients(s.model, optimizer, grads)
         run.on_stats(st)
         run.periodic()
 
 
 def _worker_process(rank: int, s: TrainSetup, shared: torch.nn.Module, optimizer: SharedAdam,
                     out_q: mp.Queue, stop: mp.Event, restarts: int) -> None:
+    die_with_parent()  # a SIGKILL of the main process ends this worker too
     torch.set_num_threads(1)
     local = copy.deepcopy(shared)
     sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, rank, restarts))
@@ -315,11 +336,11 @@ def _worker_process(rank: int, s: TrainSetup, shared: torch.nn.Module, optimizer
         except NonFiniteLoss as exc:
             out_q.put(("nan", rank, str(exc)))
             return
-        _apply(shared, optimizer, grads)
+        apply_gradients(shared, optimizer, grads)
         out_q.put(("stats", rank, st))
 
 
-def _train_local(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
+def _train_local(s: TrainSetup, optimizer: SharedAdam, run: Run) -> None:
     ctx = mp.get_context("fork")
     s.model.share_memory()
     optimizer.share_memory()
@@ -343,15 +364,15 @@ def _train_local(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
                 run.on_stats(payload)
                 run.periodic()
             elif kind == "nan":
-                raise RuntimeError(f"{payload} at decision {run.counters['decisions']}; the run "
-                                   f"stopped; last good checkpoint: {run.out / 'last.pt'}")
+                raise TrainingStopped(f"{payload} at decision {run.counters['decisions']}; the run "
+                                      f"stopped; last good checkpoint: {run.out / 'last.pt'}")
             for r, p in enumerate(procs):
                 if not p.is_alive() and not stop.is_set():
                     msg = f"worker {r} died (exit code {p.exitcode})"
                     if restarts[r] >= s.cfg.algo.max_worker_restarts:
                         run.save("last.pt")
-                        raise RuntimeError(f"{msg} {restarts[r]} times; stopped cleanly, "
-                                           f"checkpoint {run.out / 'last.pt'}")
+                        raise TrainingStopped(f"{msg} {restarts[r]} times; stopped cleanly, "
+                                              f"checkpoint {run.out / 'last.pt'}")
                     restarts[r] += 1
                     print(f"{msg}; starting a replacement ({restarts[r]}/"
                           f"{s.cfg.algo.max_worker_restarts})")
@@ -371,7 +392,8 @@ def _train_local(s: TrainSetup, optimizer: SharedAdam, run: _Run) -> None:
                 run.on_stats(payload)
 
 
-def write_config(cfg: RunConfig) -> None:
-    out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1, default=str))
+def write_config(cfg: RunConfig) -> Path:
+    """``out_dir/config.json``, written atomically (``Run.start`` calls it once the run has
+    started cleanly)."""
+    return atomic_write_text(Path(cfg.out_dir) / "config.json",
+                             json.dumps(cfg.to_dict(), indent=1, default=str) + "\n")

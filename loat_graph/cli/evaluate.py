@@ -14,20 +14,33 @@ from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
+from loat_graph.validation import at_least, check_value, one_of
 
 log = logging.getLogger(__name__)
 
 
 def build_agent(cfg: DictConfig):  # noqa: ANN201 - any Agent
     if cfg.get("checkpoint"):
-        from loat_graph.policy.checkpoint import load_agent
+        from loat_graph.a3c.method import load_agent
 
         return load_agent(Path(cfg.checkpoint)), f"checkpoint:{Path(cfg.checkpoint).name}"
     name = OmegaConf.select(cfg, "agent._target_", default="?").rsplit(".", 1)[-1]
     return instantiate(cfg.agent), name
 
 
+def check_settings(cfg: DictConfig) -> None:
+    """The run's own settings, by type and range, before anything is loaded; a ``ValueError``
+    whose message starts with the key (``limit: must be >= 1, got -3``)."""
+    check_value("limit", cfg.limit, int | None, at_least(1))
+    check_value("n_boot", cfg.n_boot, int, at_least(0))
+    check_value("long_only", cfg.long_only, bool)
+    check_value("seed", cfg.seed, int, at_least(0))
+    check_value("progress", cfg.progress, bool)
+    check_value("split", cfg.split, str, one_of(("val", "test")))
+
+
 def run(cfg: DictConfig) -> dict:
+    check_settings(cfg)
     path = Path(cfg.episodes) if cfg.episodes else suite_episode_file(cfg.suite.name, cfg.split)
     if not path.exists():
         raise FileNotFoundError(f"episode file {path} not found (suite={cfg.suite.name}, "
@@ -35,14 +48,14 @@ def run(cfg: DictConfig) -> dict:
     episodes = load_episodes(path)
     if cfg.long_only:
         episodes = [e for e in episodes if e.shortest_path >= LONG_TRIAL]
-    if cfg.limit:
-        episodes = episodes[: int(cfg.limit)]
+    if cfg.limit is not None:
+        episodes = episodes[: cfg.limit]
     agent, name = build_agent(cfg)
     detector = instantiate(cfg.detector)
-    summary, results = evaluate(agent, episodes, seed=int(cfg.seed), detector=detector,
-                                n_boot=int(cfg.n_boot), progress=bool(cfg.progress))
+    summary, results = evaluate(agent, episodes, seed=cfg.seed, detector=detector,
+                                n_boot=cfg.n_boot, progress=cfg.progress)
     print(f"\n{path.name}: {len(episodes)} episodes\n")
-    print(markdown_table({name: summary}, with_ci=int(cfg.n_boot) > 0))
+    print(markdown_table({name: summary}, with_ci=cfg.n_boot > 0))
     out = {"method": name, "episodes_file": str(path), **summary,
            "config": OmegaConf.to_container(cfg, resolve=True),
            "episodes": results_to_json(results)}

@@ -9,26 +9,35 @@ import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from loat_graph.a3c.config import LowLevelConfig, RunConfig, algo_config
-from loat_graph.a3c.trainer import train, write_config
+from loat_graph.a3c.config import LowLevelConfig, RunConfig, algo_config, settings_of
+from loat_graph.a3c.trainer import TrainingStopped, train
+
+
+def _instantiate(node: DictConfig, key: str):  # noqa: ANN202 - the typed settings of a group
+    """Hydra's ``instantiate``, its wrapped error unwrapped to the dataclass's own one line."""
+    try:
+        return instantiate(node)
+    except Exception as exc:  # Hydra wraps the dataclass's own ValueError
+        cause = exc.__cause__
+        if isinstance(cause, ValueError):  # SettingError included: its key is the full key
+            raise cause.with_traceback(None) from None
+        raise ValueError(f"{key}: {' '.join(str(cause or exc).split())}") from None
 
 
 def run_config(cfg: DictConfig) -> RunConfig:
-    """Typed settings from the composed config; errors name the key."""
+    """Typed settings from the composed config, validated by type and range before anything
+    runs; a ``ValueError`` whose message starts with the full key (``algo.lr: must be > 0,
+    got -1.0``)."""
     if cfg.get("name") in (None, "None", "null"):
         raise ValueError("no experiment chosen: pass experiment=<name> (conf/experiment/) or name=...")
-    try:
-        policy, zones = instantiate(cfg.model), instantiate(cfg.zones)
-        algo = algo_config(OmegaConf.to_container(cfg.algo, resolve=True))
-    except Exception as exc:  # Hydra wraps the dataclass's own ValueError
-        raise ValueError(f"bad training config: {exc}") from None
+    policy, zones = _instantiate(cfg.model, "model"), _instantiate(cfg.zones, "zones")
+    algo = algo_config(OmegaConf.to_container(cfg.algo, resolve=True))
     keys = ("name", "out_dir", "seed", "method", "look_around", "use_prior", "init_checkpoint",
             "train_only_fusion", "eval_every", "val_suites", "val_episodes", "checkpoint_every",
             "log_every_episodes", "resume", "progress")
-    plain = {k: OmegaConf.to_container(cfg, resolve=True)[k] for k in keys}
-    if plain["val_suites"] is not None:
-        plain["val_suites"] = tuple(plain["val_suites"])
-    lowlevel = LowLevelConfig(**OmegaConf.to_container(cfg.lowlevel, resolve=True))
+    container = OmegaConf.to_container(cfg, resolve=True)
+    plain = {k: container[k] for k in keys}
+    lowlevel = LowLevelConfig(**settings_of(LowLevelConfig, container["lowlevel"], "lowlevel."))
     return RunConfig(suite=cfg.suite.name, policy=policy, algo=algo, graph=zones,
                      lowlevel=lowlevel, **plain)
 
@@ -40,12 +49,14 @@ def main(cfg: DictConfig) -> None:
     except ValueError as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)
-    write_config(rc)
-    try:
+    try:  # config.json is written once the run has started cleanly (setup and resume done)
         summary = train(rc)
     except (FileNotFoundError, ValueError) as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)
+    except TrainingStopped as exc:  # a fault, not a user error: one line, exit 1
+        print(f"loat-train: {exc}", file=sys.stderr)
+        sys.exit(1)
     print(json.dumps({k: summary[k] for k in ("name", "decisions", "episodes", "best_val_spl",
                                               "checkpoint")}, indent=1))
 

@@ -15,6 +15,7 @@ from loat_graph.affinity import (
 )
 from loat_graph.policy.model import AFFINITY_MODES, ZonePolicy
 from loat_graph.scenes import vocabulary
+from loat_graph.validation import at_least, between, check_fields, non_empty
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,10 @@ class PolicyConfig:
     fallback_threshold: float = 0.5
 
     def __post_init__(self) -> None:
+        check_fields(self, "model.", {
+            "hidden": at_least(1), "key_dim": at_least(1), "gnn_layers": at_least(0),
+            "text_model": non_empty, "relevance_table": non_empty,
+            "fallback_threshold": between(-1, 1)})
         if self.affinity not in AFFINITY_MODES:
             raise ValueError(f"model.affinity={self.affinity!r}: expected one of {AFFINITY_MODES}")
 

@@ -1,7 +1,9 @@
 """Checkpoints of trained policies: written atomically, read with ``weights_only=True``.
 
-A checkpoint names the method that trained it (``RunConfig.method``), which rebuilds the model
-and the evaluation agent, so ``loat-eval checkpoint=PATH`` works for every learned method.
+A checkpoint names the method that trained it by its registered short name
+(``RunConfig.method``), which rebuilds the model and the evaluation agent
+(``loat_graph.a3c.method.load_agent``), so ``loat-eval checkpoint=PATH`` works for every learned
+method.
 """
 
 from __future__ import annotations
@@ -98,19 +100,3 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: weight {bad!r} holds NaN or inf; the checkpoint is unusable "
                          "(a diverged run?); use an earlier checkpoint or retrain")
     return doc
-
-
-def load_agent(path: str | Path, deterministic: bool = True):  # noqa: ANN201 - an Agent
-    """The evaluation agent of a checkpoint (``loat-eval checkpoint=PATH``), with the settings
-    (zone graphs, ...) the model was trained with."""
-    from loat_graph.a3c.config import RunConfig
-    from loat_graph.a3c.method import method_class
-
-    doc = read_checkpoint(path)
-    cfg = RunConfig.from_dict(doc["config"])
-    cls = method_class(cfg.method)
-    try:
-        model = cls.model_from_checkpoint(doc)
-    except (KeyError, RuntimeError) as exc:
-        raise ValueError(f"{path}: the weights do not fit {cfg.method} ({exc})") from None
-    return cls(cfg).make_agent(model, deterministic=deterministic)

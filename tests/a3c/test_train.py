@@ -12,8 +12,9 @@ import torch
 
 from loat_graph.a3c import trainer
 from loat_graph.a3c.config import A3CConfig, RunConfig
+from loat_graph.a3c.method import load_agent
 from loat_graph.a3c.worker import A3CWorker, NonFiniteLoss
-from loat_graph.policy.checkpoint import load_agent, read_checkpoint
+from loat_graph.policy.checkpoint import read_checkpoint
 
 
 def small(tmp_path, **algo) -> RunConfig:

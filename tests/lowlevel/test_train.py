@@ -7,10 +7,11 @@ import sys
 
 import pytest
 
+from loat_graph.a3c.method import load_agent
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
 from loat_graph.lowlevel.agent import LowLevelAgent
-from loat_graph.policy.checkpoint import load_agent, read_checkpoint
+from loat_graph.policy.checkpoint import read_checkpoint
 
 
 @pytest.mark.slow
@@ -24,7 +25,7 @@ def test_tiny_train_then_evaluate_checkpoint(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["decisions"] >= 400 and summary["history"]
     doc = read_checkpoint(out / "best.pt")
-    assert doc["method"] == "loat_graph.lowlevel.method.LowLevelMethod"
+    assert doc["method"] == "lowlevel"
     assert doc["architecture"] == {"hidden": 128, "subgoal": True, "embed": 192}
     agent = load_agent(out / "best.pt")
     assert isinstance(agent, LowLevelAgent) and agent.planners is not None

@@ -1,4 +1,4 @@
 # @package _global_
 # Low-level learned baselines: one of the six actions per step (SAVN's A3C; HOZ's own design
 # with lowlevel.subgoal=true). The policy drives the GridNavEnv itself; no grid controller.
-method: loat_graph.lowlevel.method.LowLevelMethod
+method: lowlevel           # registered name (loat_graph.a3c.registry.METHODS)

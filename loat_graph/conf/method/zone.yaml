@@ -1,3 +1,3 @@
 # @package _global_
 # The zone-subgoal policy (GNN + LSTM over the zone graph; the grid controller walks).
-method: loat_graph.a3c.zone_method.ZoneMethod
+method: zone               # registered name (loat_graph.a3c.registry.METHODS)
