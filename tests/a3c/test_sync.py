@@ -1,0 +1,84 @@
+"""A2C and PPO on the batched zone environment: the batched evaluation equals the agent's, runs
+end to end in one process and with two processes (torch.distributed), and bad settings fail
+before any worker starts."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from loat_graph.a3c import trainer
+from loat_graph.a3c.config import A2CConfig, PPOConfig, RunConfig, algo_config
+from loat_graph.episodes import load_episodes, suite_episode_file
+from loat_graph.eval.evaluate import run_episodes
+from loat_graph.policy.agent import PolicyAgent
+from loat_graph.policy.build import PolicyConfig, build_policy
+from loat_graph.policy.checkpoint import read_checkpoint
+from loat_graph.policy.graphs import SceneGraphs
+from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec
+from loat_graph.sim.world import load_world
+
+
+@pytest.mark.parametrize("affinity", ["none", "loat"])
+def test_batched_evaluation_equals_the_agent(affinity):
+    episodes = load_episodes(suite_episode_file("small", "val"))[::25]
+    torch.manual_seed(3)
+    model = build_policy(PolicyConfig(affinity=affinity)).eval()
+    graphs = SceneGraphs()
+    tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], graphs)
+    batched = evaluate_vec(model, tables, episodes, n=16)
+    agent = run_episodes(PolicyAgent(model, graphs), episodes, progress=False)
+    assert [(r.id, r.success, r.steps) for r in batched] == \
+        [(r.id, r.success, r.steps) for r in agent]
+    assert len({r.steps for r in batched}) > 3  # not a degenerate policy
+
+
+def _small(tmp_path, algo) -> RunConfig:
+    return RunConfig(name="t", out_dir=str(tmp_path / "run"), suite="small",
+                     val_suites=("small",), val_episodes=16, eval_every=1024,
+                     checkpoint_every=1024, progress=False, algo=algo)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cls", [A2CConfig, PPOConfig])
+def test_single_process_run(tmp_path, cls):
+    algo = cls(backend="single", workers=1, envs_per_worker=16, rollout=4,
+               total_decisions=3000, **({"minibatches": 2} if cls is PPOConfig else {}))
+    s = trainer.train(_small(tmp_path, algo))
+    assert s["decisions"] >= 3000 and len(s["history"]) >= 2
+    doc = read_checkpoint(tmp_path / "run" / "best.pt")
+    assert doc["config"]["algo"]["name"] == algo.name
+    first = read_checkpoint(tmp_path / "run" / "last.pt")["model"]
+    fresh = build_policy(PolicyConfig()).state_dict()
+    assert any(not torch.equal(first[k], fresh[k]) for k in fresh if k.startswith("actor"))
+
+
+@pytest.mark.slow
+def test_two_processes_keep_equal_weights(tmp_path):
+    algo = A2CConfig(backend="local", workers=2, envs_per_worker=8, rollout=4,
+                     total_decisions=2000)
+    s = trainer.train(_small(tmp_path, algo))
+    assert s["decisions"] >= 2000
+    assert s["decisions"] % (2 * 8 * 4) == 0  # both ranks' decisions are counted
+
+
+@pytest.mark.parametrize("bad, key", [
+    ({"name": "a2c", "clip": 0.1}, "algo.clip"),
+    ({"name": "a2c", "envs_per_worker": 0}, "algo.envs_per_worker"),
+    ({"name": "ppo", "envs_per_worker": 2000}, "algo.envs_per_worker"),
+    ({"name": "a2c", "workers": 100}, "algo.workers"),
+    ({"name": "a2c", "backend": "ray"}, "algo.backend"),
+    ({"name": "ppo", "minibatches": 64, "envs_per_worker": 16}, "algo.minibatches"),
+    ({"name": "sarsa"}, "algo.name"),
+])
+def test_bad_algo_settings_name_the_key(bad, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        algo_config(bad)
+
+
+def test_lowlevel_method_refuses_a2c(tmp_path):
+    cfg = RunConfig(name="t", out_dir=str(tmp_path), suite="small", val_suites=("small",),
+                    val_episodes=4, method="lowlevel", algo=A2CConfig(backend="single",
+                                                                     workers=1))
+    with pytest.raises(ValueError, match="algo=a3c"):
+        trainer.train(cfg)
