@@ -170,14 +170,15 @@ class PotentialAgent(ZoneAgent):
         settings: how zone graphs are built (default ``ZoneSettings()``).
         look_around: turn a full circle on arriving at an anchor (default off).
         model: path of the potential model (default: the shipped one).
-        search_cost: actions c added to each zone's walk (the cost of searching it; 10).
+        search_cost: actions c added to each zone's walk (the cost of searching it; 1000, which
+            ranks zones by probability first, chosen on val; conf/agent/potential*.yaml).
         lookahead: 0 (greedy) or 1 (two-zone expected cost).
-        failure_cost: H, the expected actions once the looked-ahead zones failed (40).
+        failure_cost: H, the expected actions once the looked-ahead zones failed (200).
     """
 
     def __init__(self, settings: ZoneSettings | None = None, look_around: bool = False,
-                 model: str | None = None, search_cost: float = 10.0, lookahead: int = 0,
-                 failure_cost: float = 40.0) -> None:
+                 model: str | None = None, search_cost: float = 1000.0, lookahead: int = 0,
+                 failure_cost: float = 200.0) -> None:
         if lookahead not in (0, 1):
             raise ValueError(f"PotentialAgent: lookahead={lookahead} must be 0 or 1")
         super().__init__(default_graphs(settings, use_prior=True), look_around)

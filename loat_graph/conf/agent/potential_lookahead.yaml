@@ -9,6 +9,6 @@ settings:
   seed: 0
 look_around: false
 model: null            # null: the shipped loat_graph/data/potential/potential.pt
-search_cost: 10.0      # actions added to each zone's walk
+search_cost: 100.0     # chosen on val with failure_cost (SPL 0.600; 0.584-0.586 at 30 with H 40-100)
 lookahead: 1          # two-zone expected-cost lookahead
-failure_cost: 40.0
+failure_cost: 200.0
