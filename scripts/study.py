@@ -1,9 +1,14 @@
 #!/usr/bin/env python
-"""The study: train every learned method with several seeds under one wall-clock budget, select
-checkpoints on val, evaluate on test, and write docs/results.md and docs/results.json.
+"""The study: train every learned method with several seeds, select checkpoints on val,
+evaluate on test, and write docs/results.md and docs/results.json.
+
+Zone policies (HOZ, E.A., G.A., LOAT) get the same algorithm and hyper-parameters (``--algo``,
+chosen on val: docs/training.md) and the same budget in decisions (``--decisions``; LOAT's two
+stages share it 3/4 and 1/4); the low-level A3C baselines get a wall-clock budget
+(``--lowlevel-minutes``), reported in actions next to their rows.
 
     scripts/study.sh                       # the whole study (see docs/results.md for its time)
-    python scripts/study.py --minutes 1.5 --seeds 0 1 2
+    python scripts/study.py --decisions 2000000 --seeds 0 1 2
     python scripts/study.py --report-only  # re-aggregate finished runs
 
 Runs that finished (summary.json present) are not trained again, so a stopped study resumes.
@@ -43,28 +48,34 @@ LEARNED = {
 LOW_LEVEL = ("savn", "hoz_lowlevel")  # their experiment files set eval_every in actions
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {"random": True, "random_zone": True, "nearest_unvisited": False,
-                 "llm_greedy": False, "llm_greedy_weighted": False, "oracle_zone": False,
-                 "oracle": False}
+                 "llm_greedy": False, "llm_greedy_weighted": False, "potential": False,
+                 "potential_lookahead": False, "oracle_zone": False, "oracle": False}
+#: The non-privileged rules every learned zone policy is compared with (paired differences).
+RULES = ("llm_greedy_weighted", "potential", "potential_lookahead")
 SUITES = ("hoz22", "small")
 
 
-def train_method(method: str, seed: int, minutes: float, root: Path) -> Path:
+def train_method(method: str, seed: int, args: argparse.Namespace, root: Path) -> Path:
     """Train (or find) one seed of a method; returns the run folder of its final stage."""
     previous = None
     for experiment, share in LEARNED[method]:
         out = root / method / f"seed{seed}" / experiment
         if not (out / "summary.json").exists():
-            args = [f"experiment={experiment}", f"seed={seed}", f"out_dir={out}", "suite=study",
-                    "val_suites=[hoz22,small]", "val_episodes=200", "progress=false",
-                    f"algo.max_minutes={minutes * share}", "algo.total_decisions=1000000000",
-                    f"name={method}"]
+            run_args = [f"experiment={experiment}", f"seed={seed}", f"out_dir={out}",
+                        "suite=study", "val_suites=[hoz22,small]",
+                        f"val_episodes={args.val_episodes}", "progress=false", f"name={method}"]
             if previous is not None:
-                args.append(f"init_checkpoint={previous / 'best.pt'}")
-            if method not in LOW_LEVEL:
-                args.append("eval_every=20000")  # ~6 validations in a 2-minute budget
-            print(f"[study] train {method} seed {seed} ({experiment}, {minutes * share:.2f} min)",
-                  flush=True)
-            p = subprocess.run([sys.executable, "-m", "loat_graph.cli.train", *args],
+                run_args.append(f"init_checkpoint={previous / 'best.pt'}")
+            if method in LOW_LEVEL:
+                budget = f"{args.lowlevel_minutes * share:.2f} min"
+                run_args += [f"algo.max_minutes={args.lowlevel_minutes * share}",
+                             "algo.total_decisions=1000000000"]
+            else:
+                budget = f"{int(args.decisions * share):,} decisions"
+                run_args += [f"algo={args.algo}", f"algo.total_decisions={int(args.decisions * share)}",
+                             f"eval_every={args.eval_every}", f"checkpoint_every={args.eval_every}"]
+            print(f"[study] train {method} seed {seed} ({experiment}, {budget})", flush=True)
+            p = subprocess.run([sys.executable, "-m", "loat_graph.cli.train", *run_args],
                                capture_output=True, text=True)
             (out / "train.log").write_text(p.stdout + p.stderr) if out.exists() else None
             if p.returncode != 0:
@@ -117,7 +128,13 @@ def release(method: str, run: Path, dest: Path, results: dict[str, list]) -> dic
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--minutes", type=float, default=2.0, help="wall-clock budget per method and seed")
+    ap.add_argument("--decisions", type=int, default=2_000_000,
+                    help="training decisions per zone method and seed")
+    ap.add_argument("--algo", default="ppo", help="algorithm of the zone policies (conf/algo)")
+    ap.add_argument("--eval-every", type=int, default=200_000, help="decisions between validations")
+    ap.add_argument("--val-episodes", type=int, default=1000)
+    ap.add_argument("--lowlevel-minutes", type=float, default=4.0,
+                    help="wall-clock budget per low-level baseline and seed")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
     ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")
@@ -133,7 +150,7 @@ def main() -> None:
         runs[method] = []
         for seed in args.seeds:
             run = (args.root / method / f"seed{seed}" / LEARNED[method][-1][0]) if args.report_only \
-                else train_method(method, seed, args.minutes, args.root)
+                else train_method(method, seed, args, args.root)
             runs[method].append(run)
             for suite in SUITES:
                 res = evaluate_agent(lambda run=run: load_agent(run / "best.pt"), method, suite, run)
@@ -150,11 +167,14 @@ def main() -> None:
     summary = {m: {s: summarize_seeds(r, n_boot=args.n_boot) for s, r in by.items()}
                for m, by in results.items()}
     diffs = {}
-    for other in ("hoz_ea", "hoz_ga", "loat"):
-        if other in results and "hoz" in results:
-            diffs[f"{other}-hoz"] = {s: paired_seed_difference(results[other][s], results["hoz"][s],
-                                                               n_boot=args.n_boot)
-                                     for s in SUITES}
+    pairs = [(o, "hoz") for o in ("hoz_ea", "hoz_ga", "loat")]
+    pairs += [(m, r) for m in ("hoz", "hoz_ea", "hoz_ga", "loat") for r in RULES]
+    for a, b in pairs:
+        if a in results and b in results:
+            diffs[f"{a}-{b}"] = {s: paired_seed_difference(results[a][s], results[b][s],
+                                                           n_boot=args.n_boot) for s in SUITES}
+    refs = args.docs / "val_references.json"
+    val_refs = read_json(refs) if refs.exists() else None
     budget = {}
     for method, paths in runs.items():
         budget[method] = []
@@ -183,9 +203,11 @@ def main() -> None:
         notes = old.get("notes", [])
     else:
         notes = []
-    doc = {"command": command, "minutes_per_run": args.minutes,
+    doc = {"command": command, "decisions_per_run": args.decisions, "algo": args.algo,
+           "lowlevel_minutes": args.lowlevel_minutes, "val_episodes": args.val_episodes,
            "seeds": args.seeds, "summary": summary, "differences": diffs, "budget": budget,
-           "released": released, "study_seconds": seconds, "notes": notes}
+           "released": released, "study_seconds": seconds, "notes": notes,
+           "val_references": val_refs}
     atomic_write_json(args.docs / "results.json", doc)
     write_report(doc, args.docs)
     print(f"[study] wrote {args.docs / 'results.md'} in {time.time() - t_start:.0f} s")
