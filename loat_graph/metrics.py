@@ -29,6 +29,7 @@ class EpisodeResult:
     shortest_path: int
     success: bool
     steps: int
+    false_done: bool = False  # ended by a Done where the target was not truly visible
 
     @property
     def spl(self) -> float:
@@ -42,6 +43,15 @@ def spl(success: bool, shortest_path: int, steps: int) -> float:
     if not success:
         return 0.0
     return shortest_path / max(shortest_path, steps)
+
+
+def false_done_rate(results: Sequence[EpisodeResult]) -> float | None:
+    """Share of episodes that ended in a Done where the target was not truly visible (None for
+    no episodes). Under the strict Done each of them failed; with the exact detector zone agents
+    never issue one, a noisy detector's false reports do."""
+    if not results:
+        return None
+    return float(np.mean([r.false_done for r in results]))
 
 
 def clustered_bootstrap(values: np.ndarray, rooms: Sequence[str], scenes: Sequence[str],
@@ -96,7 +106,8 @@ def summarize(results: Sequence[EpisodeResult], n_boot: int = 1000, seed: int = 
     """SR/SPL over all episodes and long trials (L >= 5), per room type and seen/unseen.
 
     Returns a dict with ``sr``, ``spl``, ``sr_long``, ``spl_long``, ``n``, ``n_long`` (and their
-    ``*_ci`` intervals), ``per_room`` and ``per_seen`` breakdowns of the same keys.
+    ``*_ci`` intervals), ``false_done_rate`` (:func:`false_done_rate`), ``per_room`` and
+    ``per_seen`` breakdowns of the same keys.
     """
 
     def both(rs: Sequence[EpisodeResult]) -> dict:
@@ -105,6 +116,7 @@ def summarize(results: Sequence[EpisodeResult], n_boot: int = 1000, seed: int = 
         out = dict(all_)
         out.update({k.replace("_ci", "") + "_long" + ("_ci" if k.endswith("_ci") else ""): v
                     for k, v in long_.items()})
+        out["false_done_rate"] = false_done_rate(rs)
         return out
 
     out = both(results)

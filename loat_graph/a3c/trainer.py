@@ -28,6 +28,7 @@ from loat_graph.io import atomic_write_json, atomic_write_text, clean_stale_temp
 from loat_graph.metrics import summarize
 from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
 from loat_graph.scenes import load_scenes
+from loat_graph.sim.visibility import DetectorConfig
 from loat_graph.sim.world import load_world
 from loat_graph.suites import load_suite
 
@@ -49,11 +50,18 @@ class TrainSetup:
     val_episodes: list
 
 
-def setup(cfg: RunConfig) -> TrainSetup:
-    """Everything a run needs, built (and checked) before any worker starts."""
+def setup(cfg: RunConfig, detector: DetectorConfig | None = None) -> TrainSetup:
+    """Everything a run needs, built (and checked) before any worker starts.
+
+    ``detector``: the detector of the training episodes (``conf/detector``, default exact).
+    Validation stays exact; the batched trainers (A2C, PPO) have no detector noise yet.
+    """
+    if detector is not None and detector.noisy and isinstance(cfg.algo, A2CConfig):
+        raise ValueError(f"detector noise needs algo=a3c: algo={cfg.algo.name} steps the batched "
+                         "VecZoneEnv, which has no detector noise yet")
     suite = load_suite(cfg.suite)
     method = load_method(cfg)
-    worlds = [load_world(s.name) for s in load_scenes(split="train")]
+    worlds = [load_world(s.name, detector) for s in load_scenes(split="train")]
     val = [e for name in (cfg.val_suites or (suite.name,))
            for e in load_episodes(suite_episode_file(name, "val"))]
     if cfg.val_episodes:
@@ -253,13 +261,14 @@ def prepare_model(s: TrainSetup) -> None:
             p.requires_grad = name.startswith("fusion.")
 
 
-def train(cfg: RunConfig) -> dict:
-    """Train a policy with A3C; returns the run summary (also in summary.json)."""
+def train(cfg: RunConfig, detector: DetectorConfig | None = None) -> dict:
+    """Train a policy with A3C; returns the run summary (also in summary.json). ``detector``:
+    the training episodes' detector (see :func:`setup`)."""
     torch.manual_seed(cfg.seed)
     # Batch-1 models: one thread is fastest, and validation in this process must not fight
     # the workers for the cores (with 2 threads it ran 40x slower under training load).
     torch.set_num_threads(1)
-    s = setup(cfg)
+    s = setup(cfg, detector)
     prepare_model(s)
     if isinstance(cfg.algo, A2CConfig):
         return _train_synchronous(s)

@@ -28,6 +28,25 @@ def build_agent(cfg: DictConfig):  # noqa: ANN201 - any Agent
     return instantiate(cfg.agent), name
 
 
+def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN001 - any Agent
+    """``+reperception.confirm_views=2 +reperception.forget_after=2``: re-perception for a zone
+    agent (``loat_graph.sim.detector_confirm.Reperception``; docs/detectors.md)."""
+    if not settings:
+        return
+    from loat_graph.policy.agent import ZoneAgent
+    from loat_graph.sim.detector_confirm import Reperception
+
+    if not isinstance(agent, ZoneAgent):
+        raise ValueError(f"reperception: zone agents only ({type(agent).__name__} issues its own "
+                         "Done)")
+    values = OmegaConf.to_container(settings, resolve=True)
+    unknown = sorted(set(values) - set(Reperception.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"reperception.{unknown[0]}: not a setting (its settings: "
+                         f"{sorted(Reperception.__dataclass_fields__)})")
+    agent.reperception = Reperception(**values)
+
+
 def check_settings(cfg: DictConfig) -> None:
     """The run's own settings, by type and range, before anything is loaded; a ``ValueError``
     whose message starts with the key (``limit: must be >= 1, got -3``)."""
@@ -51,6 +70,7 @@ def run(cfg: DictConfig) -> dict:
     if cfg.limit is not None:
         episodes = episodes[: cfg.limit]
     agent, name = build_agent(cfg)
+    apply_reperception(agent, cfg.get("reperception"))
     detector = instantiate(cfg.detector)
     summary, results = evaluate(agent, episodes, seed=cfg.seed, detector=detector,
                                 n_boot=cfg.n_boot, progress=cfg.progress)

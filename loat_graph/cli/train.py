@@ -46,11 +46,12 @@ def run_config(cfg: DictConfig) -> RunConfig:
 def main(cfg: DictConfig) -> None:
     try:
         rc = run_config(cfg)
+        detector = _instantiate(cfg.detector, "detector")  # conf/detector: exact by default
     except ValueError as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)
     try:  # config.json is written once the run has started cleanly (setup and resume done)
-        summary = train(rc)
+        summary = train(rc, detector=detector)
     except (FileNotFoundError, ValueError) as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)

@@ -10,6 +10,7 @@ defaults:
   - model: hoz
   - algo: a3c
   - suite: hoz22
+  - detector: exact   # the training episodes' detector: exact | realistic | harsh (algo=a3c)
   - experiment: null
   - debug: null
   - override hydra/job_logging: stdout   # no <job>.log file in the working directory

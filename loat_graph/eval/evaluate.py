@@ -35,7 +35,8 @@ def run_episodes(agent: Agent, episodes: Sequence[EpisodeSpec], seed: int = 0,
                              "settings differ from the ones that generated the episodes)")
         agent.run_episode(env, s)
         results.append(EpisodeResult(ep.id, ep.scene, ep.room_type, ep.target, ep.seen,
-                                     ep.shortest_path, env.success, env.steps))
+                                     ep.shortest_path, env.success, env.steps,
+                                     false_done=env.called_done and not env.success))
     return results
 
 

@@ -11,15 +11,22 @@ from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.inputs import zone_batch
 from loat_graph.policy.model import ZonePolicy
 from loat_graph.policy.zone_env import ZoneNavEnv, ZoneObs
+from loat_graph.sim.detector_confirm import Reperception
 from loat_graph.sim.env import GridNavEnv
 
 
 class ZoneAgent(ABC):
     """Drives a ``ZoneNavEnv`` decision by decision; subclasses choose the zone."""
 
-    def __init__(self, graphs: SceneGraphs | None = None, look_around: bool = False) -> None:
+    #: Re-perception settings of the zone environment (default off); settable on any zone agent.
+    reperception: Reperception = Reperception()
+
+    def __init__(self, graphs: SceneGraphs | None = None, look_around: bool = False,
+                 reperception: Reperception | None = None) -> None:
         self.graphs = graphs or SceneGraphs()
         self.look_around = look_around
+        if reperception is not None:
+            self.reperception = reperception
         self.trace: list[dict] = []
         self.info: dict = {}  # what ``choose`` wants recorded with its decision
 
@@ -35,7 +42,8 @@ class ZoneAgent(ABC):
         ``pose`` (after it), ``path`` (pose ids from the decision's start, one per low-level
         action, Done included), ``actions``, and whatever ``choose`` put in ``self.info``."""
         graph, prior = self.graphs.get(env.world.scene.name)
-        zenv = ZoneNavEnv(graph, prior, look_around=self.look_around)
+        zenv = ZoneNavEnv(graph, prior, look_around=self.look_around,
+                          reperception=self.reperception)
         walk = _PathRecorder(env)
         obs = zenv.reset(walk)  # type: ignore[arg-type]  # a GridNavEnv in all but name
         self.begin(zenv, seed)
@@ -73,8 +81,9 @@ class PolicyAgent(ZoneAgent):
     """A trained ``ZonePolicy``: greedy (argmax) by default, as HOZ's evaluation."""
 
     def __init__(self, policy: ZonePolicy, graphs: SceneGraphs | None = None,
-                 deterministic: bool = True, look_around: bool = False) -> None:
-        super().__init__(graphs, look_around)
+                 deterministic: bool = True, look_around: bool = False,
+                 reperception: Reperception | None = None) -> None:
+        super().__init__(graphs, look_around, reperception)
         self.policy = policy.eval()
         self.deterministic = deterministic
 

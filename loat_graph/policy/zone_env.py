@@ -17,6 +17,7 @@ import numpy as np
 
 from loat_graph.graph import OnlineZoneGraph, ZoneGraph
 from loat_graph.sim.controller import GridController
+from loat_graph.sim.detector_confirm import ConfirmingController, ConfirmState, Reperception
 from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.grid import POSES_PER_CELL, Action
 from loat_graph.sim.paths import distance_to_goals
@@ -83,16 +84,29 @@ class ZoneNavEnv:
             (zeros when no prior is used).
         look_around: turn a full circle on arriving at an anchor (default off, as the protocol).
         alpha: HOZ's online update rate.
+        reperception: confirm a target report before Done and forget reports that later views
+            contradict (:class:`~loat_graph.sim.detector_confirm.Reperception`; default off).
     """
 
     def __init__(self, graph: ZoneGraph, prior_features: np.ndarray | None = None,
-                 look_around: bool = False, alpha: float = 0.5) -> None:
+                 look_around: bool = False, alpha: float = 0.5,
+                 reperception: Reperception | None = None) -> None:
         self.graph = graph
-        self.online = OnlineZoneGraph(graph, alpha=alpha)
+        self.reperception = reperception or Reperception()
+        self.online = OnlineZoneGraph(graph, alpha=alpha,
+                                      forget_after=self.reperception.forget_after)
         k, v = graph.features.shape
         self.prior = np.zeros((k, v), np.float32) if prior_features is None else prior_features
-        self.controller = GridController(look_around=look_around)
-        self.search = GridController(look_around=True)
+        self.confirm: ConfirmState | None = None
+        self._turner: ConfirmingController | None = None
+        if self.reperception.confirms:
+            self.confirm = ConfirmState(self.reperception)
+            self._turner = ConfirmingController(self.confirm, look_around)
+            self.controller: GridController = self._turner
+            self.search: GridController = ConfirmingController(self.confirm, look_around=True)
+        else:
+            self.controller = GridController(look_around=look_around)
+            self.search = GridController(look_around=True)
         k = graph.n_zones
         self.zone_cells = [np.unique(graph.members(z) // POSES_PER_CELL) for z in range(k)]
 
@@ -101,6 +115,8 @@ class ZoneNavEnv:
             raise ValueError(f"zone graph of {self.graph.scene} used on scene {env.world.scene.name}")
         self.env = env
         self.online.reset()
+        if self.confirm is not None:
+            self.confirm.reset()
         n_cells = len(self.graph.cells)
         self.visited_cells = np.zeros(n_cells, dtype=bool)
         self.visited = np.zeros(self.graph.n_zones, dtype=bool)
@@ -110,6 +126,9 @@ class ZoneNavEnv:
 
     def _observe(self, pose_id: int, detected: np.ndarray) -> int:
         self.visited_cells[pose_id // POSES_PER_CELL] = True
+        if self.online.forget_after:
+            return self.online.update(pose_id, detected,
+                                      self.env.detector.positions(pose_id, detected))
         return self.online.update(pose_id, detected)
 
     def observation(self) -> ZoneObs:
@@ -151,10 +170,13 @@ class ZoneNavEnv:
             res = walker.go_to(env, goal, on_pose=self._observe, dist=dist)
             reward += res.reward
         if env.steps == steps0 and not env.done:  # nothing left to do there: still costs a step
-            reward += env.step_raw(Action.ROTATE_RIGHT).reward
-            self._observe(env.pose_id, env.detector(env.pose_id))
-            if env.detector(env.pose_id)[env.target_idx] and not env.done:
-                reward += env.step_raw(Action.DONE).reward
+            if self._turner is not None:  # the same turn, with re-perception's checks
+                reward += self._turner.turn(env, on_pose=self._observe).reward
+            else:
+                reward += env.step_raw(Action.ROTATE_RIGHT).reward
+                self._observe(env.pose_id, env.detector(env.pose_id))
+                if env.detector(env.pose_id)[env.target_idx] and not env.done:
+                    reward += env.step_raw(Action.DONE).reward
         self.visited[zone] = True
         done = env.done
         result = DecisionResult(reward, env.steps - steps0, done, env.success)

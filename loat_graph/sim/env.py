@@ -16,6 +16,12 @@ import gymnasium as gym
 import numpy as np
 
 from loat_graph.scenes import Pose
+from loat_graph.sim.detector import (
+    PROB_SCALE,
+    detection_positions,
+    detection_table,
+    noisy_detections,
+)
 from loat_graph.sim.grid import N_ACTIONS, Action
 from loat_graph.sim.world import World
 
@@ -50,21 +56,76 @@ class StepResult:
 
 
 class Detector:
-    """The online detector: the precomputed exact table, plus optional misses and false alarms."""
+    """The online detector: the precomputed exact table, or the noise model of the world's
+    ``DetectorConfig.noise`` keyed by (episode seed, pose), plus the legacy per-call misses and
+    false alarms (``miss_prob``, ``false_positive_prob``).
 
-    def __init__(self, world: World, rng: np.random.Generator) -> None:
+    With the noise model, the report at a pose is a function of ``seed`` and the pose alone
+    (:func:`~loat_graph.sim.detector.noisy_detections`): every method meets the same reports on
+    the same episode, however often and in whatever order it looks. Reports are memoised per
+    pose for the episode and returned read-only.
+
+    Args:
+        world: the scene's World.
+        rng: the episode's random stream (legacy noise only).
+        seed: the episode seed that keys the noise model.
+    """
+
+    def __init__(self, world: World, rng: np.random.Generator, seed: int | None = None) -> None:
+        self.world = world
         self.table = world.visibility.categories
         self.miss = world.detector.miss_prob
         self.fp = world.detector.false_positive_prob
-        self.noisy = self.miss > 0 or self.fp > 0
+        self.model = world.detector.noise
+        self.legacy = self.miss > 0 or self.fp > 0
+        self.noisy = self.legacy or self.model is not None
         self.rng = rng
+        self._probs = None if self.model is None else detection_table(world, self.model)
+        self._memo: dict[int, np.ndarray] = {}
+        self.seed = seed
+
+    @property
+    def seed(self) -> int | None:
+        return self._seed
+
+    @seed.setter
+    def seed(self, value: int | None) -> None:
+        self._seed = None if value is None else int(value)
+        self._memo = {}
 
     def __call__(self, pose_id: int) -> np.ndarray:
         row = self.table[pose_id]
         if not self.noisy:
             return row
-        r = self.rng.random(row.shape[0])
-        return np.where(row, r >= self.miss, r < self.fp)
+        if self.model is not None:
+            row = self._memo.get(pose_id)
+            if row is None:
+                if self._seed is None:
+                    raise ValueError("Detector: the noise model needs an episode seed (GridNavEnv "
+                                     "seeds it from its seed or reset(seed=...))")
+                row = noisy_detections(self._probs, np.array([pose_id]), np.array([self._seed]))[0]
+                row.setflags(write=False)
+                self._memo[pose_id] = row
+        if self.legacy:
+            r = self.rng.random(row.shape[0])
+            row = np.where(row, r >= self.miss, r < self.fp)
+        return row
+
+    def report_probability(self, pose_id: int) -> np.ndarray:
+        """(V,) float the noise model's probability of a report at ``pose_id`` (the exact
+        detector: 1 where visible, 0 elsewhere); a confidence to give with each report."""
+        if self.model is None:
+            return self.table[pose_id].astype(np.float64)
+        return self._probs.prob[pose_id].astype(np.float64) / PROB_SCALE
+
+    def positions(self, pose_id: int, detected: np.ndarray | None = None) -> np.ndarray:
+        """(V, 2) estimated (x, z) of the categories reported at ``pose_id`` (NaN elsewhere):
+        instance centres, with the noise model's position noise
+        (:func:`~loat_graph.sim.detector.detection_positions`)."""
+        if detected is None:
+            detected = self(pose_id)
+        return detection_positions(self.world, self.model, pose_id, detected,
+                                   0 if self._seed is None else self._seed)
 
 
 class GridNavEnv(gym.Env):
@@ -92,7 +153,11 @@ class GridNavEnv(gym.Env):
         })
         self.max_steps = max_steps or world.max_steps
         self._np_random = np.random.default_rng(seed)
-        self.detector = Detector(world, self._np_random)
+        if seed is None and world.detector.noise is not None:
+            seed = int(self._np_random.integers(2**31))
+        self.detector = Detector(world, self._np_random, seed)
+        self._fresh_seed = True  # the first reset keeps the constructor's noise seed
+        self.called_done = False
         self._set_task(target, start)
 
     def _set_task(self, target: str, start: Pose | None) -> None:
@@ -112,6 +177,10 @@ class GridNavEnv(gym.Env):
         if seed is not None:
             self._np_random = np.random.default_rng(seed)
             self.detector.rng = self._np_random
+            self.detector.seed = seed
+        elif not self._fresh_seed and self.detector.model is not None:
+            self.detector.seed = int(self._np_random.integers(2**31))  # a new episode, new noise
+        self._fresh_seed = False
         options = options or {}
         if "target" in options or "start" in options:
             self._set_task(options.get("target", self.target), options.get("start"))
@@ -122,6 +191,7 @@ class GridNavEnv(gym.Env):
         self.steps = 0
         self.done = False
         self.success = False
+        self.called_done = False  # Done was issued (a failed Done is a false Done)
         self.shortest_path = int(self.world.distances(self.target)[self.pose_id])
         return self._obs(), {"shortest_path": self.shortest_path}
 
@@ -146,7 +216,7 @@ class GridNavEnv(gym.Env):
         self.steps += 1
         if action == Action.DONE:
             self.success = bool(self.goal[self.pose_id])
-            self.done = True
+            self.done = self.called_done = True
             return StepResult(self.pose_id, SUCCESS_REWARD if self.success else STEP_PENALTY,
                               True, False, self.success)
         self.pose_id = int(self.next_pose[self.pose_id, action])

@@ -14,13 +14,14 @@ import json
 import logging
 import zipfile
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from loat_graph.paths import cache_dir
 from loat_graph.scenes import Scene
+from loat_graph.sim.detector import NoiseModel
 from loat_graph.sim.grid import HORIZONS, N_HEADINGS, PoseGraph
 
 log = logging.getLogger(__name__)
@@ -45,6 +46,11 @@ class DetectorConfig:
         occluder_min_height: top of AABB above the floor, in metres, for an occluder (default 1.0).
         miss_prob: probability that a visible category is not reported at a step (default 0).
         false_positive_prob: probability per category absent from view of a false report (default 0).
+            These two draw from the episode's random stream at every call (independent of the
+            pose); ``noise`` is the model to compare methods with.
+        noise: the noisy detector (:class:`~loat_graph.sim.detector.NoiseModel`: misses by
+            distance and apparent size, look-alike confusions, clutter, position noise), keyed by
+            episode seed and pose (default None: the exact detector).
     """
 
     max_distance: float = 1.5
@@ -55,6 +61,9 @@ class DetectorConfig:
     occluder_min_height: float = 1.0
     miss_prob: float = 0.0
     false_positive_prob: float = 0.0
+    # Not in the repr: priors and caches keyed by repr(detector) stay those of the exact detector
+    # (the map is built from the exact table; noise is applied online only).
+    noise: NoiseModel | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("miss_prob", "false_positive_prob"):
@@ -63,10 +72,20 @@ class DetectorConfig:
                 raise ValueError(f"DetectorConfig.{name}={p} must be in [0, 1]")
         if self.max_distance <= 0 or not 0 < self.hfov < 360 or not 0 < self.vfov < 180:
             raise ValueError(f"DetectorConfig: invalid geometry {self}")
+        if isinstance(self.noise, dict):  # from a plain mapping (a checkpoint's or a JSON config)
+            object.__setattr__(self, "noise", NoiseModel(**self.noise))
+        if self.noise is not None and not isinstance(self.noise, NoiseModel):
+            raise ValueError(f"DetectorConfig.noise={self.noise!r}: expected a NoiseModel or None")
+
+    @property
+    def noisy(self) -> bool:
+        """Whether reports can differ from the exact table."""
+        return self.noise is not None or self.miss_prob > 0 or self.false_positive_prob > 0
 
     def geometry_key(self) -> str:
         """Hash of the settings that change the precomputed table (noise is applied online)."""
-        geo = {k: v for k, v in asdict(self).items() if k not in ("miss_prob", "false_positive_prob")}
+        geo = {k: v for k, v in asdict(self).items()
+               if k not in ("miss_prob", "false_positive_prob", "noise")}
         return hashlib.sha256(json.dumps(geo, sort_keys=True).encode()).hexdigest()[:12]
 
 
