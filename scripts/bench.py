@@ -88,6 +88,26 @@ def _add_policy_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--observations", type=int, default=300)
 
 
+def bench_runtime(args: argparse.Namespace) -> dict:
+    """Robot runtime latency: Navigator.update + next_goal per step (p50_ms, p99_ms)."""
+    from loat_graph.bench.runtime import bench_runtime as run
+
+    return run(checkpoint=args.checkpoint, episodes=args.episodes, detector=args.detector,
+               suite=args.suite, split=args.split)
+
+
+def _add_runtime_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="zone-policy checkpoint (default: a released one that loads, else an "
+                        "untrained ZonePolicy)")
+    p.add_argument("--episodes", type=int, default=12, help="recorded episodes (default 12)")
+    p.add_argument("--detector", default="realistic", choices=["exact", "realistic", "harsh"])
+    p.add_argument("--suite", default="small")
+    p.add_argument("--split", default="val", choices=["val", "test"])
+
+
+RUNTIME_GOALS = {"p99_ms": ("<=", 10.0)}
+
 POLICY_GOALS = {"decisions_per_s": (">=", 10_000), "peak_memory_mb_a2c": ("<=", 2048),
                 "latency_ms_p99_none": ("<=", 5.0), "latency_ms_p99_loat": ("<=", 5.0)}
 
@@ -98,6 +118,7 @@ BENCHES: dict[str, tuple[Callable[[argparse.Namespace], dict],
     "graphs": (bench_graphs, None),
     "train": (bench_train, _add_train_args),
     "policy": (bench_policy, _add_policy_args),
+    "runtime": (bench_runtime, _add_runtime_args),
 }
 
 
@@ -134,7 +155,8 @@ def main(argv: list[str] | None = None) -> dict:
                "machine": platform.machine(), "cpus": os.cpu_count(),
                "load_average_1min_before": load_before,
                "load_average_1min_after": os.getloadavg()[0], **figures}
-    _print(figures, {**ENV_GOALS, **POLICY_GOALS})
+    _print(figures, {**ENV_GOALS, **POLICY_GOALS, **(RUNTIME_GOALS if args.bench == "runtime"
+                                                       else {})})
     if args.json is not None:
         atomic_write_json(args.json, figures)
         print(f"wrote {args.json}")

@@ -1,0 +1,29 @@
+"""Checkpoints for the runtime tests: the released zone policies that load with this code and,
+whatever loads, freshly initialised ones written as loat-train writes them."""
+
+from __future__ import annotations
+
+import pytest
+
+from loat_graph.runtime.checkpoints import released_zone_checkpoints, untrained_checkpoint
+
+RELEASED = released_zone_checkpoints()
+
+
+@pytest.fixture(scope="session")
+def untrained(tmp_path_factory) -> dict:
+    folder = tmp_path_factory.mktemp("checkpoints")
+    return {a: untrained_checkpoint(folder / f"untrained-{a}.pt", affinity=a)
+            for a in ("loat", "none")}
+
+
+def checkpoint_params() -> list:
+    """pytest params: the untrained policies, then every released zone checkpoint that loads."""
+    return ([pytest.param(f"untrained-{a}", id=f"untrained-{a}") for a in ("loat", "none")]
+            + [pytest.param(str(p), id=p.stem) for p in RELEASED])
+
+
+@pytest.fixture
+def checkpoint(request, untrained):
+    name = request.param
+    return untrained[name.removeprefix("untrained-")] if name.startswith("untrained-") else name
