@@ -258,7 +258,7 @@ def test_a_training_fault_is_one_line_with_exit_1(monkeypatch, capsys, tmp_path)
     from loat_graph.a3c.trainer import TrainingStopped
     from loat_graph.cli import train as train_cli
 
-    def stopped(cfg):
+    def stopped(cfg, **kwargs):
         raise TrainingStopped("worker 0: loss is nan at decision 40; last good checkpoint: x")
 
     monkeypatch.setattr(train_cli, "train", stopped)
