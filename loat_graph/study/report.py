@@ -165,6 +165,15 @@ def _references(doc: dict) -> str:
     return "\n".join(rows)
 
 
+def _robustness(docs: Path) -> str:
+    path = docs / "robustness.md"
+    if not path.exists():
+        return ("(not measured yet: `scripts/robustness.py ... --doc docs/robustness.md`, then "
+                "`scripts/study.py --report-only`)")
+    body = path.read_text().split("\n", 1)[-1].strip()  # without its own title
+    return body.replace("\n## ", "\n### ")
+
+
 def write_report(doc: dict, docs: Path) -> Path:
     s, diffs = doc["summary"], doc["differences"]
     notes = "\n".join(f"- {n}" for n in doc.get("notes", [])) or "- none"
@@ -240,6 +249,14 @@ The references drawn in the figure, on the same val episodes (`docs/val_referenc
 `scripts/val_references.py --out docs/val_references.json --val-episodes {doc.get('val_episodes')}`):
 
 {_references(doc)}
+
+## Robustness to the detector (`small`, test)
+
+From [robustness.md](robustness.md): every method at the exact, realistic and harsh detectors
+(docs/detectors.md), with and without re-perception, the released checkpoints for the learned
+policies.
+
+{_robustness(docs)}
 
 ## Notes
 
