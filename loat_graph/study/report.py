@@ -117,11 +117,12 @@ def plot_curves(doc: dict, path: Path) -> None:
     for i, (m, seeds) in enumerate(doc["budget"].items()):
         target = ax_low if m in ("savn", "hoz_lowlevel") else ax
         for j, stages in enumerate(seeds):
-            xs, ys = [], []
-            for st in stages:
+            xs, ys, offset = [], [], 0
+            for st in stages:  # LOAT's stage 2 continues where stage 1 stopped
                 for h in st["history"]:
-                    xs.append(h["decisions"] / 1e6)
+                    xs.append((offset + h["decisions"]) / 1e6)
                     ys.append(100 * h["val_spl"])
+                offset += st["decisions"]
             target.plot(xs, ys, color=f"C{i}", alpha=0.8, marker=".",
                         label=LABELS.get(m, m) if j == 0 else None)
     refs = doc.get("val_references") or {}
