@@ -81,3 +81,24 @@ def test_matches_zone_env_on_random_choices(setup):
             assert out.discounted_reward[i] == pytest.approx((0.9 ** np.arange(res.steps) * r_j).sum())
     assert decisions > 100 and searches > 10
 
+
+
+def test_cell_distance_cache_is_checked_and_rebuilt(tmp_path, monkeypatch, caplog):
+    from loat_graph.policy import vec_zone_env
+
+    monkeypatch.setenv("LOAT_GRAPH_CACHE", str(tmp_path))
+    monkeypatch.setattr(vec_zone_env, "_CELL_DIST", {})
+    world = load_world("FloorPlan1")
+    good = vec_zone_env.cell_distances(world).copy()
+    path = next((tmp_path / "cell_dist").glob("*.npz"))
+    with np.load(path) as doc:
+        sha = str(doc["sha256"])
+    np.savez(open(path, "wb"), dist=np.zeros_like(good), sha256=np.array(sha))  # zeroed content
+    monkeypatch.setattr(vec_zone_env, "_CELL_DIST", {})
+    with caplog.at_level("WARNING"):
+        again = vec_zone_env.cell_distances(world)
+    assert np.array_equal(again, good)
+    assert "rebuilding" in caplog.text
+    path.write_bytes(b"garbage")  # unreadable
+    monkeypatch.setattr(vec_zone_env, "_CELL_DIST", {})
+    assert np.array_equal(vec_zone_env.cell_distances(world), good)
