@@ -74,7 +74,7 @@ class GridController:
             dist = self.distances(env, goal)
         if dist[env.pose_id] < 0:
             raise ValueError(f"{env.world.scene.name}: goal unreachable from pose {env.pose}")
-        plan = _Walk(env, self.stop_on_target, on_pose)
+        plan = self.make_walk(env, on_pose)
         while not plan.finished and dist[env.pose_id] > 0:
             plan.step(greedy_action(env.next_pose, dist, env.pose_id))
         arrived = not plan.finished
@@ -84,6 +84,11 @@ class GridController:
                     break
                 plan.step(Action.ROTATE_RIGHT)
         return plan.result(arrived)
+
+    def make_walk(self, env: GridNavEnv,
+                  on_pose: Callable[[int, np.ndarray], object] | None = None) -> _Walk:
+        """The bookkeeping of one walk (subclasses change how a pose is checked)."""
+        return _Walk(env, self.stop_on_target, on_pose)
 
 
 class _Walk:

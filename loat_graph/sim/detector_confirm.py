@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from loat_graph.sim.controller import GridController, WalkResult, greedy_action
+from loat_graph.sim.controller import GridController, WalkResult
 from loat_graph.sim.detector import pose_view
 from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.grid import HORIZONS, Action
@@ -137,23 +137,10 @@ class ConfirmingController(GridController):
         super().__init__(look_around=look_around, stop_on_target=True)
         self.state = state
 
-    def go_to(self, env: GridNavEnv, goal: np.ndarray | None,
-              on_pose: Callable[[int, np.ndarray], object] | None = None,
-              dist: np.ndarray | None = None) -> WalkResult:
-        if dist is None:
-            dist = self.distances(env, goal)
-        if dist[env.pose_id] < 0:
-            raise ValueError(f"{env.world.scene.name}: goal unreachable from pose {env.pose}")
-        walk = _ConfirmingWalk(env, self.state, on_pose)
-        while not walk.finished and dist[env.pose_id] > 0:
-            walk.step(greedy_action(env.next_pose, dist, env.pose_id))
-        arrived = not walk.finished
-        if arrived and self.look_around:
-            for _ in range(8):
-                if walk.finished:
-                    break
-                walk.step(Action.ROTATE_RIGHT)
-        return walk.result(arrived)
+    def make_walk(self, env: GridNavEnv,
+                  on_pose: Callable[[int, np.ndarray], object] | None = None) -> _ConfirmingWalk:
+        """``GridController.go_to``'s walk, with Done only once a sighting is confirmed."""
+        return _ConfirmingWalk(env, self.state, on_pose)
 
     def turn(self, env: GridNavEnv,
              on_pose: Callable[[int, np.ndarray], object] | None = None) -> WalkResult:
