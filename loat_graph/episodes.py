@@ -33,8 +33,14 @@ class EpisodeSpec:
     shortest_path: int
 
 
-def generate_episodes(worlds: Sequence[World], targets: Sequence[str], unseen: Sequence[str] = (),
-                      per_room_type: int = 250, seed: int = 0, prefix: str = "") -> list[EpisodeSpec]:
+def generate_episodes(
+    worlds: Sequence[World],
+    targets: Sequence[str],
+    unseen: Sequence[str] = (),
+    per_room_type: int = 250,
+    seed: int = 0,
+    prefix: str = "",
+) -> list[EpisodeSpec]:
     """Stratified episodes: each (scene, eligible target) pair of a room type gets as equal a
     share of the room type's ``per_room_type`` episodes as rounding allows (the remainder goes to
     a seeded random subset of pairs); starts are uniform over poses that do not see the target."""
@@ -55,16 +61,22 @@ def generate_episodes(worlds: Sequence[World], targets: Sequence[str], unseen: S
                 continue
             dist = world.distances(target)
             for pid in rng.choice(starts, size=int(share), replace=len(starts) < share):
-                episodes.append(EpisodeSpec(
-                    id=f"{prefix}{room}-{len(episodes):05d}", scene=world.scene.name,
-                    room_type=room, target=target, seen=target not in unseen,
-                    start=world.graph.pose(int(pid)), shortest_path=int(dist[pid])))
+                episodes.append(
+                    EpisodeSpec(
+                        id=f"{prefix}{room}-{len(episodes):05d}",
+                        scene=world.scene.name,
+                        room_type=room,
+                        target=target,
+                        seen=target not in unseen,
+                        start=world.graph.pose(int(pid)),
+                        shortest_path=int(dist[pid]),
+                    )
+                )
     return episodes
 
 
 def save_episodes(path: str | Path, episodes: Sequence[EpisodeSpec], **meta: object) -> Path:
-    doc = {"format": FORMAT, "version": VERSION, **meta,
-           "episodes": [asdict(e) for e in episodes]}
+    doc = {"format": FORMAT, "version": VERSION, **meta, "episodes": [asdict(e) for e in episodes]}
     return atomic_write_json(path, doc, indent=None)
 
 
@@ -75,25 +87,36 @@ def load_episodes(path: str | Path) -> list[EpisodeSpec]:
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise ValueError(f"{path}: not a loat_graph episode file (format must be {FORMAT!r})")
     if doc.get("version") != VERSION:
-        raise ValueError(f"{path}: episode format version {doc.get('version')!r}, expected {VERSION}")
+        raise ValueError(
+            f"{path}: episode format version {doc.get('version')!r}, expected {VERSION}"
+        )
     if not isinstance(doc.get("episodes"), list):
         raise ValueError(f"{path}: key 'episodes' must be a list of episodes")
     out = []
     for i, e in enumerate(doc["episodes"]):
         try:
             s = e["start"]
-            out.append(EpisodeSpec(id=str(e["id"]), scene=str(e["scene"]),
-                                   room_type=str(e["room_type"]), target=str(e["target"]),
-                                   seen=bool(e.get("seen", True)),
-                                   start=Pose(float(s["x"]), float(s["z"]), int(s["rotation"]),
-                                              int(s["horizon"])),
-                                   shortest_path=int(e["shortest_path"])))
+            out.append(
+                EpisodeSpec(
+                    id=str(e["id"]),
+                    scene=str(e["scene"]),
+                    room_type=str(e["room_type"]),
+                    target=str(e["target"]),
+                    seen=bool(e.get("seen", True)),
+                    start=Pose(float(s["x"]), float(s["z"]), int(s["rotation"]), int(s["horizon"])),
+                    shortest_path=int(e["shortest_path"]),
+                )
+            )
         except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: episode #{i} ({e.get('id', '?') if isinstance(e, dict) else e!r}): "
-                             f"missing or bad key {exc}") from None
+            raise ValueError(
+                f"{path}: episode #{i} ({e.get('id', '?') if isinstance(e, dict) else e!r}): "
+                f"missing or bad key {exc}"
+            ) from None
         if out[-1].room_type not in ROOM_TYPES:
-            raise ValueError(f"{path}: episode #{i} ({out[-1].id}): key 'room_type' is "
-                             f"{out[-1].room_type!r}, not a known room type {ROOM_TYPES}")
+            raise ValueError(
+                f"{path}: episode #{i} ({out[-1].id}): key 'room_type' is "
+                f"{out[-1].room_type!r}, not a known room type {ROOM_TYPES}"
+            )
     # Results are paired across methods by episode id, so an id must name one episode.
     ids = Counter(e.id for e in out)
     dup = sorted(i for i, k in ids.items() if k > 1)

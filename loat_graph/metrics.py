@@ -54,9 +54,14 @@ def false_done_rate(results: Sequence[EpisodeResult]) -> float | None:
     return float(np.mean([r.false_done for r in results]))
 
 
-def clustered_bootstrap(values: np.ndarray, rooms: Sequence[str], scenes: Sequence[str],
-                        n_boot: int = 1000, seed: int = 0, level: float = 0.95,
-                        ) -> tuple[float, float]:
+def clustered_bootstrap(
+    values: np.ndarray,
+    rooms: Sequence[str],
+    scenes: Sequence[str],
+    n_boot: int = 1000,
+    seed: int = 0,
+    level: float = 0.95,
+) -> tuple[float, float]:
     """Percentile interval of the mean of ``values`` under a two-stage clustered bootstrap.
 
     Stage 1 resamples, within each room type, as many scenes as it has (with replacement);
@@ -96,7 +101,9 @@ def _block(results: Sequence[EpisodeResult], n_boot: int, seed: int) -> dict:
     rooms = [r.room_type for r in results]
     scenes = [r.scene for r in results]
     return {
-        "n": len(results), "sr": float(succ.mean()), "spl": float(spls.mean()),
+        "n": len(results),
+        "sr": float(succ.mean()),
+        "spl": float(spls.mean()),
         "sr_ci": clustered_bootstrap(succ, rooms, scenes, n_boot, seed) if n_boot else None,
         "spl_ci": clustered_bootstrap(spls, rooms, scenes, n_boot, seed) if n_boot else None,
     }
@@ -111,31 +118,48 @@ def summarize(results: Sequence[EpisodeResult], n_boot: int = 1000, seed: int = 
     """
 
     def both(rs: Sequence[EpisodeResult]) -> dict:
-        all_, long_ = _block(rs, n_boot, seed), _block(
-            [r for r in rs if r.shortest_path >= LONG_TRIAL], n_boot, seed)
+        all_, long_ = (
+            _block(rs, n_boot, seed),
+            _block([r for r in rs if r.shortest_path >= LONG_TRIAL], n_boot, seed),
+        )
         out = dict(all_)
-        out.update({k.replace("_ci", "") + "_long" + ("_ci" if k.endswith("_ci") else ""): v
-                    for k, v in long_.items()})
+        out.update(
+            {
+                k.replace("_ci", "") + "_long" + ("_ci" if k.endswith("_ci") else ""): v
+                for k, v in long_.items()
+            }
+        )
         out["false_done_rate"] = false_done_rate(rs)
         return out
 
     out = both(results)
-    out["per_room"] = {room: both([r for r in results if r.room_type == room])
-                       for room in sorted({r.room_type for r in results})}
-    out["per_seen"] = {label: both([r for r in results if r.seen == flag])
-                       for label, flag in (("seen", True), ("unseen", False))
-                       if any(r.seen == flag for r in results)}
+    out["per_room"] = {
+        room: both([r for r in results if r.room_type == room])
+        for room in sorted({r.room_type for r in results})
+    }
+    out["per_seen"] = {
+        label: both([r for r in results if r.seen == flag])
+        for label, flag in (("seen", True), ("unseen", False))
+        if any(r.seen == flag for r in results)
+    }
     return out
 
 
-def paired_difference(a: Sequence[EpisodeResult], b: Sequence[EpisodeResult], metric: str = "spl",
-                      long_only: bool = False, n_boot: int = 1000, seed: int = 0) -> dict:
+def paired_difference(
+    a: Sequence[EpisodeResult],
+    b: Sequence[EpisodeResult],
+    metric: str = "spl",
+    long_only: bool = False,
+    n_boot: int = 1000,
+    seed: int = 0,
+) -> dict:
     """Mean of a - b on the same episodes (matched by id) with a clustered-bootstrap interval."""
     bi = {r.id: r for r in b}
     missing = [r.id for r in a if r.id not in bi]
     if missing:
-        raise ValueError(f"paired difference needs the same episodes; {len(missing)} missing, "
-                         f"e.g. {missing[:3]}")
+        raise ValueError(
+            f"paired difference needs the same episodes; {len(missing)} missing, e.g. {missing[:3]}"
+        )
     pairs = [(r, bi[r.id]) for r in a if not long_only or r.shortest_path >= LONG_TRIAL]
     if not pairs:
         return {"n": 0, "mean": None, "ci": None}
@@ -144,8 +168,9 @@ def paired_difference(a: Sequence[EpisodeResult], b: Sequence[EpisodeResult], me
         return float(r.success) if metric == "sr" else r.spl
 
     diff = np.array([val(x) - val(y) for x, y in pairs])
-    ci = clustered_bootstrap(diff, [x.room_type for x, _ in pairs], [x.scene for x, _ in pairs],
-                             n_boot, seed)
+    ci = clustered_bootstrap(
+        diff, [x.room_type for x, _ in pairs], [x.scene for x, _ in pairs], n_boot, seed
+    )
     return {"n": len(pairs), "mean": float(diff.mean()), "ci": ci}
 
 

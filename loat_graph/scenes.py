@@ -53,9 +53,14 @@ SCENE_SCHEMA: dict[str, Any] = {
                     "room_type": {"type": "string", "minLength": 1},
                     "split": {"enum": ["train", "val", "test"]},
                     "reachable": {
-                        "type": "array", "minItems": 1,
-                        "items": {"type": "array", "items": {"type": "integer"},
-                                  "minItems": 2, "maxItems": 2},
+                        "type": "array",
+                        "minItems": 1,
+                        "items": {
+                            "type": "array",
+                            "items": {"type": "integer"},
+                            "minItems": 2,
+                            "maxItems": 2,
+                        },
                     },
                     "objects": {
                         "type": "array",
@@ -63,12 +68,17 @@ SCENE_SCHEMA: dict[str, Any] = {
                             "type": "object",
                             "required": ["id", "type", "position", "aabb_center", "aabb_size"],
                             "properties": {
-                                "id": {"type": "string"}, "type": {"type": "string", "minLength": 1},
-                                "position": _vec3, "rotation": _vec3, "aabb_center": _vec3,
+                                "id": {"type": "string"},
+                                "type": {"type": "string", "minLength": 1},
+                                "position": _vec3,
+                                "rotation": _vec3,
+                                "aabb_center": _vec3,
                                 "aabb_size": _vec3,
                                 "parents": {"type": "array", "items": {"type": "string"}},
-                                "pickupable": {"type": "boolean"}, "receptacle": {"type": "boolean"},
-                                "openable": {"type": "boolean"}, "is_open": {"type": "boolean"},
+                                "pickupable": {"type": "boolean"},
+                                "receptacle": {"type": "boolean"},
+                                "openable": {"type": "boolean"},
+                                "is_open": {"type": "boolean"},
                             },
                         },
                     },
@@ -76,8 +86,13 @@ SCENE_SCHEMA: dict[str, Any] = {
                         "type": "array",
                         "items": {
                             "type": "object",
-                            "required": ["object_type", "object_position", "position", "rotation",
-                                         "horizon"],
+                            "required": [
+                                "object_type",
+                                "object_position",
+                                "position",
+                                "rotation",
+                                "horizon",
+                            ],
                         },
                     },
                 },
@@ -137,8 +152,20 @@ class Scene:
         h.update(f"{self.name}|{self.grid_size}".encode())
         h.update(np.ascontiguousarray(self.reachable, dtype=np.int64).tobytes())
         for o in self.objects:
-            h.update(repr((o.id, o.type, o.aabb_center, o.aabb_size, o.parents, o.pickupable,
-                           o.openable, o.is_open)).encode())
+            h.update(
+                repr(
+                    (
+                        o.id,
+                        o.type,
+                        o.aabb_center,
+                        o.aabb_size,
+                        o.parents,
+                        o.pickupable,
+                        o.openable,
+                        o.is_open,
+                    )
+                ).encode()
+            )
         return h.hexdigest()[:16]
 
 
@@ -167,9 +194,11 @@ def scene_split(name: str) -> str:
     m = _FLOORPLAN.fullmatch(name)
     n = int(m.group(1)) if m else -1
     if n < 0 or n // 100 * 100 not in ROOM_BASE.values() or not 1 <= n % 100 <= 30:
-        raise ValueError(f"scene {name!r}: no split can be told from the name (only FloorPlan<N> "
-                         "with N an iTHOR room number, e.g. FloorPlan22, follows HOZ's split "
-                         "files); give the scene a 'split' of train, val or test in the scene file")
+        raise ValueError(
+            f"scene {name!r}: no split can be told from the name (only FloorPlan<N> "
+            "with N an iTHOR room number, e.g. FloorPlan22, follows HOZ's split "
+            "files); give the scene a 'split' of train, val or test in the scene file"
+        )
     for split, ids in SPLITS.items():
         if n % 100 in ids:
             return split
@@ -189,16 +218,26 @@ _NUMBER = (int, float)  # JSON numbers; a bool is not one (type() is checked, no
 
 
 def _is_vec3(v: Any) -> bool:
-    return (type(v) is list and len(v) == 3 and type(v[0]) in _NUMBER
-            and type(v[1]) in _NUMBER and type(v[2]) in _NUMBER)
+    return (
+        type(v) is list
+        and len(v) == 3
+        and type(v[0]) in _NUMBER
+        and type(v[1]) in _NUMBER
+        and type(v[2]) in _NUMBER
+    )
 
 
 def _reachable_surely_valid(cells: Any) -> bool:
     """True only if ``cells`` satisfies the schema of ``reachable`` (a non-empty list of
     [int, int]); False means "ask jsonschema"."""
-    return type(cells) is list and len(cells) >= 1 and all(
-        type(c) is list and len(c) == 2 and type(c[0]) is int and type(c[1]) is int
-        for c in cells)
+    return (
+        type(cells) is list
+        and len(cells) >= 1
+        and all(
+            type(c) is list and len(c) == 2 and type(c[0]) is int and type(c[1]) is int
+            for c in cells
+        )
+    )
 
 
 def _objects_surely_valid(objects: Any) -> bool:
@@ -236,8 +275,7 @@ def _validators() -> tuple[jsonschema.Draft202012Validator, jsonschema.Draft2020
     props = light["properties"]["scenes"]["items"]["properties"]
     props["reachable"] = {"type": "array"}
     props["objects"] = {"type": "array"}
-    return (jsonschema.Draft202012Validator(SCENE_SCHEMA),
-            jsonschema.Draft202012Validator(light))
+    return (jsonschema.Draft202012Validator(SCENE_SCHEMA), jsonschema.Draft202012Validator(light))
 
 
 def _raise_schema_error(doc: Any, where: str, exc: jsonschema.ValidationError) -> None:
@@ -257,8 +295,10 @@ def _check_scene_contents(doc: dict, where: str) -> None:
     """What the schema cannot say: finite numbers, object ids unique within a scene and parents
     that are objects of the scene. The error names file, scene, object and key."""
     if not isfinite(doc["grid_size"]):
-        raise ValueError(f"{where}: invalid scene data at key 'grid_size': {doc['grid_size']} is "
-                         "not a finite number")
+        raise ValueError(
+            f"{where}: invalid scene data at key 'grid_size': {doc['grid_size']} is "
+            "not a finite number"
+        )
     for i, scene in enumerate(doc["scenes"]):
         name = scene["name"]
         objects = scene["objects"]
@@ -267,21 +307,27 @@ def _check_scene_contents(doc: dict, where: str) -> None:
             seen: set[str] = set()
             for j, o in enumerate(objects):
                 if o["id"] in seen:
-                    raise ValueError(f"{where}, scene {name!r}: object {o['id']!r} at key "
-                                     f"'scenes/{i}/objects/{j}/id' has the id of an earlier "
-                                     "object; object ids must be unique within a scene")
+                    raise ValueError(
+                        f"{where}, scene {name!r}: object {o['id']!r} at key "
+                        f"'scenes/{i}/objects/{j}/id' has the id of an earlier "
+                        "object; object ids must be unique within a scene"
+                    )
                 seen.add(o["id"])
         for j, o in enumerate(objects):
             for k in _OBJECT_VEC3:
                 v = o.get(k)
                 if v is not None and not (isfinite(v[0]) and isfinite(v[1]) and isfinite(v[2])):
-                    raise ValueError(f"{where}, scene {name!r}: object {o['id']!r} has a "
-                                     f"non-finite {k} {v} at key 'scenes/{i}/objects/{j}/{k}'")
+                    raise ValueError(
+                        f"{where}, scene {name!r}: object {o['id']!r} has a "
+                        f"non-finite {k} {v} at key 'scenes/{i}/objects/{j}/{k}'"
+                    )
             for q in o.get("parents", ()):
                 if q not in ids:
-                    raise ValueError(f"{where}, scene {name!r}: object {o['id']!r} names a parent "
-                                     f"{q!r} that is not an object of the scene, at key "
-                                     f"'scenes/{i}/objects/{j}/parents'")
+                    raise ValueError(
+                        f"{where}, scene {name!r}: object {o['id']!r} names a parent "
+                        f"{q!r} that is not an object of the scene, at key "
+                        f"'scenes/{i}/objects/{j}/parents'"
+                    )
 
 
 def validate_scene_file(doc: Any, where: str) -> None:
@@ -297,8 +343,10 @@ def validate_scene_file(doc: Any, where: str) -> None:
     error = jsonschema.exceptions.best_match(light.iter_errors(doc))
     if error is None:
         for scene in doc["scenes"]:
-            if not (_reachable_surely_valid(scene["reachable"])
-                    and _objects_surely_valid(scene["objects"])):
+            if not (
+                _reachable_surely_valid(scene["reachable"])
+                and _objects_surely_valid(scene["objects"])
+            ):
                 error = jsonschema.exceptions.best_match(full.iter_errors(doc))
                 break
     if error is not None:
@@ -309,17 +357,28 @@ def validate_scene_file(doc: Any, where: str) -> None:
 def _parse_scene(s: dict, grid_size: float, where: str) -> Scene:
     objects = tuple(
         ObjectInstance(
-            id=o["id"], type=o["type"], position=tuple(o["position"]),
-            aabb_center=tuple(o["aabb_center"]), aabb_size=tuple(o["aabb_size"]),
-            rotation=tuple(o.get("rotation", (0.0, 0.0, 0.0))), parents=tuple(o.get("parents", ())),
-            pickupable=o.get("pickupable", False), receptacle=o.get("receptacle", False),
-            openable=o.get("openable", False), is_open=o.get("is_open", False),
+            id=o["id"],
+            type=o["type"],
+            position=tuple(o["position"]),
+            aabb_center=tuple(o["aabb_center"]),
+            aabb_size=tuple(o["aabb_size"]),
+            rotation=tuple(o.get("rotation", (0.0, 0.0, 0.0))),
+            parents=tuple(o.get("parents", ())),
+            pickupable=o.get("pickupable", False),
+            receptacle=o.get("receptacle", False),
+            openable=o.get("openable", False),
+            is_open=o.get("is_open", False),
         )
         for o in s["objects"]
     )
     poses = tuple(
-        OpenablePose(p["object_type"], tuple(p["object_position"]), tuple(p["position"]),
-                     int(p["rotation"]), int(p["horizon"]))
+        OpenablePose(
+            p["object_type"],
+            tuple(p["object_position"]),
+            tuple(p["position"]),
+            int(p["rotation"]),
+            int(p["horizon"]),
+        )
         for p in s.get("openable_poses", ())
     )
     if "split" in s:  # the file's own split wins over the name
@@ -329,9 +388,15 @@ def _parse_scene(s: dict, grid_size: float, where: str) -> Scene:
             split = scene_split(s["name"])
         except ValueError as exc:
             raise ValueError(f"{where}, {exc}") from None
-    return Scene(name=s["name"], room_type=s["room_type"], split=split,
-                 reachable=np.asarray(s["reachable"], dtype=np.int64).reshape(-1, 2),
-                 objects=objects, grid_size=grid_size, openable_poses=poses)
+    return Scene(
+        name=s["name"],
+        room_type=s["room_type"],
+        split=split,
+        reachable=np.asarray(s["reachable"], dtype=np.int64).reshape(-1, 2),
+        objects=objects,
+        grid_size=grid_size,
+        openable_poses=poses,
+    )
 
 
 def default_scene_file() -> Path:
@@ -344,8 +409,10 @@ def _load_file(path: str) -> tuple[Scene, ...]:
     validate_scene_file(doc, path)
     dup = sorted(n for n, k in Counter(s["name"] for s in doc["scenes"]).items() if k > 1)
     if dup:
-        raise ValueError(f"{path}: duplicate scene names {dup} at key 'scenes/*/name'; every "
-                         "scene needs a name of its own")
+        raise ValueError(
+            f"{path}: duplicate scene names {dup} at key 'scenes/*/name'; every "
+            "scene needs a name of its own"
+        )
     return tuple(_parse_scene(s, float(doc["grid_size"]), path) for s in doc["scenes"])
 
 
@@ -354,8 +421,12 @@ def clear_scene_cache() -> None:
     _load_file.cache_clear()
 
 
-def load_scenes(path: str | Path | None = None, split: str | None = None,
-                room_type: str | None = None, names: list[str] | None = None) -> list[Scene]:
+def load_scenes(
+    path: str | Path | None = None,
+    split: str | None = None,
+    room_type: str | None = None,
+    names: list[str] | None = None,
+) -> list[Scene]:
     """Load scenes from a scene file (default: the committed iTHOR file), optionally filtered."""
     scenes = list(_load_file(str(path or default_scene_file())))
     if split is not None:

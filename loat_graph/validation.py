@@ -109,8 +109,10 @@ def check_value(key: str, value: Any, hint: Any, *rules: Rule) -> None:
 
 
 def _takes_float(hint: Any) -> bool:
-    return hint is float or (typing.get_origin(hint) in (typing.Union, types.UnionType)
-                             and float in typing.get_args(hint))
+    return hint is float or (
+        typing.get_origin(hint) in (typing.Union, types.UnionType)
+        and float in typing.get_args(hint)
+    )
 
 
 def check_fields(obj: Any, prefix: str, rules: Mapping[str, Rule | tuple[Rule, ...]] = ()) -> None:

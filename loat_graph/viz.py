@@ -52,15 +52,22 @@ class EpisodeRecord:
         return [float(t["gamma"]) for t in self.trace if "gamma" in t]
 
 
-def record_episode(agent: ZoneAgent, episode: EpisodeSpec, seed: int = 0,
-                   name: str | None = None) -> EpisodeRecord:
+def record_episode(
+    agent: ZoneAgent, episode: EpisodeSpec, seed: int = 0, name: str | None = None
+) -> EpisodeRecord:
     """Run ``agent`` on ``episode`` and keep its trace."""
     env = GridNavEnv(load_world(episode.scene), episode.target, episode.start, seed=seed)
     env.reset()
     agent.run_episode(env, seed)
     graph, _ = agent.graphs.get(episode.scene)
-    return EpisodeRecord(episode, graph, tuple(agent.trace), bool(env.success), int(env.steps),
-                         name or type(agent).__name__)
+    return EpisodeRecord(
+        episode,
+        graph,
+        tuple(agent.trace),
+        bool(env.success),
+        int(env.steps),
+        name or type(agent).__name__,
+    )
 
 
 def _save(fig: Figure, path: str | Path | None, dpi: int) -> Figure:
@@ -80,17 +87,45 @@ def plot_episode(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 
     colours = [cmap(k % cmap.N) for k in range(g.n_zones)]
     xz = g.cells * g.grid_size  # (N, 2)
     fig, ax = plt.subplots(figsize=(5.6, 5.6), dpi=dpi)
-    ax.scatter(xz[:, 0], xz[:, 1], c=[colours[z] for z in cell_zone(g)], marker="s", s=34,
-               alpha=0.35, linewidths=0)
+    ax.scatter(
+        xz[:, 0],
+        xz[:, 1],
+        c=[colours[z] for z in cell_zone(g)],
+        marker="s",
+        s=34,
+        alpha=0.35,
+        linewidths=0,
+    )
     goal_cells = np.unique(np.flatnonzero(world.goal_mask(rec.episode.target)) // POSES_PER_CELL)
-    ax.scatter(xz[goal_cells, 0], xz[goal_cells, 1], s=5, color="red", alpha=0.6, zorder=2,
-               label="sees target")
+    ax.scatter(
+        xz[goal_cells, 0],
+        xz[goal_cells, 1],
+        s=5,
+        color="red",
+        alpha=0.6,
+        zorder=2,
+        label="sees target",
+    )
     anchors = xz[np.asarray(g.anchor_pose) // POSES_PER_CELL]
     for k in range(g.n_zones):
-        ax.scatter(*anchors[k], marker="*", s=150, color=colours[k], edgecolors="k",
-                   linewidths=0.7, zorder=4)
-        ax.annotate(str(k), anchors[k], xytext=(5, -9), textcoords="offset points", fontsize=7,
-                    color="k", zorder=5)
+        ax.scatter(
+            *anchors[k],
+            marker="*",
+            s=150,
+            color=colours[k],
+            edgecolors="k",
+            linewidths=0.7,
+            zorder=4,
+        )
+        ax.annotate(
+            str(k),
+            anchors[k],
+            xytext=(5, -9),
+            textcoords="offset points",
+            fontsize=7,
+            color="k",
+            zorder=5,
+        )
     poses = [p for t in rec.trace for p in t["path"]]
     if poses:
         pts = xz[np.asarray(poses) // POSES_PER_CELL]
@@ -98,17 +133,41 @@ def plot_episode(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 
         ax.scatter(*pts[0], marker="o", s=60, color="w", edgecolors="k", zorder=6, label="start")
         ax.scatter(*pts[-1], marker="s", s=60, color="k", zorder=6, label="end")
     for i, t in enumerate(rec.trace, 1):
-        ax.annotate(f"{i}", anchors[t["zone"]], xytext=(-4 - 7 * (i % 2), 6),
-                    textcoords="offset points", fontsize=7, weight="bold", color="navy",
-                    bbox={"boxstyle": "round,pad=0.1", "fc": "w", "ec": "navy", "lw": 0.6})
-    inst = np.array([(o.aabb_center[0], o.aabb_center[2]) for o in world.scene.objects
-                     if o.type == rec.episode.target]).reshape(-1, 2)
-    ax.scatter(inst[:, 0], inst[:, 1], marker="X", s=90, color="red", edgecolors="k",
-               linewidths=0.6, zorder=7, label=rec.episode.target)
+        ax.annotate(
+            f"{i}",
+            anchors[t["zone"]],
+            xytext=(-4 - 7 * (i % 2), 6),
+            textcoords="offset points",
+            fontsize=7,
+            weight="bold",
+            color="navy",
+            bbox={"boxstyle": "round,pad=0.1", "fc": "w", "ec": "navy", "lw": 0.6},
+        )
+    inst = np.array(
+        [
+            (o.aabb_center[0], o.aabb_center[2])
+            for o in world.scene.objects
+            if o.type == rec.episode.target
+        ]
+    ).reshape(-1, 2)
+    ax.scatter(
+        inst[:, 0],
+        inst[:, 1],
+        marker="X",
+        s=90,
+        color="red",
+        edgecolors="k",
+        linewidths=0.6,
+        zorder=7,
+        label=rec.episode.target,
+    )
     ep = rec.episode
-    ax.set_title(f"{rec.agent}: {ep.scene}, target {ep.target} ({'seen' if ep.seen else 'unseen'})"
-                 f"\n{'success' if rec.success else 'failure'} in {rec.steps} steps, L = "
-                 f"{ep.shortest_path}; subgoals {[t['zone'] for t in rec.trace]}", fontsize=8)
+    ax.set_title(
+        f"{rec.agent}: {ep.scene}, target {ep.target} ({'seen' if ep.seen else 'unseen'})"
+        f"\n{'success' if rec.success else 'failure'} in {rec.steps} steps, L = "
+        f"{ep.shortest_path}; subgoals {[t['zone'] for t in rec.trace]}",
+        fontsize=8,
+    )
     ax.legend(fontsize=6, loc="best", framealpha=0.8)
     ax.set_aspect("equal")
     ax.tick_params(labelsize=6)
@@ -116,9 +175,17 @@ def plot_episode(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 
     return _save(fig, path, dpi)
 
 
-def plot_affinities(vocab: Sequence[str], present: np.ndarray, affinities: Mapping[str, np.ndarray],
-                    target: str, near: np.ndarray | None = None, top: int = 20,
-                    path: str | Path | None = None, dpi: int = 90, title: str = "") -> Figure:
+def plot_affinities(
+    vocab: Sequence[str],
+    present: np.ndarray,
+    affinities: Mapping[str, np.ndarray],
+    target: str,
+    near: np.ndarray | None = None,
+    top: int = 20,
+    path: str | Path | None = None,
+    dpi: int = 90,
+    title: str = "",
+) -> Figure:
     """Grouped bars of each affinity distribution (e.g. E.A., G.A., fused) over the map's
     present objects, sorted by the last one (at most ``top`` objects); object types near a real
     instance of the target (``near``, (V,) bool) are starred and drawn in bold."""
@@ -140,8 +207,11 @@ def plot_affinities(vocab: Sequence[str], present: np.ndarray, affinities: Mappi
     ax.invert_yaxis()
     ax.set_xlabel("affinity (sums to 1 over the map's objects)", fontsize=7)
     ax.tick_params(axis="x", labelsize=6)
-    ax.set_title(title or f"affinities to {target}" + (" (* near a real instance)"
-                                                        if near is not None else ""), fontsize=8)
+    ax.set_title(
+        title
+        or f"affinities to {target}" + (" (* near a real instance)" if near is not None else ""),
+        fontsize=8,
+    )
     ax.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
     return _save(fig, path, dpi)
@@ -152,22 +222,28 @@ def plot_gamma(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 90
     the low-level step at which the decision was taken."""
     gam = rec.gammas
     if not gam:
-        raise ValueError(f"plot_gamma: the trace of {rec.agent} on {rec.episode.id} has no gamma "
-                         "(only PolicyAgent decisions record it)")
+        raise ValueError(
+            f"plot_gamma: the trace of {rec.agent} on {rec.episode.id} has no gamma "
+            "(only PolicyAgent decisions record it)"
+        )
     start = np.cumsum([0] + [t["steps"] for t in rec.trace])[: len(gam)]
     fig, ax = plt.subplots(figsize=(5.0, 2.6), dpi=dpi)
     ax.step(start, gam, where="post", color="C0", lw=1.2)
     ax.scatter(start, gam, color="C0", s=18, zorder=3)
     for i, (x, t) in enumerate(zip(start, rec.trace, strict=False), 1):
-        ax.annotate(f"z{t['zone']}", (x, gam[i - 1]), xytext=(2, 4), textcoords="offset points",
-                    fontsize=6)
+        ax.annotate(
+            f"z{t['zone']}", (x, gam[i - 1]), xytext=(2, 4), textcoords="offset points", fontsize=6
+        )
     ax.set_ylim(-0.05, 1.05)
     ax.set_xlim(-1, max(rec.steps, 1) + 1)
     ax.set_xlabel("low-level step", fontsize=7)
     ax.set_ylabel("gamma", fontsize=7)
     ax.tick_params(labelsize=6)
     ep = rec.episode
-    ax.set_title(f"{rec.agent}: gamma along {ep.scene} / {ep.target} "
-                 f"({'success' if rec.success else 'failure'}, {rec.steps} steps)", fontsize=8)
+    ax.set_title(
+        f"{rec.agent}: gamma along {ep.scene} / {ep.target} "
+        f"({'success' if rec.success else 'failure'}, {rec.steps} steps)",
+        fontsize=8,
+    )
     fig.tight_layout()
     return _save(fig, path, dpi)

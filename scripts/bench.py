@@ -34,18 +34,32 @@ def bench_env(args: argparse.Namespace) -> dict:
     """Environment steps/s (single and batched), scene loading, visibility precompute."""
     from loat_graph.bench.speed import bench_env as run
 
-    return run(steps=args.steps, batch_sizes=tuple(args.batch_sizes),
-               batch_iterations=args.batch_iterations, n_scenes=args.scenes)
+    return run(
+        steps=args.steps,
+        batch_sizes=tuple(args.batch_sizes),
+        batch_iterations=args.batch_iterations,
+        n_scenes=args.scenes,
+    )
 
 
 def _add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps", type=int, default=200_000, help="single-env steps (default 200000)")
-    p.add_argument("--batch-sizes", type=int, nargs="+", default=[256, 4096],
-                   help="batched env sizes N (default 256 4096)")
-    p.add_argument("--batch-iterations", type=int, default=200,
-                   help="batch steps per size (default 200)")
-    p.add_argument("--scenes", type=int, default=None,
-                   help="only the first K scenes of the scene file (default: all 120)")
+    p.add_argument(
+        "--batch-sizes",
+        type=int,
+        nargs="+",
+        default=[256, 4096],
+        help="batched env sizes N (default 256 4096)",
+    )
+    p.add_argument(
+        "--batch-iterations", type=int, default=200, help="batch steps per size (default 200)"
+    )
+    p.add_argument(
+        "--scenes",
+        type=int,
+        default=None,
+        help="only the first K scenes of the scene file (default: all 120)",
+    )
 
 
 def bench_graphs(args: argparse.Namespace) -> dict:
@@ -55,8 +69,10 @@ def bench_graphs(args: argparse.Namespace) -> dict:
     except ModuleNotFoundError as exc:
         if exc.name not in ("loat_graph.graph.bench", "loat_graph.graph"):
             raise
-        sys.exit("bench.py graphs: loat_graph.graph.bench is not there yet (the zone-graph "
-                 "benchmark is written with the zone graphs); nothing to run")
+        sys.exit(
+            "bench.py graphs: loat_graph.graph.bench is not there yet (the zone-graph "
+            "benchmark is written with the zone graphs); nothing to run"
+        )
     return module.bench_graphs()
 
 
@@ -64,14 +80,24 @@ def bench_train(args: argparse.Namespace) -> dict:
     """Training decisions/s of the zone policy (A2C, PPO, A3C), and peak memory."""
     from loat_graph.bench.training import bench_train as run
 
-    return run(seconds=args.seconds, algos=tuple(args.algos), workers=args.workers,
-               affinity=args.affinity, n_envs=args.envs)
+    return run(
+        seconds=args.seconds,
+        algos=tuple(args.algos),
+        workers=args.workers,
+        affinity=args.affinity,
+        n_envs=args.envs,
+    )
 
 
 def _add_train_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=40.0, help="training time per run (default 40)")
-    p.add_argument("--algos", nargs="+", default=["a2c", "ppo", "a3c"],
-                   choices=["a2c", "ppo", "a3c"], help="the first gives decisions_per_s")
+    p.add_argument(
+        "--algos",
+        nargs="+",
+        default=["a2c", "ppo", "a3c"],
+        choices=["a2c", "ppo", "a3c"],
+        help="the first gives decisions_per_s",
+    )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--envs", type=int, default=256, help="episodes per A2C/PPO worker")
     p.add_argument("--affinity", default="none", choices=["none", "ea", "ga", "loat"])
@@ -92,14 +118,23 @@ def bench_runtime(args: argparse.Namespace) -> dict:
     """Robot runtime latency: Navigator.update + next_goal per step (p50_ms, p99_ms)."""
     from loat_graph.bench.runtime import bench_runtime as run
 
-    return run(checkpoint=args.checkpoint, episodes=args.episodes, detector=args.detector,
-               suite=args.suite, split=args.split)
+    return run(
+        checkpoint=args.checkpoint,
+        episodes=args.episodes,
+        detector=args.detector,
+        suite=args.suite,
+        split=args.split,
+    )
 
 
 def _add_runtime_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--checkpoint", type=Path, default=None,
-                   help="zone-policy checkpoint (default: a released one that loads, else an "
-                        "untrained ZonePolicy)")
+    p.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        help="zone-policy checkpoint (default: a released one that loads, else an "
+        "untrained ZonePolicy)",
+    )
     p.add_argument("--episodes", type=int, default=12, help="recorded episodes (default 12)")
     p.add_argument("--detector", default="realistic", choices=["exact", "realistic", "harsh"])
     p.add_argument("--suite", default="small")
@@ -108,12 +143,18 @@ def _add_runtime_args(p: argparse.ArgumentParser) -> None:
 
 RUNTIME_GOALS = {"p99_ms": ("<=", 10.0)}
 
-POLICY_GOALS = {"decisions_per_s": (">=", 10_000), "peak_memory_mb_a2c": ("<=", 2048),
-                "latency_ms_p99_none": ("<=", 5.0), "latency_ms_p99_loat": ("<=", 5.0)}
+POLICY_GOALS = {
+    "decisions_per_s": (">=", 10_000),
+    "peak_memory_mb_a2c": ("<=", 2048),
+    "latency_ms_p99_none": ("<=", 5.0),
+    "latency_ms_p99_loat": ("<=", 5.0),
+}
 
 #: Subcommand name -> (benchmark, option adder).
-BENCHES: dict[str, tuple[Callable[[argparse.Namespace], dict],
-                         Callable[[argparse.ArgumentParser], None] | None]] = {
+BENCHES: dict[
+    str,
+    tuple[Callable[[argparse.Namespace], dict], Callable[[argparse.ArgumentParser], None] | None],
+] = {
     "env": (bench_env, _add_env_args),
     "graphs": (bench_graphs, None),
     "train": (bench_train, _add_train_args),
@@ -151,12 +192,19 @@ def main(argv: list[str] | None = None) -> dict:
     load_before = os.getloadavg()[0]
     figures = fn(args)
     command = " ".join(["scripts/bench.py", *(argv if argv is not None else sys.argv[1:])])
-    figures = {"bench": args.bench, "command": command, "python": platform.python_version(),
-               "machine": platform.machine(), "cpus": os.cpu_count(),
-               "load_average_1min_before": load_before,
-               "load_average_1min_after": os.getloadavg()[0], **figures}
-    _print(figures, {**ENV_GOALS, **POLICY_GOALS, **(RUNTIME_GOALS if args.bench == "runtime"
-                                                       else {})})
+    figures = {
+        "bench": args.bench,
+        "command": command,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average_1min_before": load_before,
+        "load_average_1min_after": os.getloadavg()[0],
+        **figures,
+    }
+    _print(
+        figures, {**ENV_GOALS, **POLICY_GOALS, **(RUNTIME_GOALS if args.bench == "runtime" else {})}
+    )
     if args.json is not None:
         atomic_write_json(args.json, figures)
         print(f"wrote {args.json}")

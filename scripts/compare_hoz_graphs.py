@@ -22,14 +22,24 @@ from loat_graph.paths import shared_dir
 from loat_graph.scenes import load_scenes
 from loat_graph.sim.world import load_world
 
-FIELDS = ("node_corr", "node_corr_random", "class_corr", "edge_corr", "mean_edge_ours",
-          "mean_edge_hoz", "edge_std_ours", "edge_std_hoz")
+FIELDS = (
+    "node_corr",
+    "node_corr_random",
+    "class_corr",
+    "edge_corr",
+    "mean_edge_ours",
+    "mean_edge_hoz",
+    "edge_std_ours",
+    "edge_std_hoz",
+)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--json", help="write the figures to this JSON file")
-    ap.add_argument("--methods", nargs="+", default=["hoz", "position"], choices=["hoz", "position"])
+    ap.add_argument(
+        "--methods", nargs="+", default=["hoz", "position"], choices=["hoz", "position"]
+    )
     ap.add_argument("--zones", type=int, default=8)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     args = ap.parse_args()
@@ -42,31 +52,48 @@ def main() -> int:
     classes = next(iter(hoz.values())).classes
     worlds = [load_world(s.name) for s in load_scenes(split="train")]
     results = []
-    print("| method | seed | room type | scenes | node corr | random-match node corr | class-mean corr "
-          "| edge corr | mean edge ours / HOZ | edge std ours / HOZ |")
+    print(
+        "| method | seed | room type | scenes | node corr | random-match node corr | class-mean corr "
+        "| edge corr | mean edge ours / HOZ | edge std ours / HOZ |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for method in args.methods:
         for seed in args.seeds:
             graphs, skipped = [], []
             for w in worlds:
                 try:
-                    graphs.append(build_zone_graph(w, args.zones, "full", method, seed,
-                                                   categories=classes))
+                    graphs.append(
+                        build_zone_graph(w, args.zones, "full", method, seed, categories=classes)
+                    )
                 except ValueError as exc:  # fewer distinct views over 22 classes than zones
-                    skipped.append({"scene": w.scene.name, "room_type": w.scene.room_type,
-                                    "reason": str(exc)})
+                    skipped.append(
+                        {"scene": w.scene.name, "room_type": w.scene.room_type, "reason": str(exc)}
+                    )
             priors = build_room_priors(graphs, match_on="recorded")
             for room, prior in priors.items():
-                r = {"method": method, "seed": seed, **compare_prior(prior, hoz[room]),
-                     "skipped": [s["scene"] for s in skipped if s["room_type"] == room]}
+                r = {
+                    "method": method,
+                    "seed": seed,
+                    **compare_prior(prior, hoz[room]),
+                    "skipped": [s["scene"] for s in skipped if s["room_type"] == room],
+                }
                 results.append(r)
-                print(f"| {method} | {seed} | {room} | {r['scenes']} | {r['node_corr']:.2f} | "
-                      f"{r['node_corr_random']:.2f} | {r['class_corr']:.2f} | {r['edge_corr']:.2f} "
-                      f"| {r['mean_edge_ours']:.3f} / {r['mean_edge_hoz']:.3f} "
-                      f"| {r['edge_std_ours']:.3f} / {r['edge_std_hoz']:.3f} |")
+                print(
+                    f"| {method} | {seed} | {room} | {r['scenes']} | {r['node_corr']:.2f} | "
+                    f"{r['node_corr_random']:.2f} | {r['class_corr']:.2f} | {r['edge_corr']:.2f} "
+                    f"| {r['mean_edge_ours']:.3f} / {r['mean_edge_hoz']:.3f} "
+                    f"| {r['edge_std_ours']:.3f} / {r['edge_std_hoz']:.3f} |"
+                )
     if args.json:
-        atomic_write_json(args.json, {"classes": list(classes), "zones": args.zones,
-                                      "map_prior": "full", "results": results})
+        atomic_write_json(
+            args.json,
+            {
+                "classes": list(classes),
+                "zones": args.zones,
+                "map_prior": "full",
+                "results": results,
+            },
+        )
         print(f"wrote {args.json}")
     return 0
 

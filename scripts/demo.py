@@ -28,8 +28,15 @@ from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
 from loat_graph.paths import REPO_ROOT, conf_dir, data_dir
 
-TRAINING_FREE = ["random", "random_zone", "nearest_unvisited", "llm_greedy",
-                 "llm_greedy_weighted", "oracle_zone", "oracle"]
+TRAINING_FREE = [
+    "random",
+    "random_zone",
+    "nearest_unvisited",
+    "llm_greedy",
+    "llm_greedy_weighted",
+    "oracle_zone",
+    "oracle",
+]
 RELEASED_ORDER = ["savn", "hoz_lowlevel", "hoz", "hoz_ea", "hoz_ga", "loat"]
 
 
@@ -47,8 +54,10 @@ def main() -> None:
     t0 = time.time()
     py = sys.executable
     print("== building the zone graphs of all 120 scenes (loat-build-graphs)", flush=True)
-    subprocess.run([py, "-m", "loat_graph.cli.build_graphs", f"out={args.out / 'graphs'}",
-                    "progress=false"], check=True)
+    subprocess.run(
+        [py, "-m", "loat_graph.cli.build_graphs", f"out={args.out / 'graphs'}", "progress=false"],
+        check=True,
+    )
     ckpts = {p.stem: p for p in sorted((data_dir() / "checkpoints").glob("*.pt"))}
     released = [m for m in RELEASED_ORDER if m in ckpts] + sorted(set(ckpts) - set(RELEASED_ORDER))
     if not released:
@@ -63,18 +72,30 @@ def main() -> None:
             label = f"{name} (released checkpoint)" if name in ckpts else name
             summary, results = evaluate(agent, episodes, n_boot=args.n_boot, progress=False)
             rows[label] = summary
-            atomic_write_json(args.out / f"{suite}_{name}.json",
-                              {**summary, "episodes": results_to_json(results)})
+            atomic_write_json(
+                args.out / f"{suite}_{name}.json", {**summary, "episodes": results_to_json(results)}
+            )
             print(f"  {suite}: {label} done ({time.time() - t0:.0f} s)", flush=True)
         what = "all test episodes" if args.all else f"test, long trials (L >= {LONG_TRIAL})"
-        print(f"\n## {suite}, {what}: {len(episodes)} episodes; SR/SPL in %, 95% clustered "
-              "bootstrap intervals\n")
+        print(
+            f"\n## {suite}, {what}: {len(episodes)} episodes; SR/SPL in %, 95% clustered "
+            "bootstrap intervals\n"
+        )
         print(markdown_table(rows))
         print()
     if "loat" in ckpts:
         print("== pictures of the released LOAT checkpoint", flush=True)
-        subprocess.run([py, str(REPO_ROOT / "scripts" / "render_examples.py"), "--checkpoint",
-                        str(ckpts["loat"]), "--out", str(args.out / "img")], check=True)
+        subprocess.run(
+            [
+                py,
+                str(REPO_ROOT / "scripts" / "render_examples.py"),
+                "--checkpoint",
+                str(ckpts["loat"]),
+                "--out",
+                str(args.out / "img"),
+            ],
+            check=True,
+        )
     print(f"\ndemo finished in {time.time() - t0:.0f} s; results and pictures in {args.out}/")
 
 

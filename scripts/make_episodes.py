@@ -17,12 +17,23 @@ from loat_graph.scenes import load_scenes
 from loat_graph.sim.world import make_world
 from loat_graph.suites import load_suite
 
-SEEDS = {("hoz22", "val"): 1022, ("hoz22", "test"): 2022, ("small", "val"): 1062,
-         ("small", "test"): 2062}
+SEEDS = {
+    ("hoz22", "val"): 1022,
+    ("hoz22", "test"): 2022,
+    ("small", "val"): 1062,
+    ("small", "test"): 2062,
+}
 
 
-def build(scenes: list, targets: list[str], unseen: list[str], per_room: int, seed: int,
-          out: Path, **meta: object) -> None:
+def build(
+    scenes: list,
+    targets: list[str],
+    unseen: list[str],
+    per_room: int,
+    seed: int,
+    out: Path,
+    **meta: object,
+) -> None:
     worlds = [make_world(s) for s in scenes]
     eps = generate_episodes(worlds, targets, unseen, per_room_type=per_room, seed=seed)
     save_episodes(out, eps, seed=seed, per_room_type=per_room, **meta)
@@ -47,23 +58,43 @@ def main() -> None:
     if args.all:
         for (suite_name, split), seed in SEEDS.items():
             suite = load_suite(suite_name)
-            build(load_scenes(split=split), list(suite.targets_for(split)), list(suite.unseen),
-                  args.per_room_type, seed, suite_episode_file(suite_name, split),
-                  suite=suite_name, split=split)
+            build(
+                load_scenes(split=split),
+                list(suite.targets_for(split)),
+                list(suite.unseen),
+                args.per_room_type,
+                seed,
+                suite_episode_file(suite_name, split),
+                suite=suite_name,
+                split=split,
+            )
         return
     if args.targets:
         targets, unseen, name = args.targets, args.unseen, "custom"
     elif args.suite:
         suite = load_suite(args.suite)
-        targets, unseen, name = list(suite.targets_for(args.split or "test")), list(suite.unseen), suite.name
+        targets, unseen, name = (
+            list(suite.targets_for(args.split or "test")),
+            list(suite.unseen),
+            suite.name,
+        )
     else:
         ap.error("give --all, --suite or --targets")
-    scenes = load_scenes(args.scene_file, split=None if args.scenes else args.split,
-                         names=args.scenes)
+    scenes = load_scenes(
+        args.scene_file, split=None if args.scenes else args.split, names=args.scenes
+    )
     if args.out is None:
         ap.error("--out is required for a custom suite")
-    build(scenes, targets, unseen, args.per_room_type, args.seed, args.out, suite=name,
-          split=args.split or "custom")
+    build(
+        scenes,
+        targets,
+        unseen,
+        args.per_room_type,
+        args.seed,
+        args.out,
+        suite=name,
+        split=args.split or "custom",
+    )
 
 
 if __name__ == "__main__":

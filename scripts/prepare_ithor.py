@@ -31,8 +31,12 @@ WHEELS = {
     "procthor": ("0.0.1.dev2", "ec0121ba0597525ac539df6923de11796349c329c4946637db3cfc0bd09c9831"),
     "alfworld": ("0.4.2", "29affbea28f6041d1e8516ed3efd6b55becd52cfca4fb9dd5c75b9d6b8a56c2f"),
 }
-ROOM_KEYS = {"kitchens": ("kitchen", 0), "living_rooms": ("living_room", 200),
-             "bedrooms": ("bedroom", 300), "bathrooms": ("bathroom", 400)}
+ROOM_KEYS = {
+    "kitchens": ("kitchen", 0),
+    "living_rooms": ("living_room", 200),
+    "bedrooms": ("bedroom", 300),
+    "bathrooms": ("bathroom", 400),
+}
 METADATA = "procthor/databases/ai2thor-object-metadata.json"
 
 
@@ -40,8 +44,20 @@ def fetch_wheel(name: str, dest: Path) -> Path:
     version, sha = WHEELS[name]
     existing = list(dest.glob(f"{name}-{version}-*.whl"))
     if not existing:
-        subprocess.run([sys.executable, "-m", "pip", "download", "--no-deps", "-q", "-d", str(dest),
-                        f"{name}=={version}"], check=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pip",
+                "download",
+                "--no-deps",
+                "-q",
+                "-d",
+                str(dest),
+                f"{name}=={version}",
+            ],
+            check=True,
+        )
         existing = list(dest.glob(f"{name}-{version}-*.whl"))
     if len(existing) != 1:
         raise FileNotFoundError(f"pip download of {name}=={version} produced {existing}")
@@ -91,27 +107,43 @@ def main() -> None:
         for key, (room_type, base) in ROOM_KEYS.items():
             for i, objs in enumerate(meta[key]):
                 name = f"FloorPlan{base + i + 1}"
-                layout = np.load(io.BytesIO(alfworld.read(f"alfworld/gen/layouts/{name}-layout.npy")))
+                layout = np.load(
+                    io.BytesIO(alfworld.read(f"alfworld/gen/layouts/{name}-layout.npy"))
+                )
                 openable = json.loads(alfworld.read(f"alfworld/gen/layouts/{name}-openable.json"))
-                reachable = sorted({(int(round(x / 0.25)), int(round(z / 0.25))) for x, z in layout})
+                reachable = sorted(
+                    {(int(round(x / 0.25)), int(round(z / 0.25))) for x, z in layout}
+                )
                 poses = []
                 for oid, (x, z, rot, hor) in sorted(openable.items()):
                     parts = oid.split("|")
-                    poses.append({"object_type": parts[0],
-                                  "object_position": [float(p) for p in parts[1:4]],
-                                  "position": [float(x), float(z)], "rotation": int(rot),
-                                  "horizon": int(hor)})
-                scenes.append({
-                    "name": name, "room_type": room_type,
-                    "reachable": [list(c) for c in reachable],
-                    "objects": [trim_object(o) for o in objs if o["objectType"] != "Floor"],
-                    "openable_poses": poses,
-                })
+                    poses.append(
+                        {
+                            "object_type": parts[0],
+                            "object_position": [float(p) for p in parts[1:4]],
+                            "position": [float(x), float(z)],
+                            "rotation": int(rot),
+                            "horizon": int(hor),
+                        }
+                    )
+                scenes.append(
+                    {
+                        "name": name,
+                        "room_type": room_type,
+                        "reachable": [list(c) for c in reachable],
+                        "objects": [trim_object(o) for o in objs if o["objectType"] != "Floor"],
+                        "openable_poses": poses,
+                    }
+                )
     doc = {
-        "format": FORMAT, "version": SCHEMA_VERSION, "grid_size": 0.25,
-        "source": {"objects": "procthor==0.0.1.dev2 " + METADATA,
-                   "grid": "alfworld==0.4.2 alfworld/gen/layouts/FloorPlanN-{layout.npy,openable.json}",
-                   "licences": "Apache-2.0 (procthor), MIT (alfworld); see data/scenes/NOTICE"},
+        "format": FORMAT,
+        "version": SCHEMA_VERSION,
+        "grid_size": 0.25,
+        "source": {
+            "objects": "procthor==0.0.1.dev2 " + METADATA,
+            "grid": "alfworld==0.4.2 alfworld/gen/layouts/FloorPlanN-{layout.npy,openable.json}",
+            "licences": "Apache-2.0 (procthor), MIT (alfworld); see data/scenes/NOTICE",
+        },
         "scenes": scenes,
     }
     validate_scene_file(doc, str(args.out))

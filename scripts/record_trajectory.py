@@ -25,11 +25,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--suite", default="small", help="committed suite (default small)")
     p.add_argument("--split", default="val", choices=["val", "test"])
     p.add_argument("--episodes", type=Path, default=None, help="an episode file instead")
-    p.add_argument("--episode-id", action="append", default=None,
-                   help="record this episode (repeatable; default: the first --limit)")
+    p.add_argument(
+        "--episode-id",
+        action="append",
+        default=None,
+        help="record this episode (repeatable; default: the first --limit)",
+    )
     p.add_argument("--limit", type=int, default=1, help="first N episodes (default 1)")
-    p.add_argument("--detector", default="exact", choices=["exact", "realistic", "harsh"],
-                   help="conf/detector preset (default exact)")
+    p.add_argument(
+        "--detector",
+        default="exact",
+        choices=["exact", "realistic", "harsh"],
+        help="conf/detector preset (default exact)",
+    )
     p.add_argument("--seed", type=int, default=0, help="loat-eval's seed (default 0)")
     p.add_argument("--confirm-views", type=int, default=1, help="re-perception (default 1: off)")
     p.add_argument("--probes", type=int, default=3)
@@ -71,8 +79,10 @@ def main(argv: list[str] | None = None) -> int:
             traj = record_episode(agent, ep, detector, seed=args.seed)
             out = write_trajectory(args.out / f"{ep.id}.jsonl", traj)
             o = traj.header["outcome"]
-            print(f"{out}: {len(traj.steps)} poses, {len(traj.header['decisions'])} decisions, "
-                  f"success={o['success']} ({name}, detector={args.detector})")
+            print(
+                f"{out}: {len(traj.steps)} poses, {len(traj.header['decisions'])} decisions, "
+                f"success={o['success']} ({name}, detector={args.detector})"
+            )
     except (FileNotFoundError, ValueError) as exc:
         print(f"record_trajectory.py: {exc}", file=sys.stderr)
         return 2

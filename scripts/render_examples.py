@@ -43,8 +43,11 @@ def pick_episodes(episodes: list[EpisodeSpec], per_room: int, min_length: int) -
     return out
 
 
-def first_decision_affinities(agent: ZoneAgent, trace: list[dict], target: int,
-                              ) -> dict[str, np.ndarray]:
+def first_decision_affinities(
+    agent: ZoneAgent,
+    trace: list[dict],
+    target: int,
+) -> dict[str, np.ndarray]:
     """The affinity distributions at the episode's first decision, for the bar plot."""
     info = trace[0]
     if isinstance(agent, PolicyAgent):
@@ -79,12 +82,14 @@ def main() -> None:
     else:
         agent, name, tag = LLMGreedyAgent(), "llm_greedy", "llm_greedy"
     if not isinstance(agent, ZoneAgent):
-        raise ValueError(f"{args.checkpoint}: renders need a zone-level agent, got "
-                         f"{type(agent).__name__}")
+        raise ValueError(
+            f"{args.checkpoint}: renders need a zone-level agent, got {type(agent).__name__}"
+        )
     vocab = vocabulary()
     out = Path(args.out)
-    episodes = pick_episodes(load_episodes(suite_episode_file(args.suite, args.split)),
-                             args.per_room, args.min_length)
+    episodes = pick_episodes(
+        load_episodes(suite_episode_file(args.suite, args.split)), args.per_room, args.min_length
+    )
     written = []
     for ep in episodes:
         rec = record_episode(agent, ep, episode_seed(args.seed, ep.id), name)
@@ -96,14 +101,23 @@ def main() -> None:
             present = np.asarray(rec.trace[0].get("present", next(iter(aff.values())) > 0))
             near = near_target(load_world(ep.scene).scene, ep.target, vocab)
             written.append(out / f"{stem}-affinities.png")
-            plot_affinities(vocab, present, aff, ep.target, near, path=written[-1],
-                            title=f"{name}: affinities to {ep.target} in {ep.scene}, first "
-                                  "decision (* near a real instance)")
+            plot_affinities(
+                vocab,
+                present,
+                aff,
+                ep.target,
+                near,
+                path=written[-1],
+                title=f"{name}: affinities to {ep.target} in {ep.scene}, first "
+                "decision (* near a real instance)",
+            )
         if rec.gammas:
             written.append(out / f"{stem}-gamma.png")
             plot_gamma(rec, written[-1])
-        print(f"{ep.id} {ep.scene} {ep.target} L={ep.shortest_path}: "
-              f"{'success' if rec.success else 'failure'} in {rec.steps} steps")
+        print(
+            f"{ep.id} {ep.scene} {ep.target} L={ep.shortest_path}: "
+            f"{'success' if rec.success else 'failure'} in {rec.steps} steps"
+        )
     for p in written:
         size = p.stat().st_size
         if size > MAX_BYTES:

@@ -42,41 +42,64 @@ def _fmt(x: float | None, ci: tuple[float, float] | None = None) -> str:
 
 def table(rows: list[dict]) -> str:
     """The Markdown table of the rows (one per method, detector and re-perception setting)."""
-    out = ["| method | detector | re-perception | n | SR | SPL | n (L>=5) | SR (L>=5) | "
-           "SPL (L>=5) | false Done |", "|---|---|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| method | detector | re-perception | n | SR | SPL | n (L>=5) | SR (L>=5) | "
+        "SPL (L>=5) | false Done |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         s = r["summary"]
-        out.append(f"| {r['method']} | {r['detector']} | {r['reperception']} | {s['n']} | "
-                   f"{_fmt(s['sr'], s['sr_ci'])} | {_fmt(s['spl'], s['spl_ci'])} | "
-                   f"{s['n_long']} | {_fmt(s['sr_long'], s['sr_long_ci'])} | "
-                   f"{_fmt(s['spl_long'], s['spl_long_ci'])} | {_fmt(s['false_done_rate'])} |")
+        out.append(
+            f"| {r['method']} | {r['detector']} | {r['reperception']} | {s['n']} | "
+            f"{_fmt(s['sr'], s['sr_ci'])} | {_fmt(s['spl'], s['spl_ci'])} | "
+            f"{s['n_long']} | {_fmt(s['sr_long'], s['sr_long_ci'])} | "
+            f"{_fmt(s['spl_long'], s['spl_long_ci'])} | {_fmt(s['false_done_rate'])} |"
+        )
     return "\n".join(out)
 
 
 def pair_table(pairs: list[dict]) -> str:
-    out = ["| difference | detector | re-perception | SR | SPL | SPL (L>=5) |",
-           "|---|---|---|---|---|---|"]
+    out = [
+        "| difference | detector | re-perception | SR | SPL | SPL (L>=5) |",
+        "|---|---|---|---|---|---|",
+    ]
     for p in pairs:
         cells = [_fmt(p[m]["mean"], p[m]["ci"]) for m in ("sr", "spl", "spl_long")]
-        out.append(f"| {p['a']} - {p['b']} | {p['detector']} | {p['reperception']} | "
-                   + " | ".join(cells) + " |")
+        out.append(
+            f"| {p['a']} - {p['b']} | {p['detector']} | {p['reperception']} | "
+            + " | ".join(cells)
+            + " |"
+        )
     return "\n".join(out)
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--methods", nargs="+", required=True,
-                   help="NAME=agent:CONF or NAME=checkpoint:PATH, one or more")
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        required=True,
+        help="NAME=agent:CONF or NAME=checkpoint:PATH, one or more",
+    )
     p.add_argument("--detectors", nargs="+", default=list(DETECTORS), choices=DETECTORS)
     p.add_argument("--suite", default="small")
     p.add_argument("--split", default="test", choices=["val", "test"])
     p.add_argument("--limit", type=int, default=None, help="first N episodes (quick runs)")
     p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--reperception", default=None, metavar="VIEWS,PROBES,FORGET",
-                   help="also evaluate every zone agent with re-perception (e.g. 2,3,2)")
-    p.add_argument("--pair", action="append", default=[], metavar="A,B",
-                   help="paired difference A - B under each detector (repeatable)")
+    p.add_argument(
+        "--reperception",
+        default=None,
+        metavar="VIEWS,PROBES,FORGET",
+        help="also evaluate every zone agent with re-perception (e.g. 2,3,2)",
+    )
+    p.add_argument(
+        "--pair",
+        action="append",
+        default=[],
+        metavar="A,B",
+        help="paired difference A - B under each detector (repeatable)",
+    )
     p.add_argument("--doc", type=Path, required=True, help="write the Markdown report here")
     p.add_argument("--json", type=Path, default=None, help="also write summaries and episodes")
     p.add_argument("--progress", action="store_true")
@@ -115,8 +138,10 @@ def main(argv: list[str] | None = None) -> int:
         path = suite_episode_file(args.suite, args.split)
         episodes = load_episodes(path)[: args.limit] if args.limit else load_episodes(path)
         with initialize_config_module("loat_graph.conf", version_base="1.3"):
-            detectors = {d: instantiate(compose("eval", overrides=[f"detector={d}"]).detector)
-                         for d in args.detectors}
+            detectors = {
+                d: instantiate(compose("eval", overrides=[f"detector={d}"]).detector)
+                for d in args.detectors
+            }
             agents = {}
             for name, kind, value in methods:
                 cfg = compose("eval", overrides=[f"{kind}={value}"])
@@ -134,14 +159,30 @@ def main(argv: list[str] | None = None) -> int:
                     continue  # a low-level agent issues its own Done: no re-perception
                 agent.reperception = rp
             for det_name, det in detectors.items():
-                res = run_episodes(agent, episodes, args.seed, det, progress=args.progress,
-                                   desc=f"{name}/{det_name}/{label}")
+                res = run_episodes(
+                    agent,
+                    episodes,
+                    args.seed,
+                    det,
+                    progress=args.progress,
+                    desc=f"{name}/{det_name}/{label}",
+                )
                 results[(name, det_name, label)] = res
                 s = summarize(res, n_boot=args.n_boot, seed=args.seed)
-                rows.append({"method": name, "detector": det_name, "reperception": label,
-                             "summary": s, "episodes": results_to_json(res)})
-                print(f"{name:24s} {det_name:10s} re-perception {label:8s} SR {_fmt(s['sr'])} "
-                      f"SPL {_fmt(s['spl'])} false Done {_fmt(s['false_done_rate'])}", flush=True)
+                rows.append(
+                    {
+                        "method": name,
+                        "detector": det_name,
+                        "reperception": label,
+                        "summary": s,
+                        "episodes": results_to_json(res),
+                    }
+                )
+                print(
+                    f"{name:24s} {det_name:10s} re-perception {label:8s} SR {_fmt(s['sr'])} "
+                    f"SPL {_fmt(s['spl'])} false Done {_fmt(s['false_done_rate'])}",
+                    flush=True,
+                )
             if isinstance(agent, ZoneAgent):
                 agent.reperception = Reperception()
     diffs = []
@@ -151,25 +192,49 @@ def main(argv: list[str] | None = None) -> int:
                 ra, rb = results.get((a, det_name, label)), results.get((b, det_name, label))
                 if ra is None or rb is None:
                     continue
-                diffs.append({"a": a, "b": b, "detector": det_name, "reperception": label, **{
-                    m: paired_difference(ra, rb, metric="sr" if m == "sr" else "spl",
-                                         long_only=m == "spl_long", n_boot=args.n_boot,
-                                         seed=args.seed) for m in ("sr", "spl", "spl_long")}})
+                diffs.append(
+                    {
+                        "a": a,
+                        "b": b,
+                        "detector": det_name,
+                        "reperception": label,
+                        **{
+                            m: paired_difference(
+                                ra,
+                                rb,
+                                metric="sr" if m == "sr" else "spl",
+                                long_only=m == "spl_long",
+                                n_boot=args.n_boot,
+                                seed=args.seed,
+                            )
+                            for m in ("sr", "spl", "spl_long")
+                        },
+                    }
+                )
     command = " ".join(["scripts/robustness.py", *(argv if argv is not None else sys.argv[1:])])
     doc = [
-        "# Robustness to detector noise", "",
+        "# Robustness to detector noise",
+        "",
         f"Suite `{args.suite}`, split `{args.split}`, {len(episodes)} episodes"
         f"{f' (first {args.limit} only)' if args.limit else ''}; seed {args.seed}; "
         f"{args.n_boot} clustered-bootstrap resamples (scenes within room types, then episodes) "
         "for the 95% intervals. Percentages. Detectors: `conf/detector/` (docs/detectors.md); the "
         "strict Done stays: a Done where the target is not truly visible fails, and *false "
         "Done* is the share of episodes that ended so. Re-perception "
-        "(`VIEWS,PROBES,FORGET`): docs/detectors.md.", "",
-        f"Command: `{command}` ({time.time() - t0:.0f} s).", "",
-        table(rows), ""]
+        "(`VIEWS,PROBES,FORGET`): docs/detectors.md.",
+        "",
+        f"Command: `{command}` ({time.time() - t0:.0f} s).",
+        "",
+        table(rows),
+        "",
+    ]
     if diffs:
-        doc += ["Paired differences on the same episodes (95% clustered intervals):", "",
-                pair_table(diffs), ""]
+        doc += [
+            "Paired differences on the same episodes (95% clustered intervals):",
+            "",
+            pair_table(diffs),
+            "",
+        ]
     text = "\n".join(doc)
     atomic_write(args.doc, lambda tmp: Path(tmp).write_text(text))
     print(f"wrote {args.doc}")

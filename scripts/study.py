@@ -47,9 +47,17 @@ LEARNED = {
 }
 LOW_LEVEL = ("savn", "hoz_lowlevel")  # their experiment files set eval_every in actions
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
-TRAINING_FREE = {"random": True, "random_zone": True, "nearest_unvisited": False,
-                 "llm_greedy": False, "llm_greedy_weighted": False, "potential": False,
-                 "potential_lookahead": False, "oracle_zone": False, "oracle": False}
+TRAINING_FREE = {
+    "random": True,
+    "random_zone": True,
+    "nearest_unvisited": False,
+    "llm_greedy": False,
+    "llm_greedy_weighted": False,
+    "potential": False,
+    "potential_lookahead": False,
+    "oracle_zone": False,
+    "oracle": False,
+}
 #: The non-privileged rules every learned zone policy is compared with (paired differences).
 RULES = ("llm_greedy_weighted", "potential", "potential_lookahead")
 SUITES = ("hoz22", "small")
@@ -61,22 +69,38 @@ def train_method(method: str, seed: int, args: argparse.Namespace, root: Path) -
     for experiment, share in LEARNED[method]:
         out = root / method / f"seed{seed}" / experiment
         if not (out / "summary.json").exists():
-            run_args = [f"experiment={experiment}", f"seed={seed}", f"out_dir={out}",
-                        "suite=study", "val_suites=[hoz22,small]",
-                        f"val_episodes={args.val_episodes}", "progress=false", f"name={method}"]
+            run_args = [
+                f"experiment={experiment}",
+                f"seed={seed}",
+                f"out_dir={out}",
+                "suite=study",
+                "val_suites=[hoz22,small]",
+                f"val_episodes={args.val_episodes}",
+                "progress=false",
+                f"name={method}",
+            ]
             if previous is not None:
                 run_args.append(f"init_checkpoint={previous / 'best.pt'}")
             if method in LOW_LEVEL:
                 budget = f"{args.lowlevel_minutes * share:.2f} min"
-                run_args += [f"algo.max_minutes={args.lowlevel_minutes * share}",
-                             "algo.total_decisions=1000000000"]
+                run_args += [
+                    f"algo.max_minutes={args.lowlevel_minutes * share}",
+                    "algo.total_decisions=1000000000",
+                ]
             else:
                 budget = f"{int(args.decisions * share):,} decisions"
-                run_args += [f"algo={args.algo}", f"algo.total_decisions={int(args.decisions * share)}",
-                             f"eval_every={args.eval_every}", f"checkpoint_every={args.eval_every}"]
+                run_args += [
+                    f"algo={args.algo}",
+                    f"algo.total_decisions={int(args.decisions * share)}",
+                    f"eval_every={args.eval_every}",
+                    f"checkpoint_every={args.eval_every}",
+                ]
             print(f"[study] train {method} seed {seed} ({experiment}, {budget})", flush=True)
-            p = subprocess.run([sys.executable, "-m", "loat_graph.cli.train", *run_args],
-                               capture_output=True, text=True)
+            p = subprocess.run(
+                [sys.executable, "-m", "loat_graph.cli.train", *run_args],
+                capture_output=True,
+                text=True,
+            )
             (out / "train.log").write_text(p.stdout + p.stderr) if out.exists() else None
             if p.returncode != 0:
                 raise RuntimeError(f"training {method} seed {seed} failed:\n{p.stderr[-3000:]}")
@@ -95,8 +119,16 @@ def evaluate_agent(make_agent, name: str, suite: str, out: Path, seed: int = 0) 
     episodes = load_episodes(suite_episode_file(suite, "test"))
     t0 = time.time()
     results = run_episodes(make_agent(), episodes, seed=seed, progress=False)
-    atomic_write_json(path, {"method": name, "suite": suite, "seed": seed,
-                             "seconds": time.time() - t0, "episodes": results_to_json(results)})
+    atomic_write_json(
+        path,
+        {
+            "method": name,
+            "suite": suite,
+            "seed": seed,
+            "seconds": time.time() - t0,
+            "episodes": results_to_json(results),
+        },
+    )
     print(f"[study] eval {name} on {suite}: {time.time() - t0:.0f} s", flush=True)
     return results
 
@@ -119,22 +151,39 @@ def release(method: str, run: Path, dest: Path, results: dict[str, list]) -> dic
     doc["history"] = doc.get("history", [])[-50:]
     path = dest / f"{method}.pt"
     atomic_write(path, lambda tmp: torch.save(doc, tmp))
-    atomic_write_json(dest / f"{method}.results.json", {
-        suite: {"ids": [r.id for r in res], "success": [int(r.success) for r in res],
-                "steps": [r.steps for r in res]} for suite, res in results.items()}, indent=None)
+    atomic_write_json(
+        dest / f"{method}.results.json",
+        {
+            suite: {
+                "ids": [r.id for r in res],
+                "success": [int(r.success) for r in res],
+                "steps": [r.steps for r in res],
+            }
+            for suite, res in results.items()
+        },
+        indent=None,
+    )
     rel = path.relative_to(REPO_ROOT) if path.is_relative_to(REPO_ROOT) else path
     return {"file": str(rel), "bytes": path.stat().st_size}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--decisions", type=int, default=2_000_000,
-                    help="training decisions per zone method and seed")
+    ap.add_argument(
+        "--decisions",
+        type=int,
+        default=2_000_000,
+        help="training decisions per zone method and seed",
+    )
     ap.add_argument("--algo", default="ppo", help="algorithm of the zone policies (conf/algo)")
     ap.add_argument("--eval-every", type=int, default=200_000, help="decisions between validations")
     ap.add_argument("--val-episodes", type=int, default=1000)
-    ap.add_argument("--lowlevel-minutes", type=float, default=4.0,
-                    help="wall-clock budget per low-level baseline and seed")
+    ap.add_argument(
+        "--lowlevel-minutes",
+        type=float,
+        default=4.0,
+        help="wall-clock budget per low-level baseline and seed",
+    )
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
     ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")
@@ -149,11 +198,16 @@ def main() -> None:
     for method in args.methods:
         runs[method] = []
         for seed in args.seeds:
-            run = (args.root / method / f"seed{seed}" / LEARNED[method][-1][0]) if args.report_only \
+            run = (
+                (args.root / method / f"seed{seed}" / LEARNED[method][-1][0])
+                if args.report_only
                 else train_method(method, seed, args, args.root)
+            )
             runs[method].append(run)
             for suite in SUITES:
-                res = evaluate_agent(lambda run=run: load_agent(run / "best.pt"), method, suite, run)
+                res = evaluate_agent(
+                    lambda run=run: load_agent(run / "best.pt"), method, suite, run
+                )
                 results.setdefault(method, {}).setdefault(suite, []).append(res)
     for name, is_random in TRAINING_FREE.items():
         seeds = args.seeds if is_random else [0]
@@ -161,18 +215,23 @@ def main() -> None:
             out = args.root / "training_free" / name / f"seed{seed}"
             out.mkdir(parents=True, exist_ok=True)
             for suite in SUITES:
-                res = evaluate_agent(lambda name=name: training_free_agent(name), name, suite, out,
-                                     seed=seed)
+                res = evaluate_agent(
+                    lambda name=name: training_free_agent(name), name, suite, out, seed=seed
+                )
                 results.setdefault(name, {}).setdefault(suite, []).append(res)
-    summary = {m: {s: summarize_seeds(r, n_boot=args.n_boot) for s, r in by.items()}
-               for m, by in results.items()}
+    summary = {
+        m: {s: summarize_seeds(r, n_boot=args.n_boot) for s, r in by.items()}
+        for m, by in results.items()
+    }
     diffs = {}
     pairs = [(o, "hoz") for o in ("hoz_ea", "hoz_ga", "loat")]
     pairs += [(m, r) for m in ("hoz", "hoz_ea", "hoz_ga", "loat") for r in RULES]
     for a, b in pairs:
         if a in results and b in results:
-            diffs[f"{a}-{b}"] = {s: paired_seed_difference(results[a][s], results[b][s],
-                                                           n_boot=args.n_boot) for s in SUITES}
+            diffs[f"{a}-{b}"] = {
+                s: paired_seed_difference(results[a][s], results[b][s], n_boot=args.n_boot)
+                for s in SUITES
+            }
     refs = args.docs / "val_references.json"
     val_refs = read_json(refs) if refs.exists() else None
     budget = {}
@@ -182,19 +241,26 @@ def main() -> None:
             stages = []
             for experiment, _ in LEARNED[method]:
                 s = read_json(path.parent / experiment / "summary.json")
-                stages.append({"experiment": experiment, "decisions": s["decisions"],
-                               "train_seconds": s.get("train_seconds"),
-                               "best_val_spl": s["best_val_spl"], "history": s["history"]})
+                stages.append(
+                    {
+                        "experiment": experiment,
+                        "decisions": s["decisions"],
+                        "train_seconds": s.get("train_seconds"),
+                        "best_val_spl": s["best_val_spl"],
+                        "history": s["history"],
+                    }
+                )
             budget[method].append(stages)
     released = {}
     args.release.mkdir(parents=True, exist_ok=True)
     for method, paths in runs.items():
         best = max(range(len(paths)), key=lambda i: budget[method][i][-1]["best_val_spl"])
         best_results = {s: results[method][s][best] for s in SUITES}
-        released[method] = {"seed": args.seeds[best],
-                            **release(method, paths[best], args.release, best_results),
-                            "test": {s: summarize_seeds([results[method][s][best]], n_boot=0)
-                                     for s in SUITES}}
+        released[method] = {
+            "seed": args.seeds[best],
+            **release(method, paths[best], args.release, best_results),
+            "test": {s: summarize_seeds([results[method][s][best]], n_boot=0) for s in SUITES},
+        }
     seconds, command = time.time() - t_start, " ".join(["scripts/study.py", *sys.argv[1:]])
     previous = args.docs / "results.json"
     if args.report_only and previous.exists():  # keep the figures of the run that trained
@@ -203,15 +269,24 @@ def main() -> None:
         notes = old.get("notes", [])
     else:
         notes = []
-    doc = {"command": command, "decisions_per_run": args.decisions, "algo": args.algo,
-           "lowlevel_minutes": args.lowlevel_minutes, "val_episodes": args.val_episodes,
-           "seeds": args.seeds, "summary": summary, "differences": diffs, "budget": budget,
-           "released": released, "study_seconds": seconds, "notes": notes,
-           "val_references": val_refs}
+    doc = {
+        "command": command,
+        "decisions_per_run": args.decisions,
+        "algo": args.algo,
+        "lowlevel_minutes": args.lowlevel_minutes,
+        "val_episodes": args.val_episodes,
+        "seeds": args.seeds,
+        "summary": summary,
+        "differences": diffs,
+        "budget": budget,
+        "released": released,
+        "study_seconds": seconds,
+        "notes": notes,
+        "val_references": val_refs,
+    }
     atomic_write_json(args.docs / "results.json", doc)
     write_report(doc, args.docs)
     print(f"[study] wrote {args.docs / 'results.md'} in {time.time() - t_start:.0f} s")
-
 
 
 if __name__ == "__main__":

@@ -51,9 +51,11 @@ def load_policy(path: str, kind: str):  # noqa: ANN201 - ZonePolicy
         raise ValueError(f"--{kind} {path}: not a zone-policy checkpoint ({type(agent).__name__})")
     mode = agent.policy.affinity_mode
     if mode != kind:
-        raise ValueError(f"--{kind} {path}: the checkpoint's policy has affinity={mode!r}, "
-                         f"expected {kind!r} (E.A.: experiment=hoz_ea or loat_stage1; G.A.: "
-                         "hoz_ga; LOAT: loat_stage2)")
+        raise ValueError(
+            f"--{kind} {path}: the checkpoint's policy has affinity={mode!r}, "
+            f"expected {kind!r} (E.A.: experiment=hoz_ea or loat_stage1; G.A.: "
+            "hoz_ga; LOAT: loat_stage2)"
+        )
     return agent.policy
 
 
@@ -83,8 +85,7 @@ def main() -> None:
     relevance = None if "ga" in policies else llm_relevance(vocab)
     suite = load_suite(args.suite)
     graphs = SceneGraphs(ZoneSettings(map_prior="landmarks"), use_prior=False)
-    methods = ["uniform", *(KINDS[k] for k in ("ea", "ga", "loat")
-                            if k in policies or (k == "ga"))]
+    methods = ["uniform", *(KINDS[k] for k in ("ea", "ga", "loat") if k in policies or (k == "ga"))]
 
     pairs = []
     for scene in load_scenes(split=args.split):
@@ -106,9 +107,15 @@ def main() -> None:
                 gamma = out["gamma"] if kind == "loat" else gamma
             if relevance is not None:
                 dists["G.A."] = table_affinity(relevance[t], present)
-            row = {"scene": scene.name, "room_type": scene.room_type, "target": target,
-                   "n_objects": int(present.sum()), "near": [vocab[i] for i in np.flatnonzero(near)],
-                   "loat_gamma": gamma, "dists": dists}
+            row = {
+                "scene": scene.name,
+                "room_type": scene.room_type,
+                "target": target,
+                "n_objects": int(present.sum()),
+                "near": [vocab[i] for i in np.flatnonzero(near)],
+                "loat_gamma": gamma,
+                "dists": dists,
+            }
             for m in methods:
                 row[m] = dict(zip(("mass", "top1"), score(dists[m], present, near), strict=True))
             pairs.append(row)
@@ -116,37 +123,57 @@ def main() -> None:
     scored = [p for p in pairs if p["near"]]
 
     def summary(rows: list[dict]) -> dict:
-        return {m: {"mass": float(np.mean([r[m]["mass"] for r in rows])) if rows else None,
-                    "top1": float(np.mean([r[m]["top1"] for r in rows])) if rows else None}
-                for m in methods} | {"n": len(rows)}
+        return {
+            m: {
+                "mass": float(np.mean([r[m]["mass"] for r in rows])) if rows else None,
+                "top1": float(np.mean([r[m]["top1"] for r in rows])) if rows else None,
+            }
+            for m in methods
+        } | {"n": len(rows)}
 
     by_target: dict[str, list[dict]] = defaultdict(list)
     by_room: dict[str, list[dict]] = defaultdict(list)
     for r in scored:
         by_target[r["target"]].append(r)
         by_room[r["room_type"]].append(r)
-    report = {"suite": args.suite, "split": args.split, "radius": args.radius,
-              "checkpoints": {k: getattr(args, k) for k in KINDS},
-              "ga_source": "checkpoint" if "ga" in policies else "relevance table",
-              "n_pairs": len(pairs), "n_scored": len(scored), "overall": summary(scored),
-              "per_target": {t: summary(v) for t, v in sorted(by_target.items())},
-              "per_room": {t: summary(v) for t, v in by_room.items()},
-              "pairs": [{k: v for k, v in p.items() if k != "dists"} for p in pairs]}
+    report = {
+        "suite": args.suite,
+        "split": args.split,
+        "radius": args.radius,
+        "checkpoints": {k: getattr(args, k) for k in KINDS},
+        "ga_source": "checkpoint" if "ga" in policies else "relevance table",
+        "n_pairs": len(pairs),
+        "n_scored": len(scored),
+        "overall": summary(scored),
+        "per_target": {t: summary(v) for t, v in sorted(by_target.items())},
+        "per_room": {t: summary(v) for t, v in by_room.items()},
+        "pairs": [{k: v for k, v in p.items() if k != "dists"} for p in pairs],
+    }
     atomic_write_json(args.json, report)
 
-    lines = [f"Unseen targets of `{args.suite}` on {args.split} scenes: {len(scored)} (scene, "
-             f"target) pairs with an object type within {args.radius} m of the target in the map "
-             f"(of {len(pairs)} pairs). G.A. from the {report['ga_source']}.", "",
-             "| method | mass on near types | top-1 near |", "|---|---|---|"]
+    lines = [
+        f"Unseen targets of `{args.suite}` on {args.split} scenes: {len(scored)} (scene, "
+        f"target) pairs with an object type within {args.radius} m of the target in the map "
+        f"(of {len(pairs)} pairs). G.A. from the {report['ga_source']}.",
+        "",
+        "| method | mass on near types | top-1 near |",
+        "|---|---|---|",
+    ]
     for m in methods:
         s = report["overall"][m]
         if s["mass"] is not None:
             lines.append(f"| {m} | {s['mass']:.3f} | {s['top1']:.3f} |")
-    lines += ["", "Mass on near types per target:", "",
-              "| target | n | " + " | ".join(methods) + " |", "|---|---|" + "---|" * len(methods)]
+    lines += [
+        "",
+        "Mass on near types per target:",
+        "",
+        "| target | n | " + " | ".join(methods) + " |",
+        "|---|---|" + "---|" * len(methods),
+    ]
     for t, s in report["per_target"].items():
-        lines.append(f"| {t} | {s['n']} | " + " | ".join(f"{s[m]['mass']:.3f}" for m in methods)
-                     + " |")
+        lines.append(
+            f"| {t} | {s['n']} | " + " | ".join(f"{s[m]['mass']:.3f}" for m in methods) + " |"
+        )
     text = "\n".join(lines) + "\n"
     atomic_write_text(args.out_md, text)
     print(text)
@@ -159,10 +186,17 @@ def main() -> None:
             present = p["dists"]["uniform"] > 0
             shown = {m: p["dists"][m] for m in methods if m != "uniform"}
             path = Path(args.plots) / f"{p['scene']}-{p['target']}.png"
-            plot_affinities(vocab, present, shown, vocab[t], near, path=path,
-                            title=f"{p['target']} (unseen) in {p['scene']}: affinities over the "
-                                  "map's objects (* within "
-                                  f"{args.radius} m)")
+            plot_affinities(
+                vocab,
+                present,
+                shown,
+                vocab[t],
+                near,
+                path=path,
+                title=f"{p['target']} (unseen) in {p['scene']}: affinities over the "
+                "map's objects (* within "
+                f"{args.radius} m)",
+            )
             print(f"wrote {path}")
 
 

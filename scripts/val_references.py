@@ -24,8 +24,15 @@ from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import summarize  # noqa: E402
 from loat_graph.policy.build import PolicyConfig  # noqa: E402
 
-RULES = ("random_zone", "nearest_unvisited", "llm_greedy", "llm_greedy_weighted", "potential",
-         "potential_lookahead", "oracle_zone")
+RULES = (
+    "random_zone",
+    "nearest_unvisited",
+    "llm_greedy",
+    "llm_greedy_weighted",
+    "potential",
+    "potential_lookahead",
+    "oracle_zone",
+)
 
 
 def rule_agent(name: str):  # noqa: ANN201 - an Agent
@@ -50,15 +57,21 @@ def main() -> None:
     out: dict = {"val_episodes": args.val_episodes, "untrained": {}, "rules": {}}
     for aff in args.affinities:
         for seed in args.seeds:
-            cfg = RunConfig(seed=seed, suite="study", val_suites=("hoz22", "small"),
-                            val_episodes=args.val_episodes, policy=PolicyConfig(affinity=aff))
+            cfg = RunConfig(
+                seed=seed,
+                suite="study",
+                val_suites=("hoz22", "small"),
+                val_episodes=args.val_episodes,
+                policy=PolicyConfig(affinity=aff),
+            )
             import torch
 
             torch.manual_seed(seed)
             s = setup(cfg)
             res = evaluate_policy(s.method, s.model, s.val_episodes)
-            out["untrained"].setdefault(aff, {})[str(seed)] = {k: res[k] for k in
-                                                               ("sr", "spl", "sr_long", "spl_long")}
+            out["untrained"].setdefault(aff, {})[str(seed)] = {
+                k: res[k] for k in ("sr", "spl", "sr_long", "spl_long")
+            }
             print(f"untrained {aff} seed {seed}: SPL {res['spl']:.3f}", flush=True)
     episodes = s.val_episodes
     for name in args.rules:

@@ -10,14 +10,29 @@ from loat_graph.scenes import ObjectInstance, Scene
 
 def obj(type_: str, x: float, z: float, y: float = 0.5, size: float = 0.2, **kw) -> ObjectInstance:
     oid = kw.pop("id", f"{type_}|{x:+.2f}|{y:+.2f}|{z:+.2f}")
-    return ObjectInstance(id=oid, type=type_, position=(x, y, z), aabb_center=(x, y, z),
-                          aabb_size=(size, size, size), **kw)
+    return ObjectInstance(
+        id=oid,
+        type=type_,
+        position=(x, y, z),
+        aabb_center=(x, y, z),
+        aabb_size=(size, size, size),
+        **kw,
+    )
 
 
-def make_scene(cells: list[tuple[int, int]], objects: list[ObjectInstance], name: str = "Tiny1",
-               room_type: str = "kitchen") -> Scene:
-    return Scene(name=name, room_type=room_type, split="train",
-                 reachable=np.asarray(cells, dtype=np.int64), objects=tuple(objects))
+def make_scene(
+    cells: list[tuple[int, int]],
+    objects: list[ObjectInstance],
+    name: str = "Tiny1",
+    room_type: str = "kitchen",
+) -> Scene:
+    return Scene(
+        name=name,
+        room_type=room_type,
+        split="train",
+        reachable=np.asarray(cells, dtype=np.int64),
+        objects=tuple(objects),
+    )
 
 
 @pytest.fixture

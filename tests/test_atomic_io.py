@@ -77,7 +77,8 @@ def test_a_killed_writer_leaves_the_old_file_and_a_temp_that_is_cleaned(tmp_path
     (nested / left.name).write_text("")
     assert clean_stale_temps(tmp_path) == [left]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        [mine.name, "notes.tmp", "sub", "t.json"])
+        [mine.name, "notes.tmp", "sub", "t.json"]
+    )
     assert clean_stale_temps(tmp_path) == [] and clean_stale_temps(tmp_path / "missing") == []
 
 

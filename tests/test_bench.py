@@ -15,13 +15,26 @@ from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.vec_env import BatchGridNav
 from loat_graph.sim.world import load_world
 
-ENV_KEYS = {"scenes", "scene_load_s", "visibility_scenes", "visibility_precompute_s",
-            "visibility_cached_load_s", "cold_start_from_cache_s", "single_steps", "single_step_per_s",
-            "single_step_raw_per_s", "batched_8_steps", "batched_8_step_per_s", "batched_scenes"}
+ENV_KEYS = {
+    "scenes",
+    "scene_load_s",
+    "visibility_scenes",
+    "visibility_precompute_s",
+    "visibility_cached_load_s",
+    "cold_start_from_cache_s",
+    "single_steps",
+    "single_step_per_s",
+    "single_step_raw_per_s",
+    "batched_8_steps",
+    "batched_8_step_per_s",
+    "batched_scenes",
+}
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("bench_script", REPO_ROOT / "scripts" / "bench.py")
+    spec = importlib.util.spec_from_file_location(
+        "bench_script", REPO_ROOT / "scripts" / "bench.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -59,8 +72,11 @@ def test_single_env_steps_and_rates(monkeypatch):
     # 300 steps through step() (each also calls step_raw), then 300 through step_raw alone,
     # each loop timed over one 0.25 s tick of the fake clock
     assert len(step) == 300 and len(raw) == 600
-    assert single == {"single_steps": 300, "single_step_per_s": 1200.0,
-                      "single_step_raw_per_s": 1200.0}
+    assert single == {
+        "single_steps": 300,
+        "single_step_per_s": 1200.0,
+        "single_step_raw_per_s": 1200.0,
+    }
 
 
 def test_batched_env_steps_and_rate(monkeypatch):
@@ -87,8 +103,9 @@ def test_visibility_bench_returns_worlds_equal_to_the_cached_ones():
 
 
 def test_bench_env_keys_on_two_scenes():
-    figures = speed.bench_env(steps=200, batch_sizes=(8,), batch_iterations=2, n_scenes=2,
-                              targets=["Fridge", "Toaster"])
+    figures = speed.bench_env(
+        steps=200, batch_sizes=(8,), batch_iterations=2, n_scenes=2, targets=["Fridge", "Toaster"]
+    )
     assert set(figures) == ENV_KEYS
     assert figures["scenes"] == 120 and figures["visibility_scenes"] == 2
     assert figures["batched_8_steps"] == 16
@@ -96,8 +113,21 @@ def test_bench_env_keys_on_two_scenes():
 
 def test_bench_script_env_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    _script().main(["env", "--json", str(out), "--steps", "100", "--batch-sizes", "8",
-                    "--batch-iterations", "2", "--scenes", "2"])
+    _script().main(
+        [
+            "env",
+            "--json",
+            str(out),
+            "--steps",
+            "100",
+            "--batch-sizes",
+            "8",
+            "--batch-iterations",
+            "2",
+            "--scenes",
+            "2",
+        ]
+    )
     doc = json.loads(out.read_text())
     assert doc["bench"] == "env" and ENV_KEYS <= set(doc)
     assert "single_step_per_s" in capsys.readouterr().out
@@ -113,8 +143,11 @@ def test_bench_script_registry_and_graphs_hook(tmp_path, monkeypatch):
     import loat_graph.graph.bench as graph_bench
 
     calls = []
-    monkeypatch.setattr(graph_bench, "bench_graphs",
-                        lambda: calls.append(1) or {"n_scenes": 120, "position": {"build_s": 1.5}})
+    monkeypatch.setattr(
+        graph_bench,
+        "bench_graphs",
+        lambda: calls.append(1) or {"n_scenes": 120, "position": {"build_s": 1.5}},
+    )
     out = tmp_path / "graphs.json"
     figures = module.main(["graphs", "--json", str(out)])
     assert calls == [1]

@@ -37,10 +37,18 @@ class Scenes:
             self.builds += 1
             return real_build(graphs)
 
-        monkeypatch.setattr(graphs_mod, "load_scenes", lambda split=None: [
-            s for s in self.scenes if split is None or s.split == split])
-        monkeypatch.setattr(graphs_mod, "load_world", lambda name, det=None: make_world(
-            next(s for s in self.scenes if s.name == name), det, vocab=VOCAB))
+        monkeypatch.setattr(
+            graphs_mod,
+            "load_scenes",
+            lambda split=None: [s for s in self.scenes if split is None or s.split == split],
+        )
+        monkeypatch.setattr(
+            graphs_mod,
+            "load_world",
+            lambda name, det=None: make_world(
+                next(s for s in self.scenes if s.name == name), det, vocab=VOCAB
+            ),
+        )
         monkeypatch.setattr(graphs_mod, "build_room_priors", build)
 
     def priors(self, **settings) -> dict:
@@ -90,7 +98,8 @@ def test_priors_are_cached_and_read_back(scenes, tmp_cache):
 def test_changed_scene_data_or_settings_build_new_priors(scenes, tmp_cache):
     first = scenes.priors()["kitchen"]
     scenes.scenes[1] = dataclasses.replace(  # the Apple taken away
-        scenes.scenes[1], objects=scenes.scenes[1].objects[:2])
+        scenes.scenes[1], objects=scenes.scenes[1].objects[:2]
+    )
     changed = scenes.priors()["kitchen"]
     assert scenes.builds == 2  # the old file is not reused
     assert not np.array_equal(changed.features, first.features)
@@ -105,8 +114,9 @@ def test_cache_key_covers_every_input(monkeypatch):
     assert key == priors_cache_key(list(base), tuple(VOCAB), ZoneSettings(n_zones=2), d)
     mug = obj("Mug", 0.0, 0.5)
     variants = [
-        priors_cache_key([base[0], dataclasses.replace(base[1], objects=(*base[1].objects, mug))],
-                         VOCAB, s, d),
+        priors_cache_key(
+            [base[0], dataclasses.replace(base[1], objects=(*base[1].objects, mug))], VOCAB, s, d
+        ),
         priors_cache_key([base[0], dataclasses.replace(base[1], room_type="bedroom")], VOCAB, s, d),
         priors_cache_key(base[:1], VOCAB, s, d),
         priors_cache_key(base, (*VOCAB, "Mug"), s, d),
@@ -144,13 +154,26 @@ def test_missing_key_is_rebuilt_not_a_key_error(scenes, tmp_cache, caplog, missi
     assert scenes.builds == 2
 
 
-@pytest.mark.parametrize("change,reason", [
-    (lambda p: p.update(features=p["features"][:1]), "proximity has shape (2, 2), expected (1, 1)"),
-    (lambda p: p.update(share=[0.5, 0.25, 0.25]), "share has shape (3,), expected (2,)"),
-    (lambda p: p.update(features=[[0.0, 0.0, 0.0]] * 2), "features has shape (2, 3), expected (2, 4)"),
-    (lambda p: p.update(proximity="near"), "proximity is not an array of numbers"),
-    (lambda p: p.update(assignment={"Corridor": [0, 0], "Mirror": [1, 0]}), "not a permutation"),
-], ids=["fewer zones", "share", "vocab", "not an array", "assignment"])
+@pytest.mark.parametrize(
+    "change,reason",
+    [
+        (
+            lambda p: p.update(features=p["features"][:1]),
+            "proximity has shape (2, 2), expected (1, 1)",
+        ),
+        (lambda p: p.update(share=[0.5, 0.25, 0.25]), "share has shape (3,), expected (2,)"),
+        (
+            lambda p: p.update(features=[[0.0, 0.0, 0.0]] * 2),
+            "features has shape (2, 3), expected (2, 4)",
+        ),
+        (lambda p: p.update(proximity="near"), "proximity is not an array of numbers"),
+        (
+            lambda p: p.update(assignment={"Corridor": [0, 0], "Mirror": [1, 0]}),
+            "not a permutation",
+        ),
+    ],
+    ids=["fewer zones", "share", "vocab", "not an array", "assignment"],
+)
 def test_wrong_shape_is_rebuilt(scenes, tmp_cache, caplog, change, reason):
     scenes.priors()
     path = _prior_file(tmp_cache)
@@ -167,8 +190,13 @@ def test_priors_of_another_zone_count_are_refused(scenes, tmp_cache):
 def test_zeroed_content_is_detected_by_the_checksum(scenes, tmp_cache, caplog):
     first = scenes.priors()
     path = _prior_file(tmp_cache)
-    _rewrite(path, lambda doc: doc["priors"]["kitchen"].update(
-        features=np.zeros_like(first["kitchen"].features).tolist()), fix_checksum=False)
+    _rewrite(
+        path,
+        lambda doc: doc["priors"]["kitchen"].update(
+            features=np.zeros_like(first["kitchen"].features).tolist()
+        ),
+        fix_checksum=False,
+    )
     again = _rebuilt(scenes, caplog, "checksum mismatch")
     assert np.array_equal(again["kitchen"].features, first["kitchen"].features)
 

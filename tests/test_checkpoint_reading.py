@@ -26,15 +26,19 @@ def _one_line_without_advice(msg: str, path: Path) -> None:
 
 
 def _save(path: Path, model: torch.nn.Module, **extra) -> Path:
-    return save_checkpoint(path, model, {"hidden": 4}, {"method": "loat"}, {"decisions": 0},
-                           extra=extra or None)
+    return save_checkpoint(
+        path, model, {"hidden": 4}, {"method": "loat"}, {"decisions": 0}, extra=extra or None
+    )
 
 
 def test_random_bytes_get_one_line_without_torch_advice(tmp_path):
     path = tmp_path / "random.pt"
     path.write_bytes(random.Random(0).randbytes(4096))
-    with pytest.raises(ValueError, match=r"random\.pt: not a readable loat_graph checkpoint "
-                                         r"\(UnpicklingError: ") as info:
+    with pytest.raises(
+        ValueError,
+        match=r"random\.pt: not a readable loat_graph checkpoint "
+        r"\(UnpicklingError: ",
+    ) as info:
         read_checkpoint(path)
     _one_line_without_advice(str(info.value), path)
 
@@ -55,8 +59,11 @@ def test_a_file_naming_code_is_refused_without_torch_advice(tmp_path):
 def test_empty_and_truncated_files(tmp_path):
     empty = tmp_path / "empty.pt"
     empty.write_bytes(b"")
-    with pytest.raises(ValueError, match=r"empty\.pt: not a readable loat_graph checkpoint "
-                                         r"\(empty file\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"empty\.pt: not a readable loat_graph checkpoint "
+        r"\(empty file\)$",
+    ):
         read_checkpoint(empty)
     whole = _save(tmp_path / "whole.pt", torch.nn.Linear(3, 2)).read_bytes()
     cut = tmp_path / "cut.pt"
@@ -84,8 +91,13 @@ def test_non_finite_weights_are_refused_naming_the_first_bad_key(tmp_path):
 
 @pytest.mark.parametrize("missing", ["config", "architecture", "model"])
 def test_a_checkpoint_without_a_required_entry_names_it(tmp_path, missing):
-    doc = {"format": FORMAT, "version": VERSION, "config": {"method": "loat"},
-           "architecture": {}, "model": {}}
+    doc = {
+        "format": FORMAT,
+        "version": VERSION,
+        "config": {"method": "loat"},
+        "architecture": {},
+        "model": {},
+    }
     del doc[missing]
     path = tmp_path / "partial.pt"
     torch.save(doc, path)
@@ -97,9 +109,13 @@ def test_a_checkpoint_without_a_required_entry_names_it(tmp_path, missing):
 
 def test_a_checkpoint_entry_of_the_wrong_type_is_named(tmp_path):
     path = tmp_path / "odd.pt"
-    torch.save({"format": FORMAT, "version": VERSION, "config": ["loat"], "architecture": {},
-                "model": {}}, path)
-    with pytest.raises(ValueError, match=r"odd\.pt: checkpoint entry 'config' is a list, not a dict"):
+    torch.save(
+        {"format": FORMAT, "version": VERSION, "config": ["loat"], "architecture": {}, "model": {}},
+        path,
+    )
+    with pytest.raises(
+        ValueError, match=r"odd\.pt: checkpoint entry 'config' is a list, not a dict"
+    ):
         read_checkpoint(path)
 
 

@@ -35,8 +35,9 @@ def test_generation_is_deterministic_and_stratified(test_worlds):
         assert not w.goal_mask(e.target)[pid] and w.distances(e.target)[pid] == e.shortest_path
 
 
-@pytest.mark.parametrize("suite,split", [("hoz22", "test"), ("hoz22", "val"), ("small", "test"),
-                                         ("small", "val")])
+@pytest.mark.parametrize(
+    "suite,split", [("hoz22", "test"), ("hoz22", "val"), ("small", "test"), ("small", "val")]
+)
 def test_committed_episodes_agree_with_the_simulator(suite, split):
     eps = load_episodes(suite_episode_file(suite, split))
     assert len(eps) == 1000
@@ -48,7 +49,9 @@ def test_committed_episodes_agree_with_the_simulator(suite, split):
         w = load_world(e.scene)
         assert w.distances(e.target)[w.graph.pose_id(e.start)] == e.shortest_path
     if suite == "small" and split == "test":
-        assert any(not e.seen for e in eps) and all(e.seen == (e.target not in s.unseen) for e in eps)
+        assert any(not e.seen for e in eps) and all(
+            e.seen == (e.target not in s.unseen) for e in eps
+        )
 
 
 def test_round_trip_and_bad_files(tmp_path, test_worlds):
@@ -97,7 +100,10 @@ def test_an_episode_the_simulator_disagrees_with_is_refused(tmp_path):
     assert len(run_episodes(OracleAgent(), eps, progress=False)) == 3
     wrong = dataclasses.replace(eps[1], shortest_path=eps[1].shortest_path + 1)
     path = save_episodes(tmp_path / "w.json", [eps[0], wrong])
-    with pytest.raises(ValueError, match=rf"episode {wrong.id}: file says shortest path "
-                                         rf"{wrong.shortest_path}, the simulator computes "
-                                         rf"{eps[1].shortest_path}"):
+    with pytest.raises(
+        ValueError,
+        match=rf"episode {wrong.id}: file says shortest path "
+        rf"{wrong.shortest_path}, the simulator computes "
+        rf"{eps[1].shortest_path}",
+    ):
         run_episodes(OracleAgent(), load_episodes(path), progress=False)

@@ -24,16 +24,27 @@ from loat_graph.scenes import ObjectInstance, OpenablePose, Pose, Scene, get_sce
 from loat_graph.sim.world import load_world
 
 
-def _box(id_: str, type_: str, centre: tuple[float, float, float],
-         size: tuple[float, float, float], **kw) -> ObjectInstance:
-    return ObjectInstance(id=id_, type=type_, position=centre, aabb_center=centre,
-                          aabb_size=size, **kw)
+def _box(
+    id_: str, type_: str, centre: tuple[float, float, float], size: tuple[float, float, float], **kw
+) -> ObjectInstance:
+    return ObjectInstance(
+        id=id_, type=type_, position=centre, aabb_center=centre, aabb_size=size, **kw
+    )
 
 
-def _scene(cells: list[tuple[int, int]], objects: list[ObjectInstance],
-           poses: tuple[OpenablePose, ...] = ()) -> Scene:
-    return Scene(name="Toy", room_type="kitchen", split="train", reachable=np.array(cells),
-                 objects=tuple(objects), openable_poses=poses)
+def _scene(
+    cells: list[tuple[int, int]],
+    objects: list[ObjectInstance],
+    poses: tuple[OpenablePose, ...] = (),
+) -> Scene:
+    return Scene(
+        name="Toy",
+        room_type="kitchen",
+        split="train",
+        reachable=np.array(cells),
+        objects=tuple(objects),
+        openable_poses=poses,
+    )
 
 
 # ---------------------------------------------------------------- hand-built scenes
@@ -65,10 +76,12 @@ def test_footprint_conflicts_counts_covered_centres_of_floor_standing_objects():
 
 def test_openable_check_uses_the_pose_heading_and_horizon():
     fridge = _box("f", "Fridge", (0.0, 0.9, 1.0), (0.6, 1.8, 0.4), openable=True)
-    poses = (OpenablePose("Fridge", (0.0, 0.9, 1.02), (0.0, 0.0), 0, 0),    # faces it
-             OpenablePose("Fridge", (0.0, 0.9, 1.02), (0.0, 0.0), 180, 0),  # faces away
-             OpenablePose("Fridge", (0.0, 0.9, 1.02), (0.1, 0.0), 0, 30),   # off the grid
-             OpenablePose("Oven", (0.0, 0.9, 1.0), (0.0, 0.0), 0, 0))       # no such object
+    poses = (
+        OpenablePose("Fridge", (0.0, 0.9, 1.02), (0.0, 0.0), 0, 0),  # faces it
+        OpenablePose("Fridge", (0.0, 0.9, 1.02), (0.0, 0.0), 180, 0),  # faces away
+        OpenablePose("Fridge", (0.0, 0.9, 1.02), (0.1, 0.0), 0, 30),  # off the grid
+        OpenablePose("Oven", (0.0, 0.9, 1.0), (0.0, 0.0), 0, 0),
+    )  # no such object
     s = _scene([(0, 0), (0, 1), (5, 5)], [fridge], poses)
     checks = fid.check_openable_poses(s)
     assert [c.visible for c in checks] == [True, False, True, False]
@@ -77,18 +90,27 @@ def test_openable_check_uses_the_pose_heading_and_horizon():
     summary = fid.openable_summary(checks)
     assert (summary["matched"], summary["unmatched"], summary["visible"]) == (3, 1, 2)
     assert math.isclose(summary["recall"], 2 / 3)
-    assert summary["recall_per_failing_type"] == {"Fridge": {"poses": 3, "visible": 2,
-                                                             "recall": 2 / 3}}
+    assert summary["recall_per_failing_type"] == {
+        "Fridge": {"poses": 3, "visible": 2, "recall": 2 / 3}
+    }
     assert summary["moved"] == 0 and summary["share_on_grid"] == 0.75
 
 
 def test_l_distribution():
     def ep(i: int, room: str, length: int) -> EpisodeSpec:
-        return EpisodeSpec(id=str(i), scene="S", room_type=room, target="T", seen=True,
-                           start=Pose(0.0, 0.0, 0, 0), shortest_path=length)
+        return EpisodeSpec(
+            id=str(i),
+            scene="S",
+            room_type=room,
+            target="T",
+            seen=True,
+            start=Pose(0.0, 0.0, 0, 0),
+            shortest_path=length,
+        )
 
-    d = fid.l_distribution([ep(0, "kitchen", 2), ep(1, "kitchen", 5), ep(2, "bathroom", 9),
-                            ep(3, "bathroom", 2)])
+    d = fid.l_distribution(
+        [ep(0, "kitchen", 2), ep(1, "kitchen", 5), ep(2, "bathroom", 9), ep(3, "bathroom", 2)]
+    )
     assert d["histogram"] == {"2": 2, "5": 1, "9": 1}
     assert (d["episodes"], d["min"], d["max"], d["median"]) == (4, 2, 9, 3.5)
     assert d["share_long"] == 0.5
@@ -110,11 +132,19 @@ def test_scene_path_pairs_on_a_corridor():
     s = _scene(cells, [tv])
     start = {"x": 0.0, "y": 0.9, "z": 0.0}
     episodes = [
-        {"initial_position": start, "object_type": "Television", "shortest_path_length": 1.0,
-         "target_position": {"x": 2.75, "y": 1.0, "z": 0.0},
-         "shortest_path": [start, {"x": 1.0, "y": 0.0, "z": 0.0}]},
-        {"initial_position": {"x": 0.1, "y": 0.9, "z": 0.0}, "object_type": "Television",
-         "shortest_path_length": 1.0, "target_position": {"x": 2.75, "y": 1.0, "z": 0.0}},
+        {
+            "initial_position": start,
+            "object_type": "Television",
+            "shortest_path_length": 1.0,
+            "target_position": {"x": 2.75, "y": 1.0, "z": 0.0},
+            "shortest_path": [start, {"x": 1.0, "y": 0.0, "z": 0.0}],
+        },
+        {
+            "initial_position": {"x": 0.1, "y": 0.9, "z": 0.0},
+            "object_type": "Television",
+            "shortest_path_length": 1.0,
+            "target_position": {"x": 2.75, "y": 1.0, "z": 0.0},
+        },
     ]
     pairs, skipped = scene_path_pairs(s, episodes)
     assert skipped["start_off_grid"] == 1 and len(pairs) == 1
@@ -159,8 +189,11 @@ def _allenact_root() -> Path:
 
 
 def test_navmesh_comparison_on_two_scenes():
-    episodes = [e for e in load_allenact_episodes(_allenact_root(), splits=("train",))
-                if e["scene"] in ("FloorPlan1", "FloorPlan201")]
+    episodes = [
+        e
+        for e in load_allenact_episodes(_allenact_root(), splits=("train",))
+        if e["scene"] in ("FloorPlan1", "FloorPlan201")
+    ]
     nav = navmesh_comparison([get_scene("FloorPlan1"), get_scene("FloorPlan201")], episodes)
     g = nav["goal_rule"]
     assert nav["episodes_total"] == len(episodes) > 0
@@ -170,13 +203,15 @@ def test_navmesh_comparison_on_two_scenes():
 
 @pytest.mark.slow
 def test_fidelity_script_writes_report_and_json(tmp_path):
-    spec = importlib.util.spec_from_file_location("fidelity_script",
-                                                  REPO_ROOT / "scripts" / "fidelity.py")
+    spec = importlib.util.spec_from_file_location(
+        "fidelity_script", REPO_ROOT / "scripts" / "fidelity.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     doc_path, json_path = tmp_path / "fidelity.md", tmp_path / "fidelity.json"
-    module.main(["--scenes", "FloorPlan1", "FloorPlan29", "--doc", str(doc_path),
-                 "--json", str(json_path)])
+    module.main(
+        ["--scenes", "FloorPlan1", "FloorPlan29", "--doc", str(doc_path), "--json", str(json_path)]
+    )
     doc = json.loads(json_path.read_text())
     for key in ("visibility_recall_openable", "navmesh_path_corr", "navmesh_median_ratio"):
         assert key in doc
@@ -193,9 +228,12 @@ def test_fidelity_script_writes_report_and_json(tmp_path):
     reports = []
     real_write_text = module.atomic_write_text
     module.compute = lambda scenes=None: dict(doc)  # the figures again, without recomputing them
-    module.atomic_write_text = lambda path, text: reports.append(path) or real_write_text(
-        path, text)
+    module.atomic_write_text = lambda path, text: (
+        reports.append(path) or real_write_text(path, text)
+    )
     json_only = tmp_path / "only.json"
     module.main(["--scenes", "FloorPlan1", "--json", str(json_only)])
-    assert reports == [] and json.loads(json_only.read_text())["split_components"] == ["FloorPlan29"]
+    assert reports == [] and json.loads(json_only.read_text())["split_components"] == [
+        "FloorPlan29"
+    ]
     assert (tracked.read_bytes() if tracked.exists() else None) == before

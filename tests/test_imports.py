@@ -66,7 +66,8 @@ def _module_name(path: Path) -> str:
 
 def _is_type_checking(test: ast.expr) -> bool:
     return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
 
 
 def _walk(body: list[ast.stmt], module_level: bool, in_function: bool):
@@ -86,8 +87,11 @@ def _walk(body: list[ast.stmt], module_level: bool, in_function: bool):
             for name in ("body", "orelse", "finalbody", "handlers", "cases"):
                 children = getattr(node, name, None) or []
                 for child in children:
-                    sub = child.body if isinstance(child, ast.ExceptHandler | ast.match_case) \
+                    sub = (
+                        child.body
+                        if isinstance(child, ast.ExceptHandler | ast.match_case)
                         else [child]
+                    )
                     yield from _walk(sub, module_level, in_function)
 
 
@@ -101,8 +105,9 @@ def scan() -> Package:
         for node, module_level, in_function in _walk(tree.body, True, False):
             if isinstance(node, ast.Import):
                 for alias in node.names:
-                    pkg.refs.append(ImportRef(name, alias.name, (), node.lineno, module_level,
-                                              in_function))
+                    pkg.refs.append(
+                        ImportRef(name, alias.name, (), node.lineno, module_level, in_function)
+                    )
                 continue
             if node.level:
                 base = name if is_pkg else name.rpartition(".")[0]
@@ -111,8 +116,16 @@ def scan() -> Package:
                 target = f"{base}.{node.module}" if node.module else base
             else:
                 target = node.module or ""
-            pkg.refs.append(ImportRef(name, target, tuple(a.name for a in node.names),
-                                      node.lineno, module_level, in_function))
+            pkg.refs.append(
+                ImportRef(
+                    name,
+                    target,
+                    tuple(a.name for a in node.names),
+                    node.lineno,
+                    module_level,
+                    in_function,
+                )
+            )
     return pkg
 
 
@@ -126,11 +139,13 @@ def module_graph(pkg: Package) -> dict[str, set[str]]:
     """Module-level import edges between ``loat_graph`` modules (see the module docstring)."""
     edges: dict[str, set[str]] = {m: set() for m in pkg.modules}
     for ref in pkg.refs:
-        if not ref.module_level or not (ref.target == PACKAGE or
-                                        ref.target.startswith(PACKAGE + ".")):
+        if not ref.module_level or not (
+            ref.target == PACKAGE or ref.target.startswith(PACKAGE + ".")
+        ):
             continue
-        targets = [ref.target] + [f"{ref.target}.{n}" for n in ref.names
-                                  if f"{ref.target}.{n}" in pkg.modules]
+        targets = [ref.target] + [
+            f"{ref.target}.{n}" for n in ref.names if f"{ref.target}.{n}" in pkg.modules
+        ]
         for t in targets:
             if t not in pkg.modules:
                 raise AssertionError(f"{ref.importer}:{ref.lineno} imports {t}, no such module")
@@ -216,22 +231,23 @@ def test_no_module_import_cycles(pkg):
     edges = module_graph(pkg)
     found = [c for c in cycles(edges) if c not in ALLOWED_MODULE_CYCLES]
     assert not found, "import cycles between modules:\n" + "\n".join(
-        _describe(c, edges) for c in found)
+        _describe(c, edges) for c in found
+    )
 
 
 def test_no_component_import_cycles(pkg):
     edges = component_graph(module_graph(pkg))
     found = [c for c in cycles(edges) if c not in ALLOWED_COMPONENT_CYCLES]
     assert not found, "import cycles between parts of loat_graph:\n" + "\n".join(
-        _describe(c, edges) for c in found)
+        _describe(c, edges) for c in found
+    )
 
 
 def test_allow_lists_hold_only_live_entries(pkg):
     """An allow-list entry that no longer occurs must be deleted, so the lists only shrink."""
     edges = module_graph(pkg)
     assert [c for c in ALLOWED_MODULE_CYCLES if c not in cycles(edges)] == []
-    assert [c for c in ALLOWED_COMPONENT_CYCLES
-            if c not in cycles(component_graph(edges))] == []
+    assert [c for c in ALLOWED_COMPONENT_CYCLES if c not in cycles(component_graph(edges))] == []
     assert ALLOWED_PRIVATE_IMPORTS <= set(_private_imports(pkg))
 
 
@@ -246,22 +262,39 @@ def _private_imports(pkg: Package) -> list[tuple[str, str, str]]:
             continue
         if any(_is_private(part) for part in ref.target.split(".")):
             found.append((ref.importer, ref.target, ref.target))
-        found.extend((ref.importer, ref.target, n) for n in ref.names
-                     if _is_private(n) and ref.target != ref.importer)
+        found.extend(
+            (ref.importer, ref.target, n)
+            for n in ref.names
+            if _is_private(n) and ref.target != ref.importer
+        )
     # ``import loat_graph.x as m`` / ``from loat_graph import x`` then ``m._name``
     for name, path in pkg.modules.items():
         tree = ast.parse(path.read_text())
         aliases = {}
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
-                aliases.update({a.asname: a.name for a in node.names
-                                if a.asname and a.name.startswith(PACKAGE)})
+                aliases.update(
+                    {
+                        a.asname: a.name
+                        for a in node.names
+                        if a.asname and a.name.startswith(PACKAGE)
+                    }
+                )
             elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
-                aliases.update({a.asname or a.name: f"{node.module}.{a.name}" for a in node.names
-                                if f"{node.module}.{a.name}" in pkg.modules})
+                aliases.update(
+                    {
+                        a.asname or a.name: f"{node.module}.{a.name}"
+                        for a in node.names
+                        if f"{node.module}.{a.name}" in pkg.modules
+                    }
+                )
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                    and node.value.id in aliases and _is_private(node.attr)):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in aliases
+                and _is_private(node.attr)
+            ):
                 found.append((name, aliases[node.value.id], node.attr))
     return found
 
@@ -269,7 +302,8 @@ def _private_imports(pkg: Package) -> list[tuple[str, str, str]]:
 def test_no_private_names_across_modules(pkg):
     found = [f for f in _private_imports(pkg) if f not in ALLOWED_PRIVATE_IMPORTS]
     assert not found, "private names used across modules (importer, module, name):\n" + "\n".join(
-        map(str, found))
+        map(str, found)
+    )
 
 
 def _normalize(dist: str) -> str:
@@ -285,8 +319,11 @@ def declared_dependencies() -> tuple[set[str], set[str]]:
     tomllib = pytest.importorskip("tomllib")
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     required = {_requirement_name(r) for r in project["dependencies"]}
-    optional = {_requirement_name(r) for reqs in project.get("optional-dependencies", {}).values()
-                for r in reqs}
+    optional = {
+        _requirement_name(r)
+        for reqs in project.get("optional-dependencies", {}).values()
+        for r in reqs
+    }
     return required, optional - required
 
 
@@ -318,8 +355,11 @@ def test_every_third_party_import_is_declared(pkg):
             if eager:
                 problems.append(
                     f"{top} ({', '.join(f'{r.importer}:{r.lineno}' for r in eager)}): from an "
-                    f"optional extra ({sorted(names & optional)}) but imported outside a function")
+                    f"optional extra ({sorted(names & optional)}) but imported outside a function"
+                )
         else:
-            problems.append(f"{top} ({where}): distribution {sorted(names)} is not declared in "
-                            "pyproject.toml's dependencies")
+            problems.append(
+                f"{top} ({where}): distribution {sorted(names)} is not declared in "
+                "pyproject.toml's dependencies"
+            )
     assert not problems, "undeclared imports:\n" + "\n".join(problems)

@@ -18,8 +18,12 @@ def test_spl_edge_cases():
 
 
 def test_summarize_all_long_room_and_seen():
-    rs = [ep(0, True, 2, 4), ep(1, False, 6, 100), ep(2, True, 8, 8, room="bedroom", scene="FloorPlan301"),
-          ep(3, True, 5, 10, seen=False)]
+    rs = [
+        ep(0, True, 2, 4),
+        ep(1, False, 6, 100),
+        ep(2, True, 8, 8, room="bedroom", scene="FloorPlan301"),
+        ep(3, True, 5, 10, seen=False),
+    ]
     s = summarize(rs, n_boot=0)
     assert s["n"] == 4 and s["sr"] == 0.75 and s["spl"] == pytest.approx((0.5 + 0 + 1 + 0.5) / 4)
     assert s["n_long"] == 3 and s["sr_long"] == pytest.approx(2 / 3)
@@ -39,7 +43,9 @@ def test_clustered_bootstrap_is_wider_than_naive_when_scenes_differ():
             rooms.append("kitchen")
             scenes.append(f"s{s}")
     lo, hi = clustered_bootstrap(np.array(vals), rooms, scenes, n_boot=500)
-    naive = clustered_bootstrap(np.array(vals), rooms, [f"x{i}" for i in range(len(vals))], n_boot=500)
+    naive = clustered_bootstrap(
+        np.array(vals), rooms, [f"x{i}" for i in range(len(vals))], n_boot=500
+    )
     assert lo < np.mean(vals) < hi
     assert (hi - lo) > 2 * (naive[1] - naive[0])
     const = clustered_bootstrap(np.ones(10), ["a"] * 10, ["s"] * 10, n_boot=50)
@@ -61,8 +67,11 @@ def test_single_scene_group_still_resamples_episodes_and_empty_subsets_are_none(
     assert lo < 0.5 < hi
     assert np.isnan(clustered_bootstrap(np.array([]), [], [])).all()  # no episodes, no interval
     short = [ep(0, True, 2, 2), ep(1, False, 3, 100)]
-    assert paired_difference(short, short, long_only=True, n_boot=10) == {"n": 0, "mean": None,
-                                                                         "ci": None}
+    assert paired_difference(short, short, long_only=True, n_boot=10) == {
+        "n": 0,
+        "mean": None,
+        "ci": None,
+    }
     s = summarize(short, n_boot=0)
     assert s["n_long"] == 0 and s["sr_long"] is None and s["spl_long"] is None
     assert set(s["per_seen"]) == {"seen"}

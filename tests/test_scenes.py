@@ -32,7 +32,12 @@ def test_splits_follow_hoz():
     assert scene_split("FloorPlan22") == "test" and scene_split("FloorPlan421") == "val"
     assert scene_split("FloorPlan220") == "train" and scene_split("FloorPlan301") == "train"
     assert [s.name for s in load_scenes(split="val", room_type="bedroom")] == [
-        "FloorPlan321", "FloorPlan323", "FloorPlan325", "FloorPlan327", "FloorPlan329"]
+        "FloorPlan321",
+        "FloorPlan323",
+        "FloorPlan325",
+        "FloorPlan327",
+        "FloorPlan329",
+    ]
 
 
 def test_parents_are_real_receptacles_only():
@@ -110,20 +115,39 @@ def _set(doc: dict, path: str, value) -> None:
 DELETE = object()
 # (path, value): edits of a valid document, valid and not, around what the quick checks look at.
 EDITS = [
-    ("scenes/1/reachable/3", [1, "2"]), ("scenes/1/reachable/3", [1, True]),
-    ("scenes/1/reachable/3", [1, 2, 3]), ("scenes/1/reachable/3", [1.0, 2.0]),
-    ("scenes/1/reachable/3", [1.5, 2]), ("scenes/1/reachable/3", (1, 2)), ("scenes/1/reachable", []),
-    ("scenes/1/reachable", "cells"), ("scenes/1/objects/4/aabb_center", [0, 1]),
-    ("scenes/1/objects/4/aabb_center", [0, 1, "2"]), ("scenes/1/objects/4/position", [0, 1, False]),
-    ("scenes/1/objects/4/rotation", DELETE), ("scenes/1/objects/4/rotation", [0, 0]),
-    ("scenes/1/objects/4/id", DELETE), ("scenes/1/objects/4/id", 7), ("scenes/1/objects/4/type", ""),
-    ("scenes/1/objects/4/parents", ["Sink|1", 2]), ("scenes/1/objects/4/parents", "Sink|1"),
-    ("scenes/1/objects/4/parents", ()), ("scenes/1/objects/4/position", (0, 1, 2)),
-    ("scenes/1/objects/4/position", [0, 1.5, None]), ("scenes/1/objects/4/parents", DELETE),
-    ("scenes/1/objects/4/is_open", 0), ("scenes/1/objects/4/pickupable", DELETE),
-    ("scenes/1/objects/4/colour", "red"), ("scenes/1/objects/4", []), ("scenes/1/objects", {}),
-    ("scenes/0/name", ""), ("scenes/0/split", "dev"), ("scenes/0/reachable", DELETE),
-    ("scenes/0/openable_poses/0/horizon", DELETE), ("grid_size", 0), ("version", 2),
+    ("scenes/1/reachable/3", [1, "2"]),
+    ("scenes/1/reachable/3", [1, True]),
+    ("scenes/1/reachable/3", [1, 2, 3]),
+    ("scenes/1/reachable/3", [1.0, 2.0]),
+    ("scenes/1/reachable/3", [1.5, 2]),
+    ("scenes/1/reachable/3", (1, 2)),
+    ("scenes/1/reachable", []),
+    ("scenes/1/reachable", "cells"),
+    ("scenes/1/objects/4/aabb_center", [0, 1]),
+    ("scenes/1/objects/4/aabb_center", [0, 1, "2"]),
+    ("scenes/1/objects/4/position", [0, 1, False]),
+    ("scenes/1/objects/4/rotation", DELETE),
+    ("scenes/1/objects/4/rotation", [0, 0]),
+    ("scenes/1/objects/4/id", DELETE),
+    ("scenes/1/objects/4/id", 7),
+    ("scenes/1/objects/4/type", ""),
+    ("scenes/1/objects/4/parents", ["Sink|1", 2]),
+    ("scenes/1/objects/4/parents", "Sink|1"),
+    ("scenes/1/objects/4/parents", ()),
+    ("scenes/1/objects/4/position", (0, 1, 2)),
+    ("scenes/1/objects/4/position", [0, 1.5, None]),
+    ("scenes/1/objects/4/parents", DELETE),
+    ("scenes/1/objects/4/is_open", 0),
+    ("scenes/1/objects/4/pickupable", DELETE),
+    ("scenes/1/objects/4/colour", "red"),
+    ("scenes/1/objects/4", []),
+    ("scenes/1/objects", {}),
+    ("scenes/0/name", ""),
+    ("scenes/0/split", "dev"),
+    ("scenes/0/reachable", DELETE),
+    ("scenes/0/openable_poses/0/horizon", DELETE),
+    ("grid_size", 0),
+    ("version", 2),
 ]
 
 
@@ -141,8 +165,11 @@ def test_quick_validation_has_the_schema_verdict(tmp_path, path, value):
         ours_ok = True
     except ValueError as exc:
         ours_ok = False
-        scene = "" if path in ("grid_size", "version") else ", scene " + (
-            "#0" if path == "scenes/0/name" else "'FloorPlan")
+        scene = (
+            ""
+            if path in ("grid_size", "version")
+            else ", scene " + ("#0" if path == "scenes/0/name" else "'FloorPlan")
+        )
         assert str(exc).startswith(f"my.json{scene}")
         assert f"at key '{path.rsplit('/', 1)[0]}" in str(exc)
     assert ours_ok == schema_ok
@@ -158,10 +185,18 @@ def test_committed_file_takes_the_quick_path():
     )
 
     # A property added to the schema must be added to the quick check too.
-    assert set(_OBJECT_SCHEMA["properties"]) == {"id", "type", "parents", *_OBJECT_VEC3, *_OBJECT_BOOL}
+    assert set(_OBJECT_SCHEMA["properties"]) == {
+        "id",
+        "type",
+        "parents",
+        *_OBJECT_VEC3,
+        *_OBJECT_BOOL,
+    }
     doc = _committed_doc()
-    assert all(_reachable_surely_valid(s["reachable"]) and _objects_surely_valid(s["objects"])
-               for s in doc["scenes"])
+    assert all(
+        _reachable_surely_valid(s["reachable"]) and _objects_surely_valid(s["objects"])
+        for s in doc["scenes"]
+    )
 
 
 def test_bad_reachable_cell_names_file_scene_and_key(tmp_path):
@@ -169,7 +204,9 @@ def test_bad_reachable_cell_names_file_scene_and_key(tmp_path):
     doc["scenes"][2]["reachable"][7] = [3, "x"]
     bad = tmp_path / "cells.json"
     bad.write_text(json.dumps(doc))
-    with pytest.raises(ValueError, match=r"cells\.json, scene 'FloorPlan3'.*'scenes/2/reachable/7/1'"):
+    with pytest.raises(
+        ValueError, match=r"cells\.json, scene 'FloorPlan3'.*'scenes/2/reachable/7/1'"
+    ):
         load_scenes(bad)
 
 
@@ -197,9 +234,23 @@ def test_a_users_scene_file_loads_with_its_own_vocabulary(tmp_path):
 
 # --- Splits are never guessed; contents the schema cannot check (issue 11) ---
 
-UNPARSED = ["FloorPlan22_1", "FloorPlan22_0", "FloorPlan_22", "FloorPlan1_000", "FloorPlan22a",
-            " FloorPlan22", "FloorPlan", "floorplan22", "FloorPlan\uff12\uff12", "MyKitchen",
-            "FloorPlan50", "FloorPlan231", "FloorPlan500", "FloorPlan0", "FloorPlan100"]
+UNPARSED = [
+    "FloorPlan22_1",
+    "FloorPlan22_0",
+    "FloorPlan_22",
+    "FloorPlan1_000",
+    "FloorPlan22a",
+    " FloorPlan22",
+    "FloorPlan",
+    "floorplan22",
+    "FloorPlan\uff12\uff12",
+    "MyKitchen",
+    "FloorPlan50",
+    "FloorPlan231",
+    "FloorPlan500",
+    "FloorPlan0",
+    "FloorPlan100",
+]
 
 
 @pytest.mark.parametrize("name", UNPARSED)
@@ -218,8 +269,11 @@ def test_a_scene_files_own_split_wins_and_a_name_is_never_guessed(tmp_path):
     del doc["scenes"][0]["split"]
     guessed = tmp_path / "guessed.json"
     guessed.write_text(json.dumps(doc))
-    with pytest.raises(ValueError, match=r"guessed\.json, scene 'FloorPlan22_1': no split can be "
-                                         r"told from the name .* give the scene a 'split'"):
+    with pytest.raises(
+        ValueError,
+        match=r"guessed\.json, scene 'FloorPlan22_1': no split can be "
+        r"told from the name .* give the scene a 'split'",
+    ):
         load_scenes(guessed)
 
 
@@ -231,16 +285,25 @@ def _refused(tmp_path, doc: dict, match: str) -> None:
     assert "\n" not in str(info.value)
 
 
-@pytest.mark.parametrize("key,value", [
-    ("position", [0.0, float("nan"), 1.0]), ("aabb_center", [float("inf"), 0.0, 0.0]),
-    ("aabb_size", [0.1, 0.1, float("-inf")]), ("rotation", [0.0, float("nan"), 0.0]),
-])
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("position", [0.0, float("nan"), 1.0]),
+        ("aabb_center", [float("inf"), 0.0, 0.0]),
+        ("aabb_size", [0.1, 0.1, float("-inf")]),
+        ("rotation", [0.0, float("nan"), 0.0]),
+    ],
+)
 def test_non_finite_numbers_are_refused_naming_scene_and_object(tmp_path, key, value):
     doc = _small_doc(2)
     doc["scenes"][1]["objects"][4][key] = value
     oid = doc["scenes"][1]["objects"][4]["id"]
-    _refused(tmp_path, doc, rf", scene 'FloorPlan2': object {re.escape(repr(oid))} has a "
-                            rf"non-finite {key} .* at key 'scenes/1/objects/4/{key}'")
+    _refused(
+        tmp_path,
+        doc,
+        rf", scene 'FloorPlan2': object {re.escape(repr(oid))} has a "
+        rf"non-finite {key} .* at key 'scenes/1/objects/4/{key}'",
+    )
 
 
 def test_non_finite_grid_size_is_refused(tmp_path):
@@ -253,8 +316,12 @@ def test_duplicate_object_ids_are_refused(tmp_path):
     doc = _small_doc(2)
     objects = doc["scenes"][1]["objects"]
     objects[7]["id"] = objects[2]["id"]
-    _refused(tmp_path, doc, rf", scene 'FloorPlan2': object {re.escape(repr(objects[2]['id']))} "
-                            r"at key 'scenes/1/objects/7/id' has the id of an earlier object")
+    _refused(
+        tmp_path,
+        doc,
+        rf", scene 'FloorPlan2': object {re.escape(repr(objects[2]['id']))} "
+        r"at key 'scenes/1/objects/7/id' has the id of an earlier object",
+    )
 
 
 def test_dangling_parents_are_refused(tmp_path):
@@ -262,6 +329,10 @@ def test_dangling_parents_are_refused(tmp_path):
     child = next(j for j, o in enumerate(doc["scenes"][1]["objects"]) if o.get("parents"))
     doc["scenes"][1]["objects"][child]["parents"] = ["Nowhere|1"]
     oid = doc["scenes"][1]["objects"][child]["id"]
-    _refused(tmp_path, doc, rf", scene 'FloorPlan2': object {re.escape(repr(oid))} names a parent "
-                            rf"'Nowhere\|1' that is not an object of the scene, at key "
-                            rf"'scenes/1/objects/{child}/parents'")
+    _refused(
+        tmp_path,
+        doc,
+        rf", scene 'FloorPlan2': object {re.escape(repr(oid))} names a parent "
+        rf"'Nowhere\|1' that is not an object of the scene, at key "
+        rf"'scenes/1/objects/{child}/parents'",
+    )

@@ -35,8 +35,12 @@ from loat_graph.validation import SettingError
 
 
 def cli(module: str, *args: str):
-    return subprocess.run([sys.executable, "-m", f"loat_graph.cli.{module}", *args],
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", f"loat_graph.cli.{module}", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def one_line_exit_2(p: subprocess.CompletedProcess, prog: str, expected: str) -> None:
@@ -57,11 +61,15 @@ def eval_cfg(*overrides: str) -> None:
 
 # -- the probes, end to end ------------------------------------------------------------
 
-@pytest.mark.parametrize(("args", "expected"), [
-    (["algo.lr=abc"], "algo.lr: expected a finite number, got 'abc'"),
-    (["algo.workers=abc"], "algo.workers: expected an integer, got 'abc'"),
-    (["eval_every=0", "resume=true"], "eval_every: must be >= 1, got 0"),
-])
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["algo.lr=abc"], "algo.lr: expected a finite number, got 'abc'"),
+        (["algo.workers=abc"], "algo.workers: expected an integer, got 'abc'"),
+        (["eval_every=0", "resume=true"], "eval_every: must be >= 1, got 0"),
+    ],
+)
 def test_loat_train_refuses_bad_settings_before_any_worker(args, expected, tmp_path):
     out = tmp_path / "run"
     p = cli("train", "experiment=hoz", "algo.total_decisions=50", *args, f"out_dir={out}")
@@ -69,10 +77,13 @@ def test_loat_train_refuses_bad_settings_before_any_worker(args, expected, tmp_p
     assert not out.exists()  # no config.json, no best.pt: nothing started
 
 
-@pytest.mark.parametrize(("args", "expected"), [
-    (["long_only=maybe"], "long_only: expected true or false, got 'maybe'"),
-    (["limit=-3"], "limit: must be >= 1, got -3"),
-])
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["long_only=maybe"], "long_only: expected true or false, got 'maybe'"),
+        (["limit=-3"], "limit: must be >= 1, got -3"),
+    ],
+)
 def test_loat_eval_refuses_bad_settings(args, expected):
     p = cli("evaluate", "agent=random", "suite=small", "split=val", "progress=false", *args)
     one_line_exit_2(p, "loat-eval", expected)
@@ -84,9 +95,13 @@ def test_loat_eval_refuses_an_unknown_room_type_naming_file_and_episode(tmp_path
     doc["episodes"][1]["room_type"] = "garage"
     path = atomic_write_json(tmp_path / "mine.json", doc)
     p = cli("evaluate", "agent=random", f"episodes={path}", "n_boot=0", "progress=false")
-    one_line_exit_2(p, "loat-eval", f"{path}: episode #1 ({doc['episodes'][1]['id']}): key "
-                    "'room_type' is 'garage', not a known room type ('kitchen', 'living_room', "
-                    "'bedroom', 'bathroom')")
+    one_line_exit_2(
+        p,
+        "loat-eval",
+        f"{path}: episode #1 ({doc['episodes'][1]['id']}): key "
+        "'room_type' is 'garage', not a known room type ('kitchen', 'living_room', "
+        "'bedroom', 'bathroom')",
+    )
     with pytest.raises(ValueError, match="episode #1 .* 'garage'"):
         load_episodes(path)
 
@@ -95,17 +110,32 @@ def _checkpoint_naming(tmp_path, method: str):
     config = RunConfig().to_dict()
     config["method"] = method
     path = tmp_path / "evil.pt"
-    torch.save({"format": FORMAT, "version": VERSION, "method": method, "config": config,
-                "architecture": {}, "model": {}, "counters": {}}, path)
+    torch.save(
+        {
+            "format": FORMAT,
+            "version": VERSION,
+            "method": method,
+            "config": config,
+            "architecture": {},
+            "model": {},
+            "counters": {},
+        },
+        path,
+    )
     return path
 
 
 def test_a_checkpoint_naming_a_module_is_refused_and_nothing_is_imported(tmp_path):
     path = _checkpoint_naming(tmp_path, "this.s")
-    p = cli("evaluate", f"checkpoint={path}", "suite=small", "split=val", "limit=1",
-            "progress=false")
-    one_line_exit_2(p, "loat-eval", f"{path}: bad checkpoint config: config.method: unknown "
-                    "method 'this.s'; known methods: zone, lowlevel")
+    p = cli(
+        "evaluate", f"checkpoint={path}", "suite=small", "split=val", "limit=1", "progress=false"
+    )
+    one_line_exit_2(
+        p,
+        "loat-eval",
+        f"{path}: bad checkpoint config: config.method: unknown "
+        "method 'this.s'; known methods: zone, lowlevel",
+    )
     assert "Beautiful is better than ugly" not in p.stdout + p.stderr  # `import this` never ran
     with pytest.raises(ValueError, match="unknown method 'this.s'"):
         load_agent(path)
@@ -127,22 +157,28 @@ def test_methods_come_from_the_table_only():
 
 # -- the rest of the probes, through the config functions ---------------------------------------
 
-@pytest.mark.parametrize(("overrides", "expected"), [
-    (["algo.lr=-1"], "algo.lr: must be > 0, got -1.0"),
-    (["val_episodes=-1"], "val_episodes: must be >= 1, got -1"),
-    (["checkpoint_every=-5"], "checkpoint_every: must be >= 1, got -5"),
-    (["eval_every=0"], "eval_every: must be >= 1, got 0"),
-    (["algo=a2c", "algo.lr=abc"], "algo.lr: expected a finite number, got 'abc'"),
-    (["algo=ppo", "algo.workers=abc"], "algo.workers: expected an integer, got 'abc'"),
-    (["algo=ppo", "algo.minibatches=8", "algo.envs_per_worker=4"],
-     "algo.minibatches: must be <= algo.envs_per_worker=4, got 8"),
-    (["model.hidden=0"], "model.hidden: must be >= 1, got 0"),
-    (["lowlevel.hidden=abc"], "lowlevel.hidden: expected an integer, got 'abc'"),
-    (["val_suites=small"], "val_suites: expected a list, got 'small'"),
-    (["seed=-1"], "seed: must be >= 0, got -1"),
-    (["log_every_episodes=0"], "log_every_episodes: must be >= 1, got 0"),
-    (["resume=maybe"], "resume: expected true or false, got 'maybe'"),
-])
+
+@pytest.mark.parametrize(
+    ("overrides", "expected"),
+    [
+        (["algo.lr=-1"], "algo.lr: must be > 0, got -1.0"),
+        (["val_episodes=-1"], "val_episodes: must be >= 1, got -1"),
+        (["checkpoint_every=-5"], "checkpoint_every: must be >= 1, got -5"),
+        (["eval_every=0"], "eval_every: must be >= 1, got 0"),
+        (["algo=a2c", "algo.lr=abc"], "algo.lr: expected a finite number, got 'abc'"),
+        (["algo=ppo", "algo.workers=abc"], "algo.workers: expected an integer, got 'abc'"),
+        (
+            ["algo=ppo", "algo.minibatches=8", "algo.envs_per_worker=4"],
+            "algo.minibatches: must be <= algo.envs_per_worker=4, got 8",
+        ),
+        (["model.hidden=0"], "model.hidden: must be >= 1, got 0"),
+        (["lowlevel.hidden=abc"], "lowlevel.hidden: expected an integer, got 'abc'"),
+        (["val_suites=small"], "val_suites: expected a list, got 'small'"),
+        (["seed=-1"], "seed: must be >= 0, got -1"),
+        (["log_every_episodes=0"], "log_every_episodes: must be >= 1, got 0"),
+        (["resume=maybe"], "resume: expected true or false, got 'maybe'"),
+    ],
+)
 def test_run_config_names_the_full_key(overrides, expected):
     with pytest.raises(SettingError) as err:
         train_cfg(*overrides)
@@ -156,15 +192,18 @@ def test_good_settings_pass_and_floats_take_integers():
     assert RunConfig.from_dict(rc.to_dict()) == rc
 
 
-@pytest.mark.parametrize(("overrides", "expected"), [
-    (["limit=-3"], "limit: must be >= 1, got -3"),
-    (["limit=0"], "limit: must be >= 1, got 0"),
-    (["n_boot=-5"], "n_boot: must be >= 0, got -5"),
-    (["n_boot=1.5"], "n_boot: expected an integer, got 1.5"),
-    (["long_only=maybe"], "long_only: expected true or false, got 'maybe'"),
-    (["seed=abc"], "seed: expected an integer, got 'abc'"),
-    (["split=train"], "split: expected one of ('val', 'test'), got 'train'"),
-])
+@pytest.mark.parametrize(
+    ("overrides", "expected"),
+    [
+        (["limit=-3"], "limit: must be >= 1, got -3"),
+        (["limit=0"], "limit: must be >= 1, got 0"),
+        (["n_boot=-5"], "n_boot: must be >= 0, got -5"),
+        (["n_boot=1.5"], "n_boot: expected an integer, got 1.5"),
+        (["long_only=maybe"], "long_only: expected true or false, got 'maybe'"),
+        (["seed=abc"], "seed: expected an integer, got 'abc'"),
+        (["split=train"], "split: expected one of ('val', 'test'), got 'train'"),
+    ],
+)
 def test_eval_settings_name_the_key(overrides, expected):
     with pytest.raises(SettingError) as err:
         eval_cfg(*overrides)
@@ -178,8 +217,14 @@ def test_good_eval_settings_pass():
 
 # -- every field, by type ------------------------------------------------------------------------
 
-PREFIX = {A3CConfig: "algo.", A2CConfig: "algo.", PPOConfig: "algo.", RunConfig: "",
-          PolicyConfig: "model.", LowLevelConfig: "lowlevel."}
+PREFIX = {
+    A3CConfig: "algo.",
+    A2CConfig: "algo.",
+    PPOConfig: "algo.",
+    RunConfig: "",
+    PolicyConfig: "model.",
+    LowLevelConfig: "lowlevel.",
+}
 
 
 def _wrong_value(hint):
@@ -200,8 +245,12 @@ def _wrong_value(hint):
     raise AssertionError(hint)
 
 
-FIELDS = [(cls, f.name) for cls in PREFIX for f in dataclasses.fields(cls)
-          if f.name != "name" or cls is RunConfig]  # an algo's name picks its class
+FIELDS = [
+    (cls, f.name)
+    for cls in PREFIX
+    for f in dataclasses.fields(cls)
+    if f.name != "name" or cls is RunConfig
+]  # an algo's name picks its class
 
 
 @pytest.mark.parametrize(("cls", "name"), FIELDS, ids=[f"{c.__name__}.{n}" for c, n in FIELDS])
@@ -213,28 +262,41 @@ def test_every_field_is_checked_by_type(cls, name):
     assert err.value.key == PREFIX[cls] + name and repr(value) in str(err.value)
 
 
-@pytest.mark.parametrize(("cls", "kw", "expected"), [
-    (A3CConfig, {"gamma": 0.0}, "algo.gamma: must be in (0, 1], got 0.0"),
-    (A3CConfig, {"tau": 1.5}, "algo.tau: must be in [0, 1], got 1.5"),
-    (A3CConfig, {"max_grad_norm": 0}, "algo.max_grad_norm: must be > 0, got 0.0"),
-    (A3CConfig, {"entropy_coef": -0.1}, "algo.entropy_coef: must be >= 0, got -0.1"),
-    (A3CConfig, {"workers": 0}, "algo.workers: must be >= 1, got 0"),
-    (A3CConfig, {"total_decisions": 0}, "algo.total_decisions: must be >= 1, got 0"),
-    (A3CConfig, {"max_minutes": -1}, "algo.max_minutes: must be > 0, got -1.0"),
-    (A3CConfig, {"max_worker_restarts": -1}, "algo.max_worker_restarts: must be >= 0, got -1"),
-    (A3CConfig, {"lr": float("nan")}, "algo.lr: expected a finite number, got nan"),
-    (A2CConfig, {"envs_per_worker": 2000}, "algo.envs_per_worker: must be in [1, 1024], got 2000"),
-    (A2CConfig, {"workers": 65}, "algo.workers: must be in [1, 64], got 65"),
-    (PPOConfig, {"clip": 1.0}, "algo.clip: must be in (0, 1), got 1.0"),
-    (PPOConfig, {"epochs": 0}, "algo.epochs: must be >= 1, got 0"),
-    (PolicyConfig, {"gnn_layers": -1}, "model.gnn_layers: must be >= 0, got -1"),
-    (PolicyConfig, {"fallback_threshold": 2}, "model.fallback_threshold: must be in [-1, 1], "
-     "got 2.0"),
-    (RunConfig, {"val_suites": ()}, "val_suites: must not be empty, got ()"),
-    (RunConfig, {"out_dir": ""}, "out_dir: must not be empty, got ''"),
-    (RunConfig, {"method": "this.s"}, "method: unknown method 'this.s'; known methods: zone, "
-     "lowlevel"),
-])
+@pytest.mark.parametrize(
+    ("cls", "kw", "expected"),
+    [
+        (A3CConfig, {"gamma": 0.0}, "algo.gamma: must be in (0, 1], got 0.0"),
+        (A3CConfig, {"tau": 1.5}, "algo.tau: must be in [0, 1], got 1.5"),
+        (A3CConfig, {"max_grad_norm": 0}, "algo.max_grad_norm: must be > 0, got 0.0"),
+        (A3CConfig, {"entropy_coef": -0.1}, "algo.entropy_coef: must be >= 0, got -0.1"),
+        (A3CConfig, {"workers": 0}, "algo.workers: must be >= 1, got 0"),
+        (A3CConfig, {"total_decisions": 0}, "algo.total_decisions: must be >= 1, got 0"),
+        (A3CConfig, {"max_minutes": -1}, "algo.max_minutes: must be > 0, got -1.0"),
+        (A3CConfig, {"max_worker_restarts": -1}, "algo.max_worker_restarts: must be >= 0, got -1"),
+        (A3CConfig, {"lr": float("nan")}, "algo.lr: expected a finite number, got nan"),
+        (
+            A2CConfig,
+            {"envs_per_worker": 2000},
+            "algo.envs_per_worker: must be in [1, 1024], got 2000",
+        ),
+        (A2CConfig, {"workers": 65}, "algo.workers: must be in [1, 64], got 65"),
+        (PPOConfig, {"clip": 1.0}, "algo.clip: must be in (0, 1), got 1.0"),
+        (PPOConfig, {"epochs": 0}, "algo.epochs: must be >= 1, got 0"),
+        (PolicyConfig, {"gnn_layers": -1}, "model.gnn_layers: must be >= 0, got -1"),
+        (
+            PolicyConfig,
+            {"fallback_threshold": 2},
+            "model.fallback_threshold: must be in [-1, 1], got 2.0",
+        ),
+        (RunConfig, {"val_suites": ()}, "val_suites: must not be empty, got ()"),
+        (RunConfig, {"out_dir": ""}, "out_dir: must not be empty, got ''"),
+        (
+            RunConfig,
+            {"method": "this.s"},
+            "method: unknown method 'this.s'; known methods: zone, lowlevel",
+        ),
+    ],
+)
 def test_ranges(cls, kw, expected):
     with pytest.raises(SettingError) as err:
         cls(**kw)
@@ -266,5 +328,6 @@ def test_a_training_fault_is_one_line_with_exit_1(monkeypatch, capsys, tmp_path)
     with pytest.raises(SystemExit) as err:
         train_cli.main()
     assert err.value.code == 1
-    assert capsys.readouterr().err.strip() == ("loat-train: worker 0: loss is nan at decision "
-                                               "40; last good checkpoint: x")
+    assert capsys.readouterr().err.strip() == (
+        "loat-train: worker 0: loss is nan at decision 40; last good checkpoint: x"
+    )

@@ -49,8 +49,14 @@ def test_affinity_picture(tmp_path, loat_record, episode):
     vocab = vocabulary()
     assert info["affinity"].shape == (len(vocab),) and info["affinity"].sum() == pytest.approx(1)
     near = near_target(load_world(episode.scene).scene, episode.target, vocab)
-    plot_affinities(vocab, info["present"], {"fused": info["affinity"]}, episode.target, near,
-                    path=tmp_path / "aff.png")
+    plot_affinities(
+        vocab,
+        info["present"],
+        {"fused": info["affinity"]},
+        episode.target,
+        near,
+        path=tmp_path / "aff.png",
+    )
     assert _is_png(tmp_path / "aff.png")
 
 

@@ -100,8 +100,10 @@ class A2CConfig:
             raise ValueError(f"algo.name={self.name!r}: expected {expected!r}")
         check_fields(self, "algo.", PPO_RULES if isinstance(self, PPOConfig) else A2C_RULES)
         if self.backend not in ("single", "local"):
-            raise ValueError(f"algo.backend={self.backend!r}: algo={self.name} runs on "
-                             "'single' or 'local' (Ray serves algo=a3c)")
+            raise ValueError(
+                f"algo.backend={self.backend!r}: algo={self.name} runs on "
+                "'single' or 'local' (Ray serves algo=a3c)"
+            )
 
 
 @dataclass(frozen=True)
@@ -120,22 +122,38 @@ class PPOConfig(A2CConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.minibatches > self.envs_per_worker:
-            raise SettingError("algo.minibatches", f"must be <= algo.envs_per_worker="
-                               f"{self.envs_per_worker}, got {self.minibatches}")
+            raise SettingError(
+                "algo.minibatches",
+                f"must be <= algo.envs_per_worker={self.envs_per_worker}, got {self.minibatches}",
+            )
 
 
 #: Ranges of the algorithms' settings (types come from the annotations).
 _COMMON_RULES = {
-    "lr": greater_than(0), "gamma": between(0, 1, low_open=True), "tau": between(0, 1),
-    "entropy_coef": at_least(0), "value_coef": at_least(0), "max_grad_norm": greater_than(0),
-    "rollout": at_least(1), "total_decisions": at_least(1), "max_minutes": greater_than(0),
+    "lr": greater_than(0),
+    "gamma": between(0, 1, low_open=True),
+    "tau": between(0, 1),
+    "entropy_coef": at_least(0),
+    "value_coef": at_least(0),
+    "max_grad_norm": greater_than(0),
+    "rollout": at_least(1),
+    "total_decisions": at_least(1),
+    "max_minutes": greater_than(0),
     "max_worker_restarts": at_least(0),
 }
-A3C_RULES = {**_COMMON_RULES, "envs_per_worker": at_least(1), "workers": at_least(1),
-             "ray_address": non_empty}
+A3C_RULES = {
+    **_COMMON_RULES,
+    "envs_per_worker": at_least(1),
+    "workers": at_least(1),
+    "ray_address": non_empty,
+}
 A2C_RULES = {**_COMMON_RULES, "envs_per_worker": between(1, 1024), "workers": between(1, 64)}
-PPO_RULES = {**A2C_RULES, "clip": between(0, 1, low_open=True, high_open=True),
-             "epochs": at_least(1), "minibatches": at_least(1)}
+PPO_RULES = {
+    **A2C_RULES,
+    "clip": between(0, 1, low_open=True, high_open=True),
+    "epochs": at_least(1),
+    "minibatches": at_least(1),
+}
 
 
 ALGOS = {"a3c": A3CConfig, "a2c": A2CConfig, "ppo": PPOConfig}
@@ -151,8 +169,9 @@ def algo_config(d: dict[str, Any]) -> A3CConfig | A2CConfig:
     fields = set(ALGOS[name].__dataclass_fields__)
     unknown = sorted(set(d) - fields)
     if unknown:
-        raise ValueError(f"algo.{unknown[0]}: not a setting of algo={name} (its settings: "
-                         f"{sorted(fields)})")
+        raise ValueError(
+            f"algo.{unknown[0]}: not a setting of algo={name} (its settings: {sorted(fields)})"
+        )
     return ALGOS[name](**d)
 
 
@@ -163,8 +182,9 @@ def settings_of(cls: type, d: dict[str, Any], prefix: str) -> dict[str, Any]:
         raise SettingError(prefix.rstrip("."), f"expected a mapping of settings, got {d!r}")
     unknown = sorted(set(d) - set(cls.__dataclass_fields__), key=str)
     if unknown:
-        raise SettingError(f"{prefix}{unknown[0]}", "not a setting (known: "
-                           f"{sorted(cls.__dataclass_fields__)})")
+        raise SettingError(
+            f"{prefix}{unknown[0]}", f"not a setting (known: {sorted(cls.__dataclass_fields__)})"
+        )
     return d
 
 
@@ -248,18 +268,27 @@ class RunConfig:
         algo = d.pop("algo", {})
         if not isinstance(algo, dict):
             raise SettingError("algo", f"expected a mapping of settings, got {algo!r}")
-        return RunConfig(policy=PolicyConfig(**settings_of(PolicyConfig, d.pop("policy", {}),
-                                                           "policy.")),
-                         algo=algo_config(algo), graph=ZoneSettings(**graph),
-                         lowlevel=LowLevelConfig(**settings_of(LowLevelConfig,
-                                                              d.pop("lowlevel", {}),
-                                                              "lowlevel.")), **d)
+        return RunConfig(
+            policy=PolicyConfig(**settings_of(PolicyConfig, d.pop("policy", {}), "policy.")),
+            algo=algo_config(algo),
+            graph=ZoneSettings(**graph),
+            lowlevel=LowLevelConfig(
+                **settings_of(LowLevelConfig, d.pop("lowlevel", {}), "lowlevel.")
+            ),
+            **d,
+        )
 
 
 #: Ranges of the run's own settings (types come from the annotations).
 RUN_RULES = {
-    "name": non_empty, "out_dir": non_empty, "seed": at_least(0), "suite": non_empty,
-    "init_checkpoint": non_empty, "eval_every": at_least(1), "val_suites": non_empty,
-    "val_episodes": at_least(1), "checkpoint_every": at_least(1),
+    "name": non_empty,
+    "out_dir": non_empty,
+    "seed": at_least(0),
+    "suite": non_empty,
+    "init_checkpoint": non_empty,
+    "eval_every": at_least(1),
+    "val_suites": non_empty,
+    "val_episodes": at_least(1),
+    "checkpoint_every": at_least(1),
     "log_every_episodes": at_least(1),
 }

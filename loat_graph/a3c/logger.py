@@ -22,12 +22,28 @@ class RunLogger:
     log's decisions never go backwards. None keeps the file as it is and appends.
     """
 
-    FIELDS = ("decisions", "episodes", "updates", "wall_s", "decisions_per_s", "loss",
-              "policy_loss", "value_loss", "entropy", "gamma", "train_sr", "train_spl",
-              "val_sr", "val_spl", "val_sr_long", "val_spl_long")
+    FIELDS = (
+        "decisions",
+        "episodes",
+        "updates",
+        "wall_s",
+        "decisions_per_s",
+        "loss",
+        "policy_loss",
+        "value_loss",
+        "entropy",
+        "gamma",
+        "train_sr",
+        "train_spl",
+        "val_sr",
+        "val_spl",
+        "val_sr_long",
+        "val_spl_long",
+    )
 
-    def __init__(self, out_dir: Path, tensorboard: bool = True,
-                 start_decisions: int | None = None) -> None:
+    def __init__(
+        self, out_dir: Path, tensorboard: bool = True, start_decisions: int | None = None
+    ) -> None:
         self.path = out_dir / "scalars.csv"
         if start_decisions is not None:
             truncate_scalars(self.path, start_decisions, self.FIELDS)

@@ -61,7 +61,9 @@ def train_ray(s: TrainSetup, optimizer: torch.optim.Optimizer, run: Run) -> None
     try:
         import ray
     except ImportError as exc:
-        raise ImportError("algo.backend=ray needs the ray extra: pip install 'loat_graph[ray]'") from exc
+        raise ImportError(
+            "algo.backend=ray needs the ray extra: pip install 'loat_graph[ray]'"
+        ) from exc
     from loat_graph.a3c.trainer import TrainingStopped, apply_gradients
 
     cfg = s.cfg
@@ -82,8 +84,10 @@ def train_ray(s: TrainSetup, optimizer: torch.optim.Optimizer, run: Run) -> None
             actor = pending.pop(ref)
             grads, st = ray.get(ref)
             if grads is None:
-                raise TrainingStopped(f"{st} at decision {run.counters['decisions']}; the run stopped; "
-                                      f"last good checkpoint: {run.out / 'last.pt'}")
+                raise TrainingStopped(
+                    f"{st} at decision {run.counters['decisions']}; the run stopped; "
+                    f"last good checkpoint: {run.out / 'last.pt'}"
+                )
             # Copy out of Ray's object store: the buffers go away with the reference.
             apply_gradients(s.model, optimizer, [None if g is None else g.clone() for g in grads])
             del ref, ready

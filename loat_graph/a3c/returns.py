@@ -25,9 +25,12 @@ def _not_done(rewards: torch.Tensor, dones: torch.Tensor | None) -> torch.Tensor
     return 1.0 - dones.to(rewards.dtype)
 
 
-def discounted_returns(rewards: torch.Tensor, bootstrap: float | torch.Tensor,
-                       gamma: float | torch.Tensor,
-                       dones: torch.Tensor | None = None) -> torch.Tensor:
+def discounted_returns(
+    rewards: torch.Tensor,
+    bootstrap: float | torch.Tensor,
+    gamma: float | torch.Tensor,
+    dones: torch.Tensor | None = None,
+) -> torch.Tensor:
     """R_t = r_t + gamma_t * (1 - done_t) * R_{t+1}, with R_T = ``bootstrap`` (the critic's value
     of the state after the rollout; ignored for a stream whose last step ended an episode).
     ``gamma`` is a float, or (T, *) per-step discounts (semi-MDP: gamma ** k_t).
@@ -43,9 +46,14 @@ def discounted_returns(rewards: torch.Tensor, bootstrap: float | torch.Tensor,
     return out
 
 
-def gae(rewards: torch.Tensor, values: torch.Tensor, bootstrap: float | torch.Tensor,
-        gamma: float | torch.Tensor, tau: float,
-        dones: torch.Tensor | None = None) -> torch.Tensor:
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    bootstrap: float | torch.Tensor,
+    gamma: float | torch.Tensor,
+    tau: float,
+    dones: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Generalized advantage estimates:
     delta_t = r_t + gamma_t * (1 - done_t) * V_{t+1} - V_t,
     A_t = delta_t + gamma_t * tau * (1 - done_t) * A_{t+1},  V_T = bootstrap.
@@ -75,11 +83,19 @@ class A3CLoss:
     entropy: torch.Tensor
 
 
-def a3c_loss(log_probs: torch.Tensor, values: torch.Tensor, entropies: torch.Tensor,
-             rewards: torch.Tensor, bootstrap: float | torch.Tensor,
-             gamma: float | torch.Tensor = 0.99, tau: float = 1.0, entropy_coef: float = 0.01,
-             value_coef: float = 0.5, dones: torch.Tensor | None = None,
-             reduction: str = "sum") -> A3CLoss:
+def a3c_loss(
+    log_probs: torch.Tensor,
+    values: torch.Tensor,
+    entropies: torch.Tensor,
+    rewards: torch.Tensor,
+    bootstrap: float | torch.Tensor,
+    gamma: float | torch.Tensor = 0.99,
+    tau: float = 1.0,
+    entropy_coef: float = 0.01,
+    value_coef: float = 0.5,
+    dones: torch.Tensor | None = None,
+    reduction: str = "sum",
+) -> A3CLoss:
     """The A3C loss of one rollout (sums over its steps and streams, as SAVN/HOZ):
 
     policy = -sum_t log pi(a_t) * A_t - entropy_coef * sum_t H_t
@@ -93,13 +109,21 @@ def a3c_loss(log_probs: torch.Tensor, values: torch.Tensor, entropies: torch.Ten
     """
     returns = discounted_returns(rewards, bootstrap, gamma, dones)
     adv = gae(rewards, values, bootstrap, gamma, tau, dones)
-    return policy_value_loss(log_probs, adv, returns, values, entropies, entropy_coef,
-                             value_coef, reduction)
+    return policy_value_loss(
+        log_probs, adv, returns, values, entropies, entropy_coef, value_coef, reduction
+    )
 
 
-def policy_value_loss(log_probs: torch.Tensor, advantages: torch.Tensor, returns: torch.Tensor,
-                      values: torch.Tensor, entropies: torch.Tensor, entropy_coef: float,
-                      value_coef: float, reduction: str = "sum") -> A3CLoss:
+def policy_value_loss(
+    log_probs: torch.Tensor,
+    advantages: torch.Tensor,
+    returns: torch.Tensor,
+    values: torch.Tensor,
+    entropies: torch.Tensor,
+    entropy_coef: float,
+    value_coef: float,
+    reduction: str = "sum",
+) -> A3CLoss:
     """The actor-critic loss from given advantages and returns (shared by A3C and A2C).
 
     Shapes: every argument (T, *) (or any one shape)."""
@@ -112,10 +136,18 @@ def policy_value_loss(log_probs: torch.Tensor, advantages: torch.Tensor, returns
     return A3CLoss(policy_loss + value_coef * value_loss, policy_loss, value_loss, entropy)
 
 
-def ppo_loss(log_probs: torch.Tensor, old_log_probs: torch.Tensor, advantages: torch.Tensor,
-             returns: torch.Tensor, values: torch.Tensor, entropies: torch.Tensor,
-             clip: float = 0.2, entropy_coef: float = 0.01, value_coef: float = 0.5,
-             normalize_advantages: bool = True) -> A3CLoss:
+def ppo_loss(
+    log_probs: torch.Tensor,
+    old_log_probs: torch.Tensor,
+    advantages: torch.Tensor,
+    returns: torch.Tensor,
+    values: torch.Tensor,
+    entropies: torch.Tensor,
+    clip: float = 0.2,
+    entropy_coef: float = 0.01,
+    value_coef: float = 0.5,
+    normalize_advantages: bool = True,
+) -> A3CLoss:
     """PPO's clipped surrogate (Schulman et al. 2017, as cleanrl's ``ppo.py``), means over the
     minibatch:
 

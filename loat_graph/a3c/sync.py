@@ -85,9 +85,16 @@ class Rollout:
 class SyncTrainer:
     """The loop of one process (rank) of a synchronous run."""
 
-    def __init__(self, cfg: RunConfig, model: ZonePolicy, optimizer: torch.optim.Optimizer,
-                 tables: ZoneTables, sampler: EpisodeSampler, rank: int = 0,
-                 world_size: int = 1) -> None:
+    def __init__(
+        self,
+        cfg: RunConfig,
+        model: ZonePolicy,
+        optimizer: torch.optim.Optimizer,
+        tables: ZoneTables,
+        sampler: EpisodeSampler,
+        rank: int = 0,
+        world_size: int = 1,
+    ) -> None:
         a = cfg.algo
         assert isinstance(a, A2CConfig)
         self.cfg, self.a, self.model, self.opt = cfg, a, model, optimizer
@@ -127,16 +134,30 @@ class SyncTrainer:
             self.start = done
             ended = np.flatnonzero(res.done)
             for i in ended.tolist():
-                finished.append({"success": bool(env.success[i]), "steps": int(env.steps[i]),
-                                 "spl": spl(bool(env.success[i]), int(env.shortest[i]),
-                                            int(env.steps[i]))})
+                finished.append(
+                    {
+                        "success": bool(env.success[i]),
+                        "steps": int(env.steps[i]),
+                        "spl": spl(bool(env.success[i]), int(env.shortest[i]), int(env.steps[i])),
+                    }
+                )
             if len(ended):
                 self.episodes.fill(env, ended)
         bootstrap = self.model.get_value(env.batch(), self.hidden)
-        return Rollout(obs, torch.stack(acts), torch.stack(logps), torch.stack(vals),
-                       torch.stack(rews), torch.stack(discs), torch.stack(dones),
-                       torch.stack(starts), hidden0, bootstrap, sum(gammas) / len(gammas),
-                       finished)
+        return Rollout(
+            obs,
+            torch.stack(acts),
+            torch.stack(logps),
+            torch.stack(vals),
+            torch.stack(rews),
+            torch.stack(discs),
+            torch.stack(dones),
+            torch.stack(starts),
+            hidden0,
+            bootstrap,
+            sum(gammas) / len(gammas),
+            finished,
+        )
 
     # -- returns, loss, step -----------------------------------------------------------------
     def update(self, ro: Rollout) -> dict:
@@ -152,23 +173,43 @@ class SyncTrainer:
         for _ in range(epochs):
             perm = torch.randperm(n, generator=self.torch_gen) if groups > 1 else torch.arange(n)
             for mb in torch.tensor_split(perm, groups):
-                obs = [ZoneBatch(*(getattr(b, f)[mb] for f in ZoneBatch.__dataclass_fields__))
-                       for b in ro.obs]
+                obs = [
+                    ZoneBatch(*(getattr(b, f)[mb] for f in ZoneBatch.__dataclass_fields__))
+                    for b in ro.obs
+                ]
                 h0 = (ro.hidden0[0][mb], ro.hidden0[1][mb])
                 out = self.model.evaluate_actions(obs, ro.actions[:, mb], h0, ro.starts[:, mb])
                 if isinstance(a, PPOConfig):
-                    loss = ppo_loss(out.log_prob, ro.log_probs[:, mb], adv[:, mb],
-                                    returns[:, mb], out.value, out.entropy, a.clip,
-                                    a.entropy_coef, a.value_coef, a.normalize_advantages)
+                    loss = ppo_loss(
+                        out.log_prob,
+                        ro.log_probs[:, mb],
+                        adv[:, mb],
+                        returns[:, mb],
+                        out.value,
+                        out.entropy,
+                        a.clip,
+                        a.entropy_coef,
+                        a.value_coef,
+                        a.normalize_advantages,
+                    )
                 else:
                     adv_mb = adv[:, mb]
                     if a.normalize_advantages and adv_mb.numel() > 1:
                         adv_mb = (adv_mb - adv_mb.mean()) / (adv_mb.std() + 1e-8)
-                    loss = policy_value_loss(out.log_prob, adv_mb, returns[:, mb], out.value,
-                                             out.entropy, a.entropy_coef, a.value_coef, "mean")
+                    loss = policy_value_loss(
+                        out.log_prob,
+                        adv_mb,
+                        returns[:, mb],
+                        out.value,
+                        out.entropy,
+                        a.entropy_coef,
+                        a.value_coef,
+                        "mean",
+                    )
                 if not math.isfinite(float(loss.total.detach())):
-                    raise NonFiniteTraining(f"rank {self.rank}: loss is "
-                                            f"{float(loss.total.detach())}")
+                    raise NonFiniteTraining(
+                        f"rank {self.rank}: loss is {float(loss.total.detach())}"
+                    )
                 self.opt.zero_grad(set_to_none=True)
                 loss.total.backward()
                 self._average_gradients()
@@ -176,9 +217,14 @@ class SyncTrainer:
                 if not torch.isfinite(norm):
                     raise NonFiniteTraining(f"rank {self.rank}: gradient norm is {float(norm)}")
                 self.opt.step()
-                stats.append((float(loss.total.detach()), float(loss.policy.detach()),
-                              float(loss.value.detach()),
-                              float(loss.entropy.detach())))
+                stats.append(
+                    (
+                        float(loss.total.detach()),
+                        float(loss.policy.detach()),
+                        float(loss.value.detach()),
+                        float(loss.entropy.detach()),
+                    )
+                )
         m = np.mean(stats, 0)
         return {"loss": m[0], "policy_loss": m[1], "value_loss": m[2], "entropy": m[3]}
 
@@ -191,7 +237,7 @@ class SyncTrainer:
         flat /= self.world_size
         i = 0
         for p, g in zip(self.params, grads, strict=True):
-            p.grad = flat[i:i + g.numel()].view_as(g)
+            p.grad = flat[i : i + g.numel()].view_as(g)
             i += g.numel()
 
     def should_stop(self, stop: bool) -> bool:
@@ -203,13 +249,25 @@ class SyncTrainer:
         return bool(flag.item() > 0)
 
 
-def _worker(rank: int, world_size: int, port: int, cfg: RunConfig, model: ZonePolicy,
-            optimizer: torch.optim.Optimizer, tables: ZoneTables,
-            sampler: EpisodeSampler) -> None:
+def _worker(
+    rank: int,
+    world_size: int,
+    port: int,
+    cfg: RunConfig,
+    model: ZonePolicy,
+    optimizer: torch.optim.Optimizer,
+    tables: ZoneTables,
+    sampler: EpisodeSampler,
+) -> None:
     die_with_parent()
     torch.set_num_threads(1)
-    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank,
-                            world_size=world_size, timeout=timedelta(seconds=900))
+    dist.init_process_group(
+        "gloo",
+        init_method=f"tcp://127.0.0.1:{port}",
+        rank=rank,
+        world_size=world_size,
+        timeout=timedelta(seconds=900),
+    )
     trainer = SyncTrainer(cfg, model, optimizer, tables, sampler, rank, world_size)
     try:
         while not trainer.should_stop(False):
@@ -220,8 +278,14 @@ def _worker(rank: int, world_size: int, port: int, cfg: RunConfig, model: ZonePo
         dist.destroy_process_group()
 
 
-def train_sync(cfg: RunConfig, model: ZonePolicy, optimizer: torch.optim.Optimizer,
-               tables: ZoneTables, sampler: EpisodeSampler, run) -> None:  # noqa: ANN001 - _Run
+def train_sync(
+    cfg: RunConfig,
+    model: ZonePolicy,
+    optimizer: torch.optim.Optimizer,
+    tables: ZoneTables,
+    sampler: EpisodeSampler,
+    run,
+) -> None:  # noqa: ANN001 - _Run
     """Run A2C/PPO until ``run.done()``; ``run`` (rank 0) logs, validates and checkpoints."""
     from loat_graph.a3c.worker import RolloutStats
 
@@ -232,21 +296,37 @@ def train_sync(cfg: RunConfig, model: ZonePolicy, optimizer: torch.optim.Optimiz
         port = free_port()
         ctx = mp.get_context("fork")
         for r in range(1, world_size):
-            p = ctx.Process(target=_worker, daemon=True,
-                            args=(r, world_size, port, cfg, model, optimizer, tables, sampler))
+            p = ctx.Process(
+                target=_worker,
+                daemon=True,
+                args=(r, world_size, port, cfg, model, optimizer, tables, sampler),
+            )
             p.start()
             procs.append(p)
-        dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=0,
-                                world_size=world_size, timeout=timedelta(seconds=900))
+        dist.init_process_group(
+            "gloo",
+            init_method=f"tcp://127.0.0.1:{port}",
+            rank=0,
+            world_size=world_size,
+            timeout=timedelta(seconds=900),
+        )
     try:
         trainer = SyncTrainer(cfg, model, optimizer, tables, sampler, 0, world_size)
         while not trainer.should_stop(run.done()):
             ro = trainer.rollout()  # 1. rollout
             losses = trainer.update(ro)  # 2-4. returns, loss, step
             decisions = a.rollout * trainer.env.n * world_size  # 5. log
-            run.on_stats(RolloutStats(decisions, losses["loss"], losses["policy_loss"],
-                                      losses["value_loss"], losses["entropy"], ro.gamma,
-                                      tuple(ro.episodes)))
+            run.on_stats(
+                RolloutStats(
+                    decisions,
+                    losses["loss"],
+                    losses["policy_loss"],
+                    losses["value_loss"],
+                    losses["entropy"],
+                    ro.gamma,
+                    tuple(ro.episodes),
+                )
+            )
             run.periodic()
     finally:
         if world_size > 1:

@@ -57,13 +57,18 @@ def setup(cfg: RunConfig, detector: DetectorConfig | None = None) -> TrainSetup:
     Validation stays exact; the batched trainers (A2C, PPO) have no detector noise yet.
     """
     if detector is not None and detector.noisy and isinstance(cfg.algo, A2CConfig):
-        raise ValueError(f"detector noise needs algo=a3c: algo={cfg.algo.name} steps the batched "
-                         "VecZoneEnv, which has no detector noise yet")
+        raise ValueError(
+            f"detector noise needs algo=a3c: algo={cfg.algo.name} steps the batched "
+            "VecZoneEnv, which has no detector noise yet"
+        )
     suite = load_suite(cfg.suite)
     method = load_method(cfg)
     worlds = [load_world(s.name, detector) for s in load_scenes(split="train")]
-    val = [e for name in (cfg.val_suites or (suite.name,))
-           for e in load_episodes(suite_episode_file(name, "val"))]
+    val = [
+        e
+        for name in (cfg.val_suites or (suite.name,))
+        for e in load_episodes(suite_episode_file(name, "val"))
+    ]
     if cfg.val_episodes:
         val = _spread(val, cfg.val_episodes)
     method.prepare(worlds, val)
@@ -116,10 +121,15 @@ class Run:
     # -- checkpoints -------------------------------------------------------------------------
     def save(self, name: str) -> Path:
         self.counters["wall_s"] = self._wall()
-        return save_checkpoint(self.out / name, self.s.model,
-                               self.s.method.architecture(self.s.model), self.cfg.to_dict(),
-                               self.counters, self.opt,
-                               {"best_val_spl": self.best_val, "history": self.history})
+        return save_checkpoint(
+            self.out / name,
+            self.s.model,
+            self.s.method.architecture(self.s.model),
+            self.cfg.to_dict(),
+            self.counters,
+            self.opt,
+            {"best_val_spl": self.best_val, "history": self.history},
+        )
 
     def restore(self) -> bool:
         path = self.out / "last.pt"
@@ -127,9 +137,11 @@ class Run:
             return False
         doc = read_checkpoint(path)
         if doc["architecture"] != self.s.method.architecture(self.s.model):
-            raise ValueError(f"{path}: checkpoint architecture {doc['architecture']} differs from "
-                             f"the config's {self.s.method.architecture(self.s.model)}; resume the "
-                             "same experiment or choose another out_dir")
+            raise ValueError(
+                f"{path}: checkpoint architecture {doc['architecture']} differs from "
+                f"the config's {self.s.method.architecture(self.s.model)}; resume the "
+                "same experiment or choose another out_dir"
+            )
         self.s.model.load_state_dict(doc["model"])
         if doc.get("optimizer"):
             self.opt.load_state_dict(doc["optimizer"])
@@ -157,8 +169,11 @@ class Run:
             self.bar.update(st.decisions)
             if self.recent:
                 sr = sum(e["success"] for e in self.recent) / len(self.recent)
-                self.bar.set_postfix(ep=self.counters["episodes"], sr=f"{sr:.2f}",
-                                     dps=f"{self.decisions_this_session() / max(self._elapsed(), 1e-9):.0f}")
+                self.bar.set_postfix(
+                    ep=self.counters["episodes"],
+                    sr=f"{sr:.2f}",
+                    dps=f"{self.decisions_this_session() / max(self._elapsed(), 1e-9):.0f}",
+                )
         if sum(len(x.episodes) for x in self.stats_window) >= self.cfg.log_every_episodes:
             self.log_row()
 
@@ -174,12 +189,18 @@ class Run:
         n = max(len(w), 1)
         row = {**self.counters, "wall_s": self._wall()}
         if w:
-            row.update(loss=sum(x.loss for x in w) / n, policy_loss=sum(x.policy_loss for x in w) / n,
-                       value_loss=sum(x.value_loss for x in w) / n,
-                       entropy=sum(x.entropy for x in w) / n, gamma=sum(x.gamma for x in w) / n)
+            row.update(
+                loss=sum(x.loss for x in w) / n,
+                policy_loss=sum(x.policy_loss for x in w) / n,
+                value_loss=sum(x.value_loss for x in w) / n,
+                entropy=sum(x.entropy for x in w) / n,
+                gamma=sum(x.gamma for x in w) / n,
+            )
         if eps:
-            row.update(train_sr=sum(e["success"] for e in eps) / len(eps),
-                       train_spl=sum(e["spl"] for e in eps) / len(eps))
+            row.update(
+                train_sr=sum(e["success"] for e in eps) / len(eps),
+                train_spl=sum(e["spl"] for e in eps) / len(eps),
+            )
         row.update(extra or {})
         row["decisions_per_s"] = self.decisions_this_session() / max(self._elapsed(), 1e-9)
         self.logger.log(row)
@@ -196,17 +217,24 @@ class Run:
 
     def validate(self) -> dict:
         s = evaluate_policy(self.s.method, self.s.model, self.s.val_episodes)
-        vals = {"val_sr": s["sr"], "val_spl": s["spl"], "val_sr_long": s["sr_long"],
-                "val_spl_long": s["spl_long"]}
-        self.history.append({"decisions": self.counters["decisions"], "wall_s": self._wall(),
-                             **vals})
+        vals = {
+            "val_sr": s["sr"],
+            "val_spl": s["spl"],
+            "val_sr_long": s["sr_long"],
+            "val_spl_long": s["spl_long"],
+        }
+        self.history.append(
+            {"decisions": self.counters["decisions"], "wall_s": self._wall(), **vals}
+        )
         self.log_row(vals)
         if s["spl"] > self.best_val:
             self.best_val = s["spl"]
             self.save("best.pt")
         if self.bar is not None:
-            self.bar.write(f"[val @ {self.counters['decisions']}] SR {s['sr']:.3f} SPL {s['spl']:.3f} "
-                           f"(L>=5: {s['sr_long']:.3f} / {s['spl_long']:.3f}); best SPL {self.best_val:.3f}")
+            self.bar.write(
+                f"[val @ {self.counters['decisions']}] SR {s['sr']:.3f} SPL {s['spl']:.3f} "
+                f"(L>=5: {s['sr_long']:.3f} / {s['spl_long']:.3f}); best SPL {self.best_val:.3f}"
+            )
         return vals
 
     def done(self) -> bool:
@@ -220,22 +248,34 @@ class Run:
         failed resume leaves the old one), and the log is cut back to the restored count."""
         write_config(self.cfg)
         self.logger = RunLogger(self.out, start_decisions=int(self.counters["decisions"]))
-        self.bar = tqdm(total=self.cfg.algo.total_decisions, initial=self.counters["decisions"],
-                        desc=self.cfg.name, unit="dec", disable=not self.cfg.progress,
-                        mininterval=1.0)
+        self.bar = tqdm(
+            total=self.cfg.algo.total_decisions,
+            initial=self.counters["decisions"],
+            desc=self.cfg.name,
+            unit="dec",
+            disable=not self.cfg.progress,
+            mininterval=1.0,
+        )
         self.counters["wall_s_base"] = float(self.counters.get("wall_s", 0.0))
         self.start_decisions = self.counters["decisions"]
         self.t0 = time.time()
 
     def finish(self) -> dict:
         self.counters["train_seconds"] = self._elapsed()  # worker time, before the last validation
-        self.counters["decisions_per_s"] = self.decisions_this_session() / max(self._elapsed(), 1e-9)
+        self.counters["decisions_per_s"] = self.decisions_this_session() / max(
+            self._elapsed(), 1e-9
+        )
         self.validate()
         self.save("last.pt")
         self.bar.close()
         self.logger.close()
-        summary = {"name": self.cfg.name, **self.counters, "best_val_spl": self.best_val,
-                   "history": self.history, "checkpoint": str(self.out / "best.pt")}
+        summary = {
+            "name": self.cfg.name,
+            **self.counters,
+            "best_val_spl": self.best_val,
+            "history": self.history,
+            "checkpoint": str(self.out / "best.pt"),
+        }
         atomic_write_json(self.out / "summary.json", summary)
         return summary
 
@@ -252,8 +292,10 @@ def prepare_model(s: TrainSetup) -> None:
         missing, unexpected = s.model.load_state_dict(doc["model"], strict=False)
         bad = [k for k in missing if not k.startswith("fusion.")] + list(unexpected)
         if bad:
-            raise ValueError(f"{cfg.init_checkpoint}: does not fit model.affinity="
-                             f"{cfg.policy.affinity!r} (keys {bad[:5]})")
+            raise ValueError(
+                f"{cfg.init_checkpoint}: does not fit model.affinity="
+                f"{cfg.policy.affinity!r} (keys {bad[:5]})"
+            )
     if cfg.train_only_fusion:
         if getattr(s.model, "fusion", None) is None or not s.model.fusion_parameters():
             raise ValueError("train_only_fusion needs model.affinity=loat (a learned fusion)")
@@ -294,8 +336,10 @@ def _train_synchronous(s: TrainSetup) -> dict:
 
     tables = getattr(s.method, "tables", None)
     if tables is None:
-        raise ValueError(f"algo={s.cfg.algo.name} trains the zone method only; method="
-                         f"{s.cfg.method} trains with algo=a3c")
+        raise ValueError(
+            f"algo={s.cfg.algo.name} trains the zone method only; method="
+            f"{s.cfg.method} trains with algo=a3c"
+        )
     optimizer = torch.optim.Adam(_trainable(s.model), lr=s.cfg.algo.lr, eps=1e-5)
     run = Run(s, optimizer)
     run.restore()
@@ -304,13 +348,14 @@ def _train_synchronous(s: TrainSetup) -> dict:
     try:
         train_sync(s.cfg, s.model, optimizer, tables, sampler, run)
     except NonFiniteTraining as exc:
-        raise TrainingStopped(f"{exc} at decision {run.counters['decisions']}; last good "
-                              f"checkpoint: {run.out / 'last.pt'}") from None
+        raise TrainingStopped(
+            f"{exc} at decision {run.counters['decisions']}; last good "
+            f"checkpoint: {run.out / 'last.pt'}"
+        ) from None
     return run.finish()
 
 
-def apply_gradients(model: torch.nn.Module, optimizer: torch.optim.Optimizer,
-                    grads: list) -> None:
+def apply_gradients(model: torch.nn.Module, optimizer: torch.optim.Optimizer, grads: list) -> None:
     """One optimizer step of ``model``'s trainable parameters with ``grads`` (in order)."""
     for p, g in zip(_trainable(model), grads, strict=True):
         p.grad = g
@@ -324,15 +369,24 @@ def _train_single(s: TrainSetup, optimizer: SharedAdam, run: Run) -> None:
         try:
             grads, st = worker.gradients()
         except NonFiniteLoss as exc:
-            raise TrainingStopped(f"{exc} at decision {run.counters['decisions']}; last good "
-                                  f"checkpoint: {run.out / 'last.pt'}") from None
+            raise TrainingStopped(
+                f"{exc} at decision {run.counters['decisions']}; last good "
+                f"checkpoint: {run.out / 'last.pt'}"
+            ) from None
         apply_gradients(s.model, optimizer, grads)
         run.on_stats(st)
         run.periodic()
 
 
-def _worker_process(rank: int, s: TrainSetup, shared: torch.nn.Module, optimizer: SharedAdam,
-                    out_q: mp.Queue, stop: mp.Event, restarts: int) -> None:
+def _worker_process(
+    rank: int,
+    s: TrainSetup,
+    shared: torch.nn.Module,
+    optimizer: SharedAdam,
+    out_q: mp.Queue,
+    stop: mp.Event,
+    restarts: int,
+) -> None:
     die_with_parent()  # a SIGKILL of the main process ends this worker too
     torch.set_num_threads(1)
     local = copy.deepcopy(shared)
@@ -357,8 +411,11 @@ def _train_local(s: TrainSetup, optimizer: SharedAdam, run: Run) -> None:
     restarts = [0] * s.cfg.algo.workers
 
     def start(rank: int):
-        p = ctx.Process(target=_worker_process, daemon=True,
-                        args=(rank, s, s.model, optimizer, out_q, stop, restarts[rank]))
+        p = ctx.Process(
+            target=_worker_process,
+            daemon=True,
+            args=(rank, s, s.model, optimizer, out_q, stop, restarts[rank]),
+        )
         p.start()
         return p
 
@@ -373,18 +430,24 @@ def _train_local(s: TrainSetup, optimizer: SharedAdam, run: Run) -> None:
                 run.on_stats(payload)
                 run.periodic()
             elif kind == "nan":
-                raise TrainingStopped(f"{payload} at decision {run.counters['decisions']}; the run "
-                                      f"stopped; last good checkpoint: {run.out / 'last.pt'}")
+                raise TrainingStopped(
+                    f"{payload} at decision {run.counters['decisions']}; the run "
+                    f"stopped; last good checkpoint: {run.out / 'last.pt'}"
+                )
             for r, p in enumerate(procs):
                 if not p.is_alive() and not stop.is_set():
                     msg = f"worker {r} died (exit code {p.exitcode})"
                     if restarts[r] >= s.cfg.algo.max_worker_restarts:
                         run.save("last.pt")
-                        raise TrainingStopped(f"{msg} {restarts[r]} times; stopped cleanly, "
-                                              f"checkpoint {run.out / 'last.pt'}")
+                        raise TrainingStopped(
+                            f"{msg} {restarts[r]} times; stopped cleanly, "
+                            f"checkpoint {run.out / 'last.pt'}"
+                        )
                     restarts[r] += 1
-                    print(f"{msg}; starting a replacement ({restarts[r]}/"
-                          f"{s.cfg.algo.max_worker_restarts})")
+                    print(
+                        f"{msg}; starting a replacement ({restarts[r]}/"
+                        f"{s.cfg.algo.max_worker_restarts})"
+                    )
                     procs[r] = start(r)
     finally:
         stop.set()
@@ -404,5 +467,6 @@ def _train_local(s: TrainSetup, optimizer: SharedAdam, run: Run) -> None:
 def write_config(cfg: RunConfig) -> Path:
     """``out_dir/config.json``, written atomically (``Run.start`` calls it once the run has
     started cleanly)."""
-    return atomic_write_text(Path(cfg.out_dir) / "config.json",
-                             json.dumps(cfg.to_dict(), indent=1, default=str) + "\n")
+    return atomic_write_text(
+        Path(cfg.out_dir) / "config.json", json.dumps(cfg.to_dict(), indent=1, default=str) + "\n"
+    )

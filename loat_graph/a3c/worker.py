@@ -51,8 +51,14 @@ class A3CWorker:
     Episodes continue across rollouts, bootstrapped by the critic; a finished episode is
     replaced at once, its LSTM state reset with ``(1 - done) * state``."""
 
-    def __init__(self, rank: int, cfg: RunConfig, model: ZonePolicy, sampler: EpisodeSampler,
-                 graphs: SceneGraphs) -> None:
+    def __init__(
+        self,
+        rank: int,
+        cfg: RunConfig,
+        model: ZonePolicy,
+        sampler: EpisodeSampler,
+        graphs: SceneGraphs,
+    ) -> None:
         self.rank, self.cfg, self.model = rank, cfg, model
         self.sampler, self.graphs = sampler, graphs
         self.episodes: list[_Episode] | None = None
@@ -89,9 +95,15 @@ class A3CWorker:
                 step_dones.append(res.done)
                 if res.done:
                     env = ep.env
-                    finished.append({"success": env.success, "steps": env.steps,
-                                     "spl": spl(env.success, env.shortest_path, env.steps),
-                                     "scene": env.world.scene.name, "target": env.target})
+                    finished.append(
+                        {
+                            "success": env.success,
+                            "steps": env.steps,
+                            "spl": spl(env.success, env.shortest_path, env.steps),
+                            "scene": env.world.scene.name,
+                            "target": env.target,
+                        }
+                    )
                     self.episodes[i] = self._new_episode()
             done = torch.tensor(step_dones)
             keep = (~done).float()[:, None]
@@ -104,15 +116,30 @@ class A3CWorker:
             gammas.append(float(out.gamma.mean()))
         with torch.no_grad():
             bootstrap = self.model.get_value(self._batch(), self.hidden)  # (n,)
-        loss = a3c_loss(torch.stack(log_probs), torch.stack(values), torch.stack(entropies),
-                        torch.stack(rewards), bootstrap, a.gamma, a.tau, a.entropy_coef,
-                        a.value_coef, dones=torch.stack(dones))
+        loss = a3c_loss(
+            torch.stack(log_probs),
+            torch.stack(values),
+            torch.stack(entropies),
+            torch.stack(rewards),
+            bootstrap,
+            a.gamma,
+            a.tau,
+            a.entropy_coef,
+            a.value_coef,
+            dones=torch.stack(dones),
+        )
         if not math.isfinite(float(loss.total.detach())):
             raise NonFiniteLoss(f"worker {self.rank}: loss is {float(loss.total.detach())}")
         decisions = a.rollout * n
-        stats = RolloutStats(decisions, float(loss.total.detach()), float(loss.policy.detach()),
-                             float(loss.value.detach()), float(loss.entropy.detach()) / decisions,
-                             sum(gammas) / len(gammas), tuple(finished))
+        stats = RolloutStats(
+            decisions,
+            float(loss.total.detach()),
+            float(loss.policy.detach()),
+            float(loss.value.detach()),
+            float(loss.entropy.detach()) / decisions,
+            sum(gammas) / len(gammas),
+            tuple(finished),
+        )
         return loss.total, stats
 
     def gradients(self) -> tuple[list[torch.Tensor | None], RolloutStats]:
@@ -123,8 +150,9 @@ class A3CWorker:
         params = [p for p in self.model.parameters() if p.requires_grad]
         norm = torch.nn.utils.clip_grad_norm_(params, self.cfg.algo.max_grad_norm)
         if not torch.isfinite(norm):
-            raise NonFiniteLoss(f"worker {self.rank}: gradient norm is {float(norm)} "
-                                f"(loss {stats.loss})")
+            raise NonFiniteLoss(
+                f"worker {self.rank}: gradient norm is {float(norm)} (loss {stats.loss})"
+            )
         return [None if p.grad is None else p.grad.detach().clone() for p in params], stats
 
 

@@ -35,8 +35,9 @@ class ZoneMethod:
             extra = sorted({ep.scene for ep in episodes} - names)
             self.tables = ZoneTables([*worlds, *(load_world(n) for n in extra)], self.graphs)
 
-    def evaluate_batched(self, model: ZonePolicy, episodes: Sequence[EpisodeSpec],
-                         n: int = 128) -> list[EpisodeResult]:
+    def evaluate_batched(
+        self, model: ZonePolicy, episodes: Sequence[EpisodeSpec], n: int = 128
+    ) -> list[EpisodeResult]:
         """Greedy outcomes of ``model`` on ``episodes`` with the batched zone env (the same as
         ``make_agent``'s, episode by episode; ``tests/a3c/test_sync.py``)."""
         if self.tables is None or self.cfg.look_around:
@@ -48,25 +49,40 @@ class ZoneMethod:
         return build_policy(self.cfg.policy)
 
     def architecture(self, model: ZonePolicy) -> dict[str, Any]:
-        return {"layout": LAYOUT, "affinity": model.affinity_mode, "hidden": model.hidden_dim,
-                "key_dim": model.experiential.key_dim if model.experiential is not None else 64,
-                "gnn_layers": len(model.gnn)}
+        return {
+            "layout": LAYOUT,
+            "affinity": model.affinity_mode,
+            "hidden": model.hidden_dim,
+            "key_dim": model.experiential.key_dim if model.experiential is not None else 64,
+            "gnn_layers": len(model.gnn),
+        }
 
     def make_worker(self, rank: int, model: ZonePolicy, sampler: EpisodeSampler) -> A3CWorker:
         return A3CWorker(rank, self.cfg, model, sampler, self.graphs)
 
     def make_agent(self, model: ZonePolicy, deterministic: bool = True) -> PolicyAgent:
-        return PolicyAgent(copy.deepcopy(model), self.graphs, deterministic=deterministic,
-                           look_around=self.cfg.look_around)
+        return PolicyAgent(
+            copy.deepcopy(model),
+            self.graphs,
+            deterministic=deterministic,
+            look_around=self.cfg.look_around,
+        )
 
     @staticmethod
     def model_from_checkpoint(doc: dict[str, Any]) -> ZonePolicy:
         state, arch = doc["model"], doc["architecture"]
         if arch.get("layout", 1) != LAYOUT:
-            raise ValueError(f"a checkpoint of the old zone-policy layout {arch.get('layout', 1)} "
-                             f"(this package builds layout {LAYOUT}); retrain it with this version")
-        model = ZonePolicy(state["embeddings"], state["relevance"], affinity=arch["affinity"],
-                           hidden=arch["hidden"], key_dim=arch["key_dim"],
-                           gnn_layers=arch["gnn_layers"])
+            raise ValueError(
+                f"a checkpoint of the old zone-policy layout {arch.get('layout', 1)} "
+                f"(this package builds layout {LAYOUT}); retrain it with this version"
+            )
+        model = ZonePolicy(
+            state["embeddings"],
+            state["relevance"],
+            affinity=arch["affinity"],
+            hidden=arch["hidden"],
+            key_dim=arch["key_dim"],
+            gnn_layers=arch["gnn_layers"],
+        )
         model.load_state_dict(state)
         return model

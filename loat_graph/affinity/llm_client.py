@@ -150,20 +150,27 @@ class _SameOriginRedirects(urllib.request.HTTPRedirectHandler):
 
     max_redirections = 3
 
-    def redirect_request(self, req: urllib.request.Request, fp: Any, code: int, msg: str,
-                         headers: Any, newurl: str) -> urllib.request.Request:
+    def redirect_request(
+        self, req: urllib.request.Request, fp: Any, code: int, msg: str, headers: Any, newurl: str
+    ) -> urllib.request.Request:
         fp.close()
         if code in (307, 308) and _origin(newurl) == _origin(req.full_url):
-            new = urllib.request.Request(newurl, data=req.data, headers=dict(req.headers),
-                                         method=req.get_method())
+            new = urllib.request.Request(
+                newurl, data=req.data, headers=dict(req.headers), method=req.get_method()
+            )
             for k, v in req.unredirected_hdrs.items():
                 new.add_unredirected_header(k, v)
             return new
-        why = ("another host" if _origin(newurl) != _origin(req.full_url)
-               else "a redirect that would turn the POST into a GET")
-        raise _Refused(f"HTTP {code} from {req.full_url} redirects to {newurl}: refused ({why}; "
-                       "the key is sent to the configured endpoint only); set the base URL to "
-                       "the final address")
+        why = (
+            "another host"
+            if _origin(newurl) != _origin(req.full_url)
+            else "a redirect that would turn the POST into a GET"
+        )
+        raise _Refused(
+            f"HTTP {code} from {req.full_url} redirects to {newurl}: refused ({why}; "
+            "the key is sent to the configured endpoint only); set the base URL to "
+            "the final address"
+        )
 
 
 @dataclass(frozen=True)
@@ -288,9 +295,7 @@ class ChatCompletionsClient:
         try:
             doc = json.loads(raw)
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise MalformedAnswerError(
-                f"{s.url} answered non-JSON: {raw[:200]!r}"
-            ) from exc
+            raise MalformedAnswerError(f"{s.url} answered non-JSON: {raw[:200]!r}") from exc
         if not isinstance(doc, dict):
             raise MalformedAnswerError(
                 f"{s.url} answered {type(doc).__name__}, not a chat-completions object"
@@ -320,7 +325,9 @@ class ChatCompletionsClient:
                 # TimeoutError, ConnectionError, URLError, IncompleteRead, BadStatusLine,
                 # RemoteDisconnected, ...: the transport failed, the next try may not
                 reason = getattr(exc, "reason", None) or exc
-                text = f"{type(reason).__name__}: {reason}" if str(reason) else type(reason).__name__
+                text = (
+                    f"{type(reason).__name__}: {reason}" if str(reason) else type(reason).__name__
+                )
                 err = self._scrub(f"{text} from {s.url}", key)
             except MalformedAnswerError as exc:
                 err = self._scrub(str(exc), key)

@@ -28,15 +28,24 @@ def start_observation(graph: ZoneGraph, target: int, present: np.ndarray | None 
     nothing visited, zero step fraction): the context the affinities are read in."""
     k = graph.n_zones
     present = map_objects(graph) if present is None else np.asarray(present, dtype=bool)
-    return ZoneObs(features=np.array(graph.features, np.float32), present=present, agent_zone=0,
-                   visited=np.zeros(k, bool), anchor_dist=np.zeros(k, np.float32),
-                   prior_target=np.zeros(k, np.float32), valid=np.ones(k, bool), target=target,
-                   step_fraction=0.0, seen_fraction=0.0)
+    return ZoneObs(
+        features=np.array(graph.features, np.float32),
+        present=present,
+        agent_zone=0,
+        visited=np.zeros(k, bool),
+        anchor_dist=np.zeros(k, np.float32),
+        prior_target=np.zeros(k, np.float32),
+        valid=np.ones(k, bool),
+        target=target,
+        step_fraction=0.0,
+        seen_fraction=0.0,
+    )
 
 
 @torch.no_grad()
-def policy_affinities(policy: ZonePolicy, obs: ZoneObs, graph: ZoneGraph,
-                      hidden: torch.Tensor | None = None) -> dict[str, np.ndarray | float]:
+def policy_affinities(
+    policy: ZonePolicy, obs: ZoneObs, graph: ZoneGraph, hidden: torch.Tensor | None = None
+) -> dict[str, np.ndarray | float]:
     r"""A policy's affinities over the vocabulary at one decision.
 
     Returns ``ea`` (eq. 1-2, zeros when the policy has no E.A. module), ``ga`` (eq. 3 with the
@@ -47,8 +56,10 @@ def policy_affinities(policy: ZonePolicy, obs: ZoneObs, graph: ZoneGraph,
     Shapes: each array (V,), zero outside ``obs.present``.
     """
     if policy.affinity_mode == "none":
-        raise ValueError("policy_affinities: the policy has no affinity module (affinity='none', "
-                         "HOZ); use an ea, ga or loat checkpoint")
+        raise ValueError(
+            "policy_affinities: the policy has no affinity module (affinity='none', "
+            "HOZ); use an ea, ga or loat checkpoint"
+        )
     batch = zone_batch(obs, graph)
     h = policy.initial_hidden(1)[0] if hidden is None else hidden
     fused, gamma = policy.affinities(batch, h)
@@ -57,8 +68,9 @@ def policy_affinities(policy: ZonePolicy, obs: ZoneObs, graph: ZoneGraph,
 
 
 @torch.no_grad()
-def module_affinities(policy: ZonePolicy, target: int,
-                      present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def module_affinities(
+    policy: ZonePolicy, target: int, present: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """E.A. (eq. 1-2; zeros without the module) and G.A. (eq. 3, the policy's relevance buffer)
     of one target over the present objects; neither depends on the LSTM state.
 
@@ -76,15 +88,18 @@ def table_affinity(relevance: np.ndarray, present: np.ndarray) -> np.ndarray:
     """G.A. without a policy (gamma = 1): eq. 3 of the relevance row over the present objects.
 
     Shapes: relevance (V,), present (V,) bool -> (V,)."""
-    return generalized_affinity(torch.as_tensor(relevance, dtype=torch.float32),
-                                torch.as_tensor(present, dtype=torch.bool)).numpy()
+    return generalized_affinity(
+        torch.as_tensor(relevance, dtype=torch.float32), torch.as_tensor(present, dtype=torch.bool)
+    ).numpy()
 
 
 def footprint_distance(a: ObjectInstance, b: ObjectInstance) -> float:
     """Horizontal distance between two objects' axis-aligned bounding boxes (0 when their
     footprints overlap), metres."""
-    gap = [max(0.0, abs(a.aabb_center[i] - b.aabb_center[i])
-               - (a.aabb_size[i] + b.aabb_size[i]) / 2) for i in (0, 2)]
+    gap = [
+        max(0.0, abs(a.aabb_center[i] - b.aabb_center[i]) - (a.aabb_size[i] + b.aabb_size[i]) / 2)
+        for i in (0, 2)
+    ]
     return float(np.hypot(*gap))
 
 

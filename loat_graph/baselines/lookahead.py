@@ -38,8 +38,12 @@ class ZoneState:
     @staticmethod
     def of(zenv: ZoneNavEnv) -> ZoneState:
         """The current state of a running zone environment (copies, so it can be stepped on)."""
-        return ZoneState(int(zenv.env.pose_id), zenv.visited.copy(), zenv.visited_cells.copy(),
-                         int(zenv.env.steps))
+        return ZoneState(
+            int(zenv.env.pose_id),
+            zenv.visited.copy(),
+            zenv.visited_cells.copy(),
+            int(zenv.env.steps),
+        )
 
 
 @dataclass(frozen=True)
@@ -69,8 +73,7 @@ def valid_zones(zenv: ZoneNavEnv, state: ZoneState) -> np.ndarray:
     return valid if valid.any() else np.ones_like(valid)
 
 
-def simulate_decision(zenv: ZoneNavEnv, state: ZoneState, zone: int,
-                      goal: np.ndarray) -> Outcome:
+def simulate_decision(zenv: ZoneNavEnv, state: ZoneState, zone: int, goal: np.ndarray) -> Outcome:
     """The outcome of choosing ``zone`` in ``state``, with ``goal`` (P,) bool the poses from which
     the episode would end in success (the target's visibility; exact for the exact detector).
 
@@ -100,7 +103,7 @@ def simulate_decision(zenv: ZoneNavEnv, state: ZoneState, zone: int,
         if len(unvisited):
             mask = np.zeros(graph.n_poses, dtype=bool)
             for c in unvisited:
-                mask[c * POSES_PER_CELL:(c + 1) * POSES_PER_CELL] = True
+                mask[c * POSES_PER_CELL : (c + 1) * POSES_PER_CELL] = True
             dist, look = zenv.search.distances(env, mask), zenv.search.look_around
         else:
             dist, look = None, False

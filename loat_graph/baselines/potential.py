@@ -63,11 +63,21 @@ class PotentialModel(nn.Module):
         d = embeddings.shape[1]
         self.register_buffer("embeddings", embeddings.float())
         self.register_buffer("relevance", relevance.float())
-        self.net = nn.Sequential(nn.Linear(3 * d + N_ZONE_SCALARS + 1, hidden), nn.ReLU(),
-                                 nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+        self.net = nn.Sequential(
+            nn.Linear(3 * d + N_ZONE_SCALARS + 1, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, 1),
+        )
 
-    def forward(self, features: torch.Tensor, present: torch.Tensor, target: torch.Tensor,
-                prior_target: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self,
+        features: torch.Tensor,
+        present: torch.Tensor,
+        target: torch.Tensor,
+        prior_target: torch.Tensor,
+    ) -> torch.Tensor:
         member = (features > 0).float()  # (B, K, V)
         count = member.sum(-1, keepdim=True)  # (B, K, 1)
         e = member @ self.embeddings / count.clamp_min(1.0)  # (B, K, D)
@@ -75,8 +85,19 @@ class PotentialModel(nn.Module):
         rel = self.relevance[target] * present.float()  # (B, V)
         evidence = features @ (rel / rel.sum(-1, keepdim=True).clamp_min(1.0))[:, :, None]
         f_t = torch.gather(features, 2, target[:, None, None].expand(-1, features.shape[1], 1))
-        x = torch.cat([e, e * t, t, f_t, prior_target[..., None], evidence * 10.0, count / 10.0,
-                       (count == 0).float()], -1)
+        x = torch.cat(
+            [
+                e,
+                e * t,
+                t,
+                f_t,
+                prior_target[..., None],
+                evidence * 10.0,
+                count / 10.0,
+                (count == 0).float(),
+            ],
+            -1,
+        )
         return self.net(x).squeeze(-1)
 
 
@@ -100,9 +121,13 @@ def training_set(graphs: SceneGraphs, split: str, targets: tuple[str, ...] | Non
             tgts.append(ti)
             priors.append(prior[:, ti])
             labels.append(g.full_features[:, ti] > 0)
-    return (torch.tensor(np.stack(feats), dtype=torch.float32), torch.tensor(np.stack(pres)),
-            torch.tensor(tgts), torch.tensor(np.stack(priors), dtype=torch.float32),
-            torch.tensor(np.stack(labels), dtype=torch.float32))
+    return (
+        torch.tensor(np.stack(feats), dtype=torch.float32),
+        torch.tensor(np.stack(pres)),
+        torch.tensor(tgts),
+        torch.tensor(np.stack(priors), dtype=torch.float32),
+        torch.tensor(np.stack(labels), dtype=torch.float32),
+    )
 
 
 def _auc(scores: np.ndarray, labels: np.ndarray) -> float:
@@ -114,8 +139,9 @@ def _auc(scores: np.ndarray, labels: np.ndarray) -> float:
     return float((ranks[pos].sum() - n_pos * (n_pos + 1) / 2) / max(n_pos * n_neg, 1))
 
 
-def train_potential(epochs: int = 300, seed: int = 0, suite: str = "study",
-                    settings: ZoneSettings | None = None) -> tuple[PotentialModel, dict]:
+def train_potential(
+    epochs: int = 300, seed: int = 0, suite: str = "study", settings: ZoneSettings | None = None
+) -> tuple[PotentialModel, dict]:
     """Fit the model on the train scenes' seen targets (full-batch Adam, BCE); report AUC on
     the val scenes."""
     from loat_graph.suites import load_suite
@@ -137,10 +163,14 @@ def train_potential(epochs: int = 300, seed: int = 0, suite: str = "study",
         loss.backward()
         opt.step()
     with torch.no_grad():
-        out = {"train_loss": float(loss), "pairs_train": len(tr[2]), "pairs_val": len(va[2]),
-               "val_loss": float(loss_fn(model(*va[:4]), va[4])),
-               "val_auc": _auc(model(*va[:4]).reshape(-1).numpy(), va[4].reshape(-1).numpy()),
-               "train_auc": _auc(model(*tr[:4]).reshape(-1).numpy(), tr[4].reshape(-1).numpy())}
+        out = {
+            "train_loss": float(loss),
+            "pairs_train": len(tr[2]),
+            "pairs_val": len(va[2]),
+            "val_loss": float(loss_fn(model(*va[:4]), va[4])),
+            "val_auc": _auc(model(*va[:4]).reshape(-1).numpy(), va[4].reshape(-1).numpy()),
+            "train_auc": _auc(model(*tr[:4]).reshape(-1).numpy(), tr[4].reshape(-1).numpy()),
+        }
     return model, out
 
 
@@ -152,8 +182,10 @@ def save_potential(model: PotentialModel, path: str | Path, meta: dict) -> Path:
 def load_potential(path: str | Path | None = None) -> PotentialModel:
     path = Path(path) if path is not None else default_model_path()
     if not path.exists():
-        raise FileNotFoundError(f"potential model {path} not found; build it with "
-                                "`python -m loat_graph.baselines.potential --out PATH`")
+        raise FileNotFoundError(
+            f"potential model {path} not found; build it with "
+            "`python -m loat_graph.baselines.potential --out PATH`"
+        )
     doc = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise ValueError(f"{path}: not a loat_graph potential model")
@@ -176,9 +208,15 @@ class PotentialAgent(ZoneAgent):
         failure_cost: H, the expected actions once the looked-ahead zones failed (200).
     """
 
-    def __init__(self, settings: ZoneSettings | None = None, look_around: bool = False,
-                 model: str | None = None, search_cost: float = 1000.0, lookahead: int = 0,
-                 failure_cost: float = 200.0) -> None:
+    def __init__(
+        self,
+        settings: ZoneSettings | None = None,
+        look_around: bool = False,
+        model: str | None = None,
+        search_cost: float = 1000.0,
+        lookahead: int = 0,
+        failure_cost: float = 200.0,
+    ) -> None:
         if lookahead not in (0, 1):
             raise ValueError(f"PotentialAgent: lookahead={lookahead} must be 0 or 1")
         super().__init__(default_graphs(settings, use_prior=True), look_around)
@@ -188,9 +226,12 @@ class PotentialAgent(ZoneAgent):
     @torch.no_grad()
     def probabilities(self, obs: ZoneObs) -> np.ndarray:
         """(K,) p_k for this decision."""
-        logits = self.model(torch.from_numpy(np.asarray(obs.features, np.float32))[None],
-                            torch.from_numpy(obs.present)[None], torch.tensor([obs.target]),
-                            torch.from_numpy(obs.prior_target)[None])
+        logits = self.model(
+            torch.from_numpy(np.asarray(obs.features, np.float32))[None],
+            torch.from_numpy(obs.present)[None],
+            torch.tensor([obs.target]),
+            torch.from_numpy(obs.prior_target)[None],
+        )
         return torch.sigmoid(logits[0]).numpy().astype(np.float64)
 
     def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
@@ -208,8 +249,10 @@ class PotentialAgent(ZoneAgent):
         best, zone = np.inf, int(cand[0])
         for a in cand:
             rest = [b for b in cand if b != a]
-            tail = min((path[a, b] + (1 - p[b]) * self.failure_cost for b in rest),
-                       default=self.failure_cost)
+            tail = min(
+                (path[a, b] + (1 - p[b]) * self.failure_cost for b in rest),
+                default=self.failure_cost,
+            )
             cost = d[a] + (1 - p[a]) * tail
             if cost < best - 1e-9:
                 best, zone = cost, int(a)
@@ -226,8 +269,10 @@ def main() -> None:
     model, meta = train_potential(args.epochs, args.seed)
     meta.update(epochs=args.epochs, seed=args.seed, seconds=time.time() - t0)
     save_potential(model, args.out, meta)
-    print(f"wrote {args.out}: " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else
-                                           f"{k} {v}" for k, v in meta.items()))
+    print(
+        f"wrote {args.out}: "
+        + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in meta.items())
+    )
 
 
 if __name__ == "__main__":

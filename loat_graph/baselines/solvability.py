@@ -68,8 +68,13 @@ def anchor_walks_see(graph: ZoneGraph, world: World, start: int, goal: np.ndarra
     return False
 
 
-def solvability(episodes: Sequence[EpisodeSpec], settings: ZoneSettings | None = None,
-                explore_steps: int = 5000, seed: int = 0, progress: bool = False) -> dict:
+def solvability(
+    episodes: Sequence[EpisodeSpec],
+    settings: ZoneSettings | None = None,
+    explore_steps: int = 5000,
+    seed: int = 0,
+    progress: bool = False,
+) -> dict:
     """Counts and shares of the three measures (module docstring), overall and per room type."""
     oracle = OracleZoneAgent(settings)
     explorer = NearestUnvisitedAgent(settings)
@@ -101,8 +106,11 @@ def solvability(episodes: Sequence[EpisodeSpec], settings: ZoneSettings | None =
         return out
 
     everything = [r for rows in flags.values() for r in rows]
-    return {**block(everything), "per_room": {k: block(v) for k, v in flags.items()},
-            "oracle_failed_ids": [r[0] for r in everything if r[2]]}
+    return {
+        **block(everything),
+        "per_room": {k: block(v) for k, v in flags.items()},
+        "oracle_failed_ids": [r[0] for r in everything if r[2]],
+    }
 
 
 def main(argv: Sequence[str] | None = None) -> dict:
@@ -114,8 +122,11 @@ def main(argv: Sequence[str] | None = None) -> dict:
     ap.add_argument("--progress", action="store_true")
     args = ap.parse_args(argv)
     episodes = load_episodes(suite_episode_file(args.suite, args.split))[: args.limit]
-    report = {"suite": args.suite, "split": args.split,
-              **solvability(episodes, progress=args.progress)}
+    report = {
+        "suite": args.suite,
+        "split": args.split,
+        **solvability(episodes, progress=args.progress),
+    }
     text = json.dumps({k: v for k, v in report.items() if k != "oracle_failed_ids"}, indent=1)
     print(text)
     if args.json:

@@ -99,22 +99,30 @@ class NearestUnvisitedAgent(ZoneAgent):
         return search_fallback(obs, env)
 
 
-def llm_relevance(vocab: Sequence[str] | None = None, table: str | None = None,
-                  text_model: str = "all-MiniLM-L6-v2", threshold: float = 0.5) -> np.ndarray:
+def llm_relevance(
+    vocab: Sequence[str] | None = None,
+    table: str | None = None,
+    text_model: str = "all-MiniLM-L6-v2",
+    threshold: float = 0.5,
+) -> np.ndarray:
     """(V, V) float32 binary relevance S[target, object] over ``vocab`` (default: the scene
     file's vocabulary): the shipped LLM table, with the embedding fallback for pairs it does not
     cover (the same source as ``loat_graph.policy.build.build_policy``)."""
     vocab = tuple(vocab or vocabulary())
-    source = TableWithFallback(load_relevance_table(table),
-                               EmbeddingFallback(CachedEncoder(text_model), threshold), known=vocab)
+    source = TableWithFallback(
+        load_relevance_table(table),
+        EmbeddingFallback(CachedEncoder(text_model), threshold),
+        known=vocab,
+    )
     return relevance_matrix(source, vocab, vocab)
 
 
 SCORES = ("mean", "sum", "weighted")
 
 
-def zone_relevance_scores(relevance: np.ndarray, features: np.ndarray, present: np.ndarray,
-                          score: str = "mean") -> tuple[np.ndarray, np.ndarray]:
+def zone_relevance_scores(
+    relevance: np.ndarray, features: np.ndarray, present: np.ndarray, score: str = "mean"
+) -> tuple[np.ndarray, np.ndarray]:
     r"""Zone scores from generalized affinities (LOAT eq. 3) with no learning.
 
     With :math:`A_G` eq. 3 of :math:`S(\cdot, t)` over the present objects :math:`\mathcal{P}`
@@ -130,8 +138,9 @@ def zone_relevance_scores(relevance: np.ndarray, features: np.ndarray, present: 
     """
     if score not in SCORES:
         raise ValueError(f"zone_relevance_scores: score={score!r}; expected one of {SCORES}")
-    a_g = generalized_affinity(torch.as_tensor(relevance, dtype=torch.float32),
-                               torch.as_tensor(present, dtype=torch.bool)).numpy()  # (V,)
+    a_g = generalized_affinity(
+        torch.as_tensor(relevance, dtype=torch.float32), torch.as_tensor(present, dtype=torch.bool)
+    ).numpy()  # (V,)
     member = (features > 0) & present[None, :]  # (K, V)
     if score == "weighted":
         return (features * present[None, :]) @ a_g, a_g
@@ -158,9 +167,15 @@ class LLMGreedyAgent(ZoneAgent):
         score: ``mean`` (default), ``sum`` or ``weighted`` (:func:`zone_relevance_scores`).
     """
 
-    def __init__(self, settings: ZoneSettings | None = None, look_around: bool = False,
-                 relevance_table: str | None = None, fallback_threshold: float = 0.5,
-                 target_first: bool = True, score: str = "mean") -> None:
+    def __init__(
+        self,
+        settings: ZoneSettings | None = None,
+        look_around: bool = False,
+        relevance_table: str | None = None,
+        fallback_threshold: float = 0.5,
+        target_first: bool = True,
+        score: str = "mean",
+    ) -> None:
         if score not in SCORES:
             raise ValueError(f"LLMGreedyAgent: score={score!r}; expected one of {SCORES}")
         super().__init__(default_graphs(settings, use_prior=False), look_around)
@@ -172,14 +187,17 @@ class LLMGreedyAgent(ZoneAgent):
     def begin(self, env: ZoneNavEnv, seed: int) -> None:
         super().begin(env, seed)
         if tuple(env.graph.vocab) != self.vocab:
-            raise ValueError(f"LLMGreedyAgent: the zone graph of {env.graph.scene} has a "
-                             f"vocabulary of {len(env.graph.vocab)} categories, the relevance "
-                             f"matrix {len(self.vocab)}; build both from the same scene file")
+            raise ValueError(
+                f"LLMGreedyAgent: the zone graph of {env.graph.scene} has a "
+                f"vocabulary of {len(env.graph.vocab)} categories, the relevance "
+                f"matrix {len(self.vocab)}; build both from the same scene file"
+            )
 
     def scores(self, obs: ZoneObs) -> tuple[np.ndarray, np.ndarray]:
         """(K,) zone scores and (V,) A_G for this decision."""
-        return zone_relevance_scores(self.relevance[obs.target], obs.features, obs.present,
-                                     self.score)
+        return zone_relevance_scores(
+            self.relevance[obs.target], obs.features, obs.present, self.score
+        )
 
     def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
         score, a_g = self.scores(obs)
@@ -219,8 +237,9 @@ class OracleZoneAgent(ZoneAgent):
         depth: decisions looked ahead (default 2; cost grows as K ** depth).
     """
 
-    def __init__(self, settings: ZoneSettings | None = None, look_around: bool = False,
-                 depth: int = 2) -> None:
+    def __init__(
+        self, settings: ZoneSettings | None = None, look_around: bool = False, depth: int = 2
+    ) -> None:
         if depth < 1:
             raise ValueError(f"OracleZoneAgent: depth={depth} must be >= 1")
         super().__init__(default_graphs(settings, use_prior=False), look_around)

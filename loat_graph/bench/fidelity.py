@@ -30,8 +30,9 @@ FLOOR_STANDING_BOTTOM = 0.3
 LONG_TRIAL = 5
 
 
-def match_instance(scene: Scene, object_type: str, position: Sequence[float],
-                   max_distance: float = MATCH_DISTANCE) -> tuple[int, float, float] | None:
+def match_instance(
+    scene: Scene, object_type: str, position: Sequence[float], max_distance: float = MATCH_DISTANCE
+) -> tuple[int, float, float] | None:
     """The instance of ``object_type`` that ``position`` (x, y, z) refers to, or None.
 
     Candidates lie within ``max_distance`` metres horizontally; the nearest in 3D wins (stacked
@@ -102,16 +103,22 @@ def check_openable_poses(scene: Scene, cfg: DetectorConfig | None = None) -> lis
         match = match_instance(scene, p.object_type, p.object_position)
         visible = False
         if match is not None:
-            vis = visibility_at(scene, np.array([p.position]), cfg, rotations=[p.rotation],
-                                horizons=(p.horizon,))  # (1, 1, 1, M)
+            vis = visibility_at(
+                scene, np.array([p.position]), cfg, rotations=[p.rotation], horizons=(p.horizon,)
+            )  # (1, 1, 1, M)
             visible = bool(vis[0, 0, 0, match[0]])
-        out.append(OpenableCheck(
-            scene=scene.name, object_type=p.object_type,
-            instance=-1 if match is None else match[0],
-            match_distance=float("nan") if match is None else match[1],
-            match_distance_3d=float("nan") if match is None else match[2], visible=visible,
-            on_grid=_on_cells(p.position, reachable, scene.grid_size),
-            in_component=_on_cells(p.position, component, scene.grid_size)))
+        out.append(
+            OpenableCheck(
+                scene=scene.name,
+                object_type=p.object_type,
+                instance=-1 if match is None else match[0],
+                match_distance=float("nan") if match is None else match[1],
+                match_distance_3d=float("nan") if match is None else match[2],
+                visible=visible,
+                on_grid=_on_cells(p.position, reachable, scene.grid_size),
+                in_component=_on_cells(p.position, component, scene.grid_size),
+            )
+        )
     return out
 
 
@@ -123,21 +130,28 @@ def openable_summary(checks: Sequence[OpenableCheck]) -> dict:
     for c in matched:
         by_type[c.object_type].append(c)
     failing = {
-        t: {"poses": len(cs), "visible": sum(c.visible for c in cs),
-            "recall": sum(c.visible for c in cs) / len(cs)}
-        for t, cs in sorted(by_type.items()) if not all(c.visible for c in cs)}
+        t: {
+            "poses": len(cs),
+            "visible": sum(c.visible for c in cs),
+            "recall": sum(c.visible for c in cs) / len(cs),
+        }
+        for t, cs in sorted(by_type.items())
+        if not all(c.visible for c in cs)
+    }
     n = len(checks)
     return {
         "poses": n,
         "matched": len(matched),
         "unmatched": n - len(matched),
-        "unmatched_per_type": dict(sorted(Counter(c.object_type for c in checks
-                                                  if not c.matched).items())),
+        "unmatched_per_type": dict(
+            sorted(Counter(c.object_type for c in checks if not c.matched).items())
+        ),
         "visible": n_vis,
         "recall": n_vis / len(matched) if matched else float("nan"),
         "recall_per_failing_type": failing,
-        "failures": [{"scene": c.scene, "object_type": c.object_type} for c in matched
-                     if not c.visible],
+        "failures": [
+            {"scene": c.scene, "object_type": c.object_type} for c in matched if not c.visible
+        ],
         "moved": sum(c.moved for c in checks),
         "moved_3d": sum(c.matched and c.match_distance_3d > MOVED_DISTANCE for c in checks),
         "moved_per_type": dict(sorted(Counter(c.object_type for c in checks if c.moved).items())),
@@ -156,8 +170,10 @@ class FootprintConflict:
     cells_covered: int
 
 
-def footprint_conflicts(scene: Scene, max_bottom: float = FLOOR_STANDING_BOTTOM,
-                        ) -> tuple[list[FootprintConflict], Counter]:
+def footprint_conflicts(
+    scene: Scene,
+    max_bottom: float = FLOOR_STANDING_BOTTOM,
+) -> tuple[list[FootprintConflict], Counter]:
     """Objects whose footprint strictly contains reachable cell centres.
 
     Only non-pickupable objects whose AABB bottom is below ``max_bottom`` are checked: small
@@ -175,8 +191,9 @@ def footprint_conflicts(scene: Scene, max_bottom: float = FLOOR_STANDING_BOTTOM,
         if o.pickupable or o.aabb_center[1] - o.aabb_size[1] / 2 >= max_bottom:
             continue
         checked[o.type] += 1
-        inside = ((np.abs(centres[:, 0] - o.aabb_center[0]) < o.aabb_size[0] / 2 - eps)
-                  & (np.abs(centres[:, 1] - o.aabb_center[2]) < o.aabb_size[2] / 2 - eps))
+        inside = (np.abs(centres[:, 0] - o.aabb_center[0]) < o.aabb_size[0] / 2 - eps) & (
+            np.abs(centres[:, 1] - o.aabb_center[2]) < o.aabb_size[2] / 2 - eps
+        )
         if inside.any():
             out.append(FootprintConflict(scene.name, o.type, o.id, int(inside.sum())))
     return out, checked
@@ -194,15 +211,20 @@ def footprint_summary(scenes: Iterable[Scene]) -> dict:
     for t in sorted(checked):
         cs = [c for c in conflicts if c.object_type == t]
         if cs:
-            per_type[t] = {"checked": checked[t], "covering": len(cs),
-                           "cells": sum(c.cells_covered for c in cs)}
+            per_type[t] = {
+                "checked": checked[t],
+                "covering": len(cs),
+                "cells": sum(c.cells_covered for c in cs),
+            }
     return {
         "objects_checked": sum(checked.values()),
         "objects_covering": len(conflicts),
         "cells_covered": sum(c.cells_covered for c in conflicts),
         "per_type": per_type,
-        "worst": [{"scene": c.scene, "object_type": c.object_type, "cells": c.cells_covered}
-                  for c in sorted(conflicts, key=lambda c: -c.cells_covered)[:10]],
+        "worst": [
+            {"scene": c.scene, "object_type": c.object_type, "cells": c.cells_covered}
+            for c in sorted(conflicts, key=lambda c: -c.cells_covered)[:10]
+        ],
     }
 
 
@@ -255,5 +277,6 @@ def l_distribution(episodes: Sequence[EpisodeSpec], long_trial: int = LONG_TRIAL
         "share_long": float((lengths >= long_trial).mean()),
         "share_long_per_room_type": {
             r: float(np.mean([e.shortest_path >= long_trial for e in episodes if e.room_type == r]))
-            for r in sorted({e.room_type for e in episodes})},
+            for r in sorted({e.room_type for e in episodes})
+        },
     }

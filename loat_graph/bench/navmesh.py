@@ -96,8 +96,11 @@ def _cell_of(p: dict, index: dict, grid_size: float, tol: float) -> int | None:
     return index.get((cx, cz))
 
 
-def scene_path_pairs(scene: Scene, episodes: Sequence[dict], reach: float = REACH,
-                     ) -> tuple[list[PathPair], dict[str, int]]:
+def scene_path_pairs(
+    scene: Scene,
+    episodes: Sequence[dict],
+    reach: float = REACH,
+) -> tuple[list[PathPair], dict[str, int]]:
     """Path pairs of one scene's episodes, and counts of the episodes left out by reason."""
     cells = largest_component(scene.reachable)
     index = {(int(x), int(z)): i for i, (x, z) in enumerate(cells.tolist())}
@@ -119,8 +122,9 @@ def scene_path_pairs(scene: Scene, episodes: Sequence[dict], reach: float = REAC
     pairs = []
     for e, row in zip(kept, inverse.tolist(), strict=True):
         t = e["target_position"]
-        match = match_instance(scene, e["object_type"], (t["x"], t["y"], t["z"]),
-                               max_distance=np.inf)
+        match = match_instance(
+            scene, e["object_type"], (t["x"], t["y"], t["z"]), max_distance=np.inf
+        )
         if match is None:
             skipped["no_target_instance"] += 1
             continue
@@ -139,11 +143,16 @@ def scene_path_pairs(scene: Scene, episodes: Sequence[dict], reach: float = REAC
             ex = max(abs(path[-1]["x"] - o.aabb_center[0]) - o.aabb_size[0] / 2, 0.0)
             ez = max(abs(path[-1]["z"] - o.aabb_center[2]) - o.aabb_size[2] / 2, 0.0)
             reach_end = float(np.hypot(ex, ez))
-        pairs.append(PathPair(
-            scene=scene.name, object_type=e["object_type"],
-            navmesh=float(e["shortest_path_length"]), grid=float(d.min()),
-            grid_to_endpoint=float("nan") if end is None else float(dist[row][end]),
-            endpoint_reach=reach_end))
+        pairs.append(
+            PathPair(
+                scene=scene.name,
+                object_type=e["object_type"],
+                navmesh=float(e["shortest_path_length"]),
+                grid=float(d.min()),
+                grid_to_endpoint=float("nan") if end is None else float(dist[row][end]),
+                endpoint_reach=reach_end,
+            )
+        )
     return pairs, skipped
 
 
@@ -162,8 +171,9 @@ def _agreement(grid: np.ndarray, nav: np.ndarray) -> dict:
     }
 
 
-def navmesh_comparison(scenes: Iterable[Scene], episodes: Sequence[dict],
-                       reach: float = REACH) -> dict:
+def navmesh_comparison(
+    scenes: Iterable[Scene], episodes: Sequence[dict], reach: float = REACH
+) -> dict:
     """Pearson correlation and median grid/NavMesh ratio over episodes whose start is on the grid.
 
     The ratio leaves out episodes with a NavMesh length of 0 (the start already sees the target).
@@ -192,7 +202,8 @@ def navmesh_comparison(scenes: Iterable[Scene], episodes: Sequence[dict],
         "episodes": int(len(ends)),
         "median_m": float(np.median(ends)) if len(ends) else float("nan"),
         "share_within_reach": float((ends <= reach + 1e-6).mean()) if len(ends) else float("nan"),
-        "share_within_reach_minus_cell": float((ends <= reach - 0.25).mean()) if len(ends)
+        "share_within_reach_minus_cell": float((ends <= reach - 0.25).mean())
+        if len(ends)
         else float("nan"),
     }
     per_type = {}

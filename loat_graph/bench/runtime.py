@@ -22,9 +22,13 @@ def _spread(items: list, n: int) -> list:
     return [items[int(i * step)] for i in range(n)]
 
 
-def bench_runtime(checkpoint: str | Path | None = None, episodes: int = 12,
-                  detector: str = "realistic", suite: str = "small", split: str = "val",
-                  ) -> dict:
+def bench_runtime(
+    checkpoint: str | Path | None = None,
+    episodes: int = 12,
+    detector: str = "realistic",
+    suite: str = "small",
+    split: str = "val",
+) -> dict:
     """Per-step latency of ``update(pose, detections)`` + ``next_goal()`` on the poses and
     detections of ``episodes`` recorded episodes (spread over the room types), one navigator per
     scene built beforehand (its build time is reported apart).
@@ -43,10 +47,21 @@ def bench_runtime(checkpoint: str | Path | None = None, episodes: int = 12,
     from loat_graph.sim.visibility import DetectorConfig
 
     torch.set_num_threads(1)  # as the trainer's evaluation: batch-1 policy calls
-    presets = {"exact": DetectorConfig(), "realistic": DetectorConfig(noise=NoiseModel()),
-               "harsh": DetectorConfig(noise=NoiseModel(
-                   recall=0.85, half_size_deg=8.0, distance_drop=0.5, look_alike_rate=0.25,
-                   clutter_rate=1e-3, position_sigma=0.1, position_sigma_per_m=0.15))}
+    presets = {
+        "exact": DetectorConfig(),
+        "realistic": DetectorConfig(noise=NoiseModel()),
+        "harsh": DetectorConfig(
+            noise=NoiseModel(
+                recall=0.85,
+                half_size_deg=8.0,
+                distance_drop=0.5,
+                look_alike_rate=0.25,
+                clutter_rate=1e-3,
+                position_sigma=0.1,
+                position_sigma_per_m=0.15,
+            )
+        ),
+    }
     if detector not in presets:
         raise ValueError(f"detector={detector!r}: expected one of {sorted(presets)}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -54,8 +69,9 @@ def bench_runtime(checkpoint: str | Path | None = None, episodes: int = 12,
         if checkpoint is None:
             released = released_zone_checkpoints()
             untrained = not released
-            checkpoint = (released[0] if released else
-                          untrained_checkpoint(Path(tmp) / "untrained.pt"))
+            checkpoint = (
+                released[0] if released else untrained_checkpoint(Path(tmp) / "untrained.pt")
+            )
         agent = load_agent(checkpoint)
         eps = _spread(load_episodes(suite_episode_file(suite, split)), episodes)
         times, decision_times, builds = [], [], []
@@ -80,10 +96,18 @@ def bench_runtime(checkpoint: str | Path | None = None, episodes: int = 12,
             n_decisions += len(nav.decisions)
     ms = np.asarray(times) * 1000.0
     dms = np.asarray(decision_times) * 1000.0
-    return {"p50_ms": float(np.percentile(ms, 50)), "p99_ms": float(np.percentile(ms, 99)),
-            "mean_ms": float(ms.mean()), "max_ms": float(ms.max()),
-            "decision_p99_ms": float(np.percentile(dms, 99)) if len(dms) else None,
-            "steps": int(len(ms)), "decisions": n_decisions,
-            "build_s_mean": float(np.mean(builds)),
-            "checkpoint": "untrained ZonePolicy (no released zone checkpoint loads)" if untrained
-            else str(checkpoint), "detector": detector, "episodes": len(eps)}
+    return {
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "mean_ms": float(ms.mean()),
+        "max_ms": float(ms.max()),
+        "decision_p99_ms": float(np.percentile(dms, 99)) if len(dms) else None,
+        "steps": int(len(ms)),
+        "decisions": n_decisions,
+        "build_s_mean": float(np.mean(builds)),
+        "checkpoint": "untrained ZonePolicy (no released zone checkpoint loads)"
+        if untrained
+        else str(checkpoint),
+        "detector": detector,
+        "episodes": len(eps),
+    }

@@ -42,12 +42,16 @@ def bench_single_env(world: World, target: str, steps: int, seed: int = 0) -> di
         if res.terminated or res.truncated:
             env.reset()
     t_raw = time.perf_counter() - t0
-    return {"single_steps": steps, "single_step_per_s": steps / t_step,
-            "single_step_raw_per_s": steps / t_raw}
+    return {
+        "single_steps": steps,
+        "single_step_per_s": steps / t_step,
+        "single_step_raw_per_s": steps / t_raw,
+    }
 
 
-def bench_batched_env(worlds: Sequence[World], targets: Sequence[str], n_envs: int,
-                      iterations: int, seed: int = 0) -> dict:
+def bench_batched_env(
+    worlds: Sequence[World], targets: Sequence[str], n_envs: int, iterations: int, seed: int = 0
+) -> dict:
     """Steps/s (environment steps, N per batch step) of BatchGridNav with random non-Done actions;
     finished environments reset inside ``step`` and that time counts."""
     env = BatchGridNav(worlds, targets, n_envs, seed=seed)
@@ -58,8 +62,10 @@ def bench_batched_env(worlds: Sequence[World], targets: Sequence[str], n_envs: i
     for a in actions:
         env.step(a)
     dt = time.perf_counter() - t0
-    return {f"batched_{n_envs}_steps": iterations * n_envs,
-            f"batched_{n_envs}_step_per_s": iterations * n_envs / dt}
+    return {
+        f"batched_{n_envs}_steps": iterations * n_envs,
+        f"batched_{n_envs}_step_per_s": iterations * n_envs / dt,
+    }
 
 
 def bench_scene_loading(path: str | None = None) -> tuple[list[Scene], dict]:
@@ -85,13 +91,20 @@ def bench_visibility(scenes: Sequence[Scene], repeats: int = 3) -> tuple[list[Wo
         t0 = time.perf_counter()
         worlds = [make_world(s) for s in scenes]
         times.append(time.perf_counter() - t0)
-    return worlds, {"visibility_scenes": len(scenes), "visibility_precompute_s": t_compute,
-                    "visibility_cached_load_s": float(np.median(times))}
+    return worlds, {
+        "visibility_scenes": len(scenes),
+        "visibility_precompute_s": t_compute,
+        "visibility_cached_load_s": float(np.median(times)),
+    }
 
 
-def bench_env(steps: int = 200_000, batch_sizes: Sequence[int] = (256, 4096),
-              batch_iterations: int = 200, n_scenes: int | None = None,
-              targets: Sequence[str] | None = None) -> dict:
+def bench_env(
+    steps: int = 200_000,
+    batch_sizes: Sequence[int] = (256, 4096),
+    batch_iterations: int = 200,
+    n_scenes: int | None = None,
+    targets: Sequence[str] | None = None,
+) -> dict:
     """The whole environment benchmark. ``n_scenes`` limits the scenes (tests use 2).
 
     The batched benchmark runs over the train scenes among them (all scenes if none) with
@@ -105,8 +118,11 @@ def bench_env(steps: int = 200_000, batch_sizes: Sequence[int] = (256, 4096),
     out["cold_start_from_cache_s"] = out["scene_load_s"] + out["visibility_cached_load_s"]
     by_name = {w.scene.name: w for w in worlds}
     single = by_name.get(SINGLE_SCENE, worlds[0])
-    target = SINGLE_TARGET if SINGLE_TARGET in single.eligible_categories() else \
-        single.eligible_categories()[0]
+    target = (
+        SINGLE_TARGET
+        if SINGLE_TARGET in single.eligible_categories()
+        else single.eligible_categories()[0]
+    )
     out.update(bench_single_env(single, target, steps))
     if targets is None:
         from loat_graph.suites import load_suite

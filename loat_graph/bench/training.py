@@ -47,13 +47,27 @@ def _tree_pss(pid: int) -> float:
     return total
 
 
-def train_run(algo: str, workers: int, seconds: float, affinity: str = "none",
-              n_envs: int = 256) -> dict:
+def train_run(
+    algo: str, workers: int, seconds: float, affinity: str = "none", n_envs: int = 256
+) -> dict:
     """One training run in a fresh process; decisions/s exclude set-up and validation."""
     with tempfile.TemporaryDirectory() as tmp:
-        proc = subprocess.Popen([sys.executable, "-c", TRAIN_SNIPPET, tmp, algo, str(workers),
-                                 str(seconds), affinity, str(n_envs)], stdout=subprocess.PIPE,
-                                stderr=subprocess.DEVNULL, text=True)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                TRAIN_SNIPPET,
+                tmp,
+                algo,
+                str(workers),
+                str(seconds),
+                affinity,
+                str(n_envs),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
         peak = [0.0]
 
         def watch() -> None:
@@ -73,20 +87,32 @@ def train_run(algo: str, workers: int, seconds: float, affinity: str = "none",
     return res
 
 
-def bench_train(seconds: float = 40.0, algos: tuple[str, ...] = ("a2c", "ppo", "a3c"),
-                workers: int = 2, affinity: str = "none", n_envs: int = 256) -> dict:
+def bench_train(
+    seconds: float = 40.0,
+    algos: tuple[str, ...] = ("a2c", "ppo", "a3c"),
+    workers: int = 2,
+    affinity: str = "none",
+    n_envs: int = 256,
+) -> dict:
     """Training decisions/s of each algorithm with ``workers`` processes (A2C/PPO: ``n_envs``
     episodes each). ``decisions_per_s`` is the first algorithm's (the default, A2C)."""
-    out: dict = {"train_seconds_budget": seconds, "affinity": affinity, "workers": workers,
-                 "envs_per_worker": n_envs}
+    out: dict = {
+        "train_seconds_budget": seconds,
+        "affinity": affinity,
+        "workers": workers,
+        "envs_per_worker": n_envs,
+    }
     for algo in algos:
         r = train_run(algo, workers, seconds, affinity, n_envs)
         out[f"decisions_per_s_{algo}"] = r["decisions_per_s"]
         out[f"decisions_{algo}"] = r["decisions"]
         out[f"peak_memory_mb_{algo}"] = r["peak_memory_mb"]
         out[f"minutes_for_2m_decisions_{algo}"] = 2e6 / r["decisions_per_s"] / 60
-        print(f"{algo}: {r['decisions_per_s']:.0f} decisions/s with {workers} worker(s), peak "
-              f"memory {r['peak_memory_mb']:.0f} MB", flush=True)
+        print(
+            f"{algo}: {r['decisions_per_s']:.0f} decisions/s with {workers} worker(s), peak "
+            f"memory {r['peak_memory_mb']:.0f} MB",
+            flush=True,
+        )
     out["decisions_per_s"] = out[f"decisions_per_s_{algos[0]}"]
     return out
 
@@ -133,9 +159,9 @@ def bench_policy(n_obs: int = 300, repeats: int = 3) -> dict:
         ms = np.array(times) * 1e3
         out[f"latency_ms_p50_{mode}"] = float(np.percentile(ms, 50))
         out[f"latency_ms_p99_{mode}"] = float(np.percentile(ms, 99))
-        print(f"{mode:5s}: {out[f'parameters_{mode}']:,} parameters, latency p50 "
-              f"{out[f'latency_ms_p50_{mode}']:.2f} ms, p99 {out[f'latency_ms_p99_{mode}']:.2f} ms",
-              flush=True)
+        print(
+            f"{mode:5s}: {out[f'parameters_{mode}']:,} parameters, latency p50 "
+            f"{out[f'latency_ms_p50_{mode}']:.2f} ms, p99 {out[f'latency_ms_p99_{mode}']:.2f} ms",
+            flush=True,
+        )
     return out
-
-

@@ -33,15 +33,18 @@ def load_worlds(cfg: DictConfig) -> list[World]:
     """Worlds of the chosen scenes; ``scenes=ithor`` uses the committed file and its cache."""
     path = None if cfg.scenes == "ithor" else Path(cfg.scenes)
     if path is not None and not path.exists():
-        raise FileNotFoundError(f"scenes={cfg.scenes}: no such scene file; use scenes=ithor or "
-                                "the path of a scene file (docs/scenes.md)")
+        raise FileNotFoundError(
+            f"scenes={cfg.scenes}: no such scene file; use scenes=ithor or "
+            "the path of a scene file (docs/scenes.md)"
+        )
     names = list(cfg.names) if cfg.names else None
     scenes = load_scenes(path, split=cfg.split, room_type=cfg.room_type, names=names)
     if path is None:
         return [load_world(s.name) for s in tqdm(scenes, desc="worlds", disable=not cfg.progress)]
     vocab = vocabulary(path)
-    return [make_world(s, vocab=vocab) for s in tqdm(scenes, desc="worlds",
-                                                      disable=not cfg.progress)]
+    return [
+        make_world(s, vocab=vocab) for s in tqdm(scenes, desc="worlds", disable=not cfg.progress)
+    ]
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -51,9 +54,14 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     worlds = load_worlds(cfg)
     load_s = time.perf_counter() - t0
     graphs, rows, build_s = [], [], 0.0
-    kwargs = {"n_zones": settings.n_zones, "map_prior": settings.map_prior,
-              "method": settings.method, "seed": settings.seed,
-              "categories": settings.categories, "obs_weight": settings.obs_weight}
+    kwargs = {
+        "n_zones": settings.n_zones,
+        "map_prior": settings.map_prior,
+        "method": settings.method,
+        "seed": settings.seed,
+        "categories": settings.categories,
+        "obs_weight": settings.obs_weight,
+    }
     for world in tqdm(worlds, desc="zone graphs", disable=not cfg.progress):
         t = time.perf_counter()
         graph = build_zone_graph(world, **kwargs)
@@ -68,22 +76,32 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         graphs.append(graph)
         rows.append({**graph_summary(graph), "build_s": round(dt, 4)})
     t = time.perf_counter()
-    priors = build_room_priors(graphs, matching=cfg.prior_matching) if any(
-        g.split == "train" for g in graphs) else {}
+    priors = (
+        build_room_priors(graphs, matching=cfg.prior_matching)
+        if any(g.split == "train" for g in graphs)
+        else {}
+    )
     prior_s = time.perf_counter() - t
     if priors:
         save_priors(priors, out / "priors.json")
     summary = {
-        "format": "loat_graph.graph_build", "version": FORMAT_VERSION,
+        "format": "loat_graph.graph_build",
+        "version": FORMAT_VERSION,
         "config": OmegaConf.to_container(cfg, resolve=True),
-        "n_scenes": len(graphs), "build_s": round(build_s, 3), "prior_s": round(prior_s, 3),
-        "load_worlds_s": round(load_s, 3), "total_s": round(time.perf_counter() - t0, 3),
-        "priors": {room: list(p.scenes) for room, p in priors.items()}, "scenes": rows,
+        "n_scenes": len(graphs),
+        "build_s": round(build_s, 3),
+        "prior_s": round(prior_s, 3),
+        "load_worlds_s": round(load_s, 3),
+        "total_s": round(time.perf_counter() - t0, 3),
+        "priors": {room: list(p.scenes) for room, p in priors.items()},
+        "scenes": rows,
     }
     atomic_write_json(out / "summary.json", summary)
-    print(f"{len(graphs)} zone graphs ({settings.method}, {settings.n_zones} zones, map prior "
-          f"{settings.map_prior}) built in {build_s:.2f} s (+{load_s:.1f} s loading worlds); "
-          f"{len(priors)} room priors; wrote {out}/")
+    print(
+        f"{len(graphs)} zone graphs ({settings.method}, {settings.n_zones} zones, map prior "
+        f"{settings.map_prior}) built in {build_s:.2f} s (+{load_s:.1f} s loading worlds); "
+        f"{len(priors)} room priors; wrote {out}/"
+    )
     return summary
 
 

@@ -37,13 +37,16 @@ def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN
     from loat_graph.sim.detector_confirm import Reperception
 
     if not isinstance(agent, ZoneAgent):
-        raise ValueError(f"reperception: zone agents only ({type(agent).__name__} issues its own "
-                         "Done)")
+        raise ValueError(
+            f"reperception: zone agents only ({type(agent).__name__} issues its own Done)"
+        )
     values = OmegaConf.to_container(settings, resolve=True)
     unknown = sorted(set(values) - set(Reperception.__dataclass_fields__))
     if unknown:
-        raise ValueError(f"reperception.{unknown[0]}: not a setting (its settings: "
-                         f"{sorted(Reperception.__dataclass_fields__)})")
+        raise ValueError(
+            f"reperception.{unknown[0]}: not a setting (its settings: "
+            f"{sorted(Reperception.__dataclass_fields__)})"
+        )
     agent.reperception = Reperception(**values)
 
 
@@ -62,8 +65,10 @@ def run(cfg: DictConfig) -> dict:
     check_settings(cfg)
     path = Path(cfg.episodes) if cfg.episodes else suite_episode_file(cfg.suite.name, cfg.split)
     if not path.exists():
-        raise FileNotFoundError(f"episode file {path} not found (suite={cfg.suite.name}, "
-                                f"split={cfg.split}); see scripts/make_episodes.py")
+        raise FileNotFoundError(
+            f"episode file {path} not found (suite={cfg.suite.name}, "
+            f"split={cfg.split}); see scripts/make_episodes.py"
+        )
     episodes = load_episodes(path)
     if cfg.long_only:
         episodes = [e for e in episodes if e.shortest_path >= LONG_TRIAL]
@@ -72,13 +77,18 @@ def run(cfg: DictConfig) -> dict:
     agent, name = build_agent(cfg)
     apply_reperception(agent, cfg.get("reperception"))
     detector = instantiate(cfg.detector)
-    summary, results = evaluate(agent, episodes, seed=cfg.seed, detector=detector,
-                                n_boot=cfg.n_boot, progress=cfg.progress)
+    summary, results = evaluate(
+        agent, episodes, seed=cfg.seed, detector=detector, n_boot=cfg.n_boot, progress=cfg.progress
+    )
     print(f"\n{path.name}: {len(episodes)} episodes\n")
     print(markdown_table({name: summary}, with_ci=cfg.n_boot > 0))
-    out = {"method": name, "episodes_file": str(path), **summary,
-           "config": OmegaConf.to_container(cfg, resolve=True),
-           "episodes": results_to_json(results)}
+    out = {
+        "method": name,
+        "episodes_file": str(path),
+        **summary,
+        "config": OmegaConf.to_container(cfg, resolve=True),
+        "episodes": results_to_json(results),
+    }
     if cfg.output:
         atomic_write_json(cfg.output, out)
         print(f"\nwrote {cfg.output}")

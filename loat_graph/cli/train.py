@@ -29,17 +29,34 @@ def run_config(cfg: DictConfig) -> RunConfig:
     runs; a ``ValueError`` whose message starts with the full key (``algo.lr: must be > 0,
     got -1.0``)."""
     if cfg.get("name") in (None, "None", "null"):
-        raise ValueError("no experiment chosen: pass experiment=<name> (conf/experiment/) or name=...")
+        raise ValueError(
+            "no experiment chosen: pass experiment=<name> (conf/experiment/) or name=..."
+        )
     policy, zones = _instantiate(cfg.model, "model"), _instantiate(cfg.zones, "zones")
     algo = algo_config(OmegaConf.to_container(cfg.algo, resolve=True))
-    keys = ("name", "out_dir", "seed", "method", "look_around", "use_prior", "init_checkpoint",
-            "train_only_fusion", "eval_every", "val_suites", "val_episodes", "checkpoint_every",
-            "log_every_episodes", "resume", "progress")
+    keys = (
+        "name",
+        "out_dir",
+        "seed",
+        "method",
+        "look_around",
+        "use_prior",
+        "init_checkpoint",
+        "train_only_fusion",
+        "eval_every",
+        "val_suites",
+        "val_episodes",
+        "checkpoint_every",
+        "log_every_episodes",
+        "resume",
+        "progress",
+    )
     container = OmegaConf.to_container(cfg, resolve=True)
     plain = {k: container[k] for k in keys}
     lowlevel = LowLevelConfig(**settings_of(LowLevelConfig, container["lowlevel"], "lowlevel."))
-    return RunConfig(suite=cfg.suite.name, policy=policy, algo=algo, graph=zones,
-                     lowlevel=lowlevel, **plain)
+    return RunConfig(
+        suite=cfg.suite.name, policy=policy, algo=algo, graph=zones, lowlevel=lowlevel, **plain
+    )
 
 
 @hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="train")
@@ -58,8 +75,15 @@ def main(cfg: DictConfig) -> None:
     except TrainingStopped as exc:  # a fault, not a user error: one line, exit 1
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(1)
-    print(json.dumps({k: summary[k] for k in ("name", "decisions", "episodes", "best_val_spl",
-                                              "checkpoint")}, indent=1))
+    print(
+        json.dumps(
+            {
+                k: summary[k]
+                for k in ("name", "decisions", "episodes", "best_val_spl", "checkpoint")
+            },
+            indent=1,
+        )
+    )
 
 
 if __name__ == "__main__":

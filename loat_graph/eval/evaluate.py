@@ -20,9 +20,14 @@ def episode_seed(seed: int, episode_id: str) -> int:
     return (seed * 1_000_003 + zlib.crc32(episode_id.encode())) % (2**31)
 
 
-def run_episodes(agent: Agent, episodes: Sequence[EpisodeSpec], seed: int = 0,
-                 detector: DetectorConfig | None = None, progress: bool = True,
-                 desc: str = "eval") -> list[EpisodeResult]:
+def run_episodes(
+    agent: Agent,
+    episodes: Sequence[EpisodeSpec],
+    seed: int = 0,
+    detector: DetectorConfig | None = None,
+    progress: bool = True,
+    desc: str = "eval",
+) -> list[EpisodeResult]:
     results = []
     for ep in tqdm(episodes, desc=desc, disable=not progress, unit="ep"):
         world = load_world(ep.scene, detector)
@@ -30,13 +35,25 @@ def run_episodes(agent: Agent, episodes: Sequence[EpisodeSpec], seed: int = 0,
         env = GridNavEnv(world, ep.target, ep.start, seed=s)
         env.reset()
         if env.shortest_path != ep.shortest_path:
-            raise ValueError(f"episode {ep.id}: file says shortest path {ep.shortest_path}, the "
-                             f"simulator computes {env.shortest_path} (scene data or detector "
-                             "settings differ from the ones that generated the episodes)")
+            raise ValueError(
+                f"episode {ep.id}: file says shortest path {ep.shortest_path}, the "
+                f"simulator computes {env.shortest_path} (scene data or detector "
+                "settings differ from the ones that generated the episodes)"
+            )
         agent.run_episode(env, s)
-        results.append(EpisodeResult(ep.id, ep.scene, ep.room_type, ep.target, ep.seen,
-                                     ep.shortest_path, env.success, env.steps,
-                                     false_done=env.called_done and not env.success))
+        results.append(
+            EpisodeResult(
+                ep.id,
+                ep.scene,
+                ep.room_type,
+                ep.target,
+                ep.seen,
+                ep.shortest_path,
+                env.success,
+                env.steps,
+                false_done=env.called_done and not env.success,
+            )
+        )
     return results
 
 
@@ -51,17 +68,26 @@ def markdown_table(rows: dict[str, dict], with_ci: bool = True) -> str:
     head = "| method | n | SR | SPL | n (L>=5) | SR (L>=5) | SPL (L>=5) |\n|---|---|---|---|---|---|---|"
     lines = [head]
     for name, s in rows.items():
-        ci = {k: s.get(k) if with_ci else None
-              for k in ("sr_ci", "spl_ci", "sr_long_ci", "spl_long_ci")}
-        lines.append(f"| {name} | {s['n']} | {_fmt(s['sr'], ci['sr_ci'])} | "
-                     f"{_fmt(s['spl'], ci['spl_ci'])} | {s['n_long']} | "
-                     f"{_fmt(s['sr_long'], ci['sr_long_ci'])} | "
-                     f"{_fmt(s['spl_long'], ci['spl_long_ci'])} |")
+        ci = {
+            k: s.get(k) if with_ci else None
+            for k in ("sr_ci", "spl_ci", "sr_long_ci", "spl_long_ci")
+        }
+        lines.append(
+            f"| {name} | {s['n']} | {_fmt(s['sr'], ci['sr_ci'])} | "
+            f"{_fmt(s['spl'], ci['spl_ci'])} | {s['n_long']} | "
+            f"{_fmt(s['sr_long'], ci['sr_long_ci'])} | "
+            f"{_fmt(s['spl_long'], ci['spl_long_ci'])} |"
+        )
     return "\n".join(lines)
 
 
-def evaluate(agent: Agent, episodes: Sequence[EpisodeSpec], seed: int = 0,
-             detector: DetectorConfig | None = None, n_boot: int = 1000,
-             progress: bool = True) -> tuple[dict, list[EpisodeResult]]:
+def evaluate(
+    agent: Agent,
+    episodes: Sequence[EpisodeSpec],
+    seed: int = 0,
+    detector: DetectorConfig | None = None,
+    n_boot: int = 1000,
+    progress: bool = True,
+) -> tuple[dict, list[EpisodeResult]]:
     results = run_episodes(agent, episodes, seed, detector, progress)
     return summarize(results, n_boot=n_boot, seed=seed), results

@@ -11,9 +11,12 @@ from loat_graph.scenes import load_scenes
 from loat_graph.sim.world import load_world
 
 
-def bench_graphs(n_zones: int = 8, map_prior: str = "landmarks",
-                 methods: tuple[str, ...] = ("position", "hoz"), repeat: int = 1,
-                 ) -> dict[str, Any]:
+def bench_graphs(
+    n_zones: int = 8,
+    map_prior: str = "landmarks",
+    methods: tuple[str, ...] = ("position", "hoz"),
+    repeat: int = 1,
+) -> dict[str, Any]:
     """Build every committed scene's zone graph and print the figures.
 
     Loading the worlds (visibility from the disk cache under ``.cache/``, computed on a first run)
@@ -22,8 +25,12 @@ def bench_graphs(n_zones: int = 8, map_prior: str = "landmarks",
     """
     t = time.perf_counter()
     worlds = [load_world(s.name) for s in load_scenes()]
-    out: dict[str, Any] = {"n_scenes": len(worlds), "n_zones": n_zones, "map_prior": map_prior,
-                           "load_worlds_s": round(time.perf_counter() - t, 3)}
+    out: dict[str, Any] = {
+        "n_scenes": len(worlds),
+        "n_zones": n_zones,
+        "map_prior": map_prior,
+        "load_worlds_s": round(time.perf_counter() - t, 3),
+    }
     print(f"loaded {len(worlds)} worlds in {out['load_worlds_s']:.2f} s")
     for method in methods:
         best = float("inf")
@@ -34,8 +41,13 @@ def bench_graphs(n_zones: int = 8, map_prior: str = "landmarks",
         t = time.perf_counter()
         build_room_priors(graphs)
         prior_s = time.perf_counter() - t
-        out[method] = {"build_s": round(best, 3), "per_scene_ms": round(1000 * best / len(worlds), 2),
-                       "priors_s": round(prior_s, 3)}
-        print(f"{method:>8}: {len(worlds)} scenes in {best:.2f} s "
-              f"({out[method]['per_scene_ms']:.1f} ms/scene), priors {prior_s:.2f} s")
+        out[method] = {
+            "build_s": round(best, 3),
+            "per_scene_ms": round(1000 * best / len(worlds), 2),
+            "priors_s": round(prior_s, 3),
+        }
+        print(
+            f"{method:>8}: {len(worlds)} scenes in {best:.2f} s "
+            f"({out[method]['per_scene_ms']:.1f} ms/scene), priors {prior_s:.2f} s"
+        )
     return out

@@ -45,8 +45,12 @@ def _fill_empty(labels: np.ndarray, dist: np.ndarray, k: int) -> np.ndarray:
     return labels
 
 
-def hoz_kmeans(x: np.ndarray, k: int, rng: np.random.Generator, max_iter: int = 300,
-               ) -> tuple[np.ndarray, np.ndarray]:
+def hoz_kmeans(
+    x: np.ndarray,
+    k: int,
+    rng: np.random.Generator,
+    max_iter: int = 300,
+) -> tuple[np.ndarray, np.ndarray]:
     """HOZ's k-means: centres start uniform in [0, 1]^V, points go to the nearest centre by
     :func:`hoz_distance`, centres are the mean of their points, stop when nothing moves.
 
@@ -75,8 +79,12 @@ def _sqdist(z: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.maximum((z * z).sum(1)[:, None] - 2.0 * z @ c.T + (c * c).sum(1)[None, :], 0.0)
 
 
-def _lloyd(z: np.ndarray, k: int, rng: np.random.Generator, max_iter: int,
-           ) -> tuple[np.ndarray, float]:
+def _lloyd(
+    z: np.ndarray,
+    k: int,
+    rng: np.random.Generator,
+    max_iter: int,
+) -> tuple[np.ndarray, float]:
     """Euclidean k-means with k-means++ seeding; returns labels (N,) and inertia."""
     n = len(z)
     centers = [z[rng.integers(n)]]
@@ -97,9 +105,15 @@ def _lloyd(z: np.ndarray, k: int, rng: np.random.Generator, max_iter: int,
     return labels, inertia
 
 
-def position_kmeans(positions: np.ndarray, observations: np.ndarray, k: int,
-                    rng: np.random.Generator, obs_weight: float = 1.0, n_init: int = 4,
-                    max_iter: int = 100) -> np.ndarray:
+def position_kmeans(
+    positions: np.ndarray,
+    observations: np.ndarray,
+    k: int,
+    rng: np.random.Generator,
+    obs_weight: float = 1.0,
+    n_init: int = 4,
+    max_iter: int = 100,
+) -> np.ndarray:
     """Zones as places: k-means on cell position and what is seen from the cell.
 
     Each cell is embedded as :math:`z = [x, z, \\; w \\cdot \\bar o]` with the position in metres
@@ -118,8 +132,12 @@ def position_kmeans(positions: np.ndarray, observations: np.ndarray, k: int,
     return best
 
 
-def make_contiguous(cells: np.ndarray, labels: np.ndarray, k: int, max_pass: int = 20,
-                    ) -> np.ndarray:
+def make_contiguous(
+    cells: np.ndarray,
+    labels: np.ndarray,
+    k: int,
+    max_pass: int = 20,
+) -> np.ndarray:
     """Reassign cells cut off from their zone's largest 4-connected piece to the neighbouring
     zone they touch most, until every zone is one piece (or ``max_pass`` passes).
 
@@ -127,9 +145,12 @@ def make_contiguous(cells: np.ndarray, labels: np.ndarray, k: int, max_pass: int
     """
     labels = np.asarray(labels, dtype=np.int64).copy()
     index = {tuple(c): i for i, c in enumerate(np.asarray(cells).tolist())}
-    pairs = [(i, j) for i, (x, z) in enumerate(np.asarray(cells).tolist())
-             for dx, dz in ((1, 0), (0, 1), (-1, 0), (0, -1))
-             if (j := index.get((x + dx, z + dz))) is not None]
+    pairs = [
+        (i, j)
+        for i, (x, z) in enumerate(np.asarray(cells).tolist())
+        for dx, dz in ((1, 0), (0, 1), (-1, 0), (0, -1))
+        if (j := index.get((x + dx, z + dz))) is not None
+    ]
     if not pairs:
         return labels
     src, dst = np.asarray(pairs).T

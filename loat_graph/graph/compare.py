@@ -16,8 +16,12 @@ from loat_graph.graph.prior import RoomPrior, assign
 from loat_graph.io import read_json
 
 #: HOZ's file names per room type.
-HOZ_FILES = {"kitchen": "Kitchens", "living_room": "Living_Rooms", "bedroom": "Bedrooms",
-             "bathroom": "Bathrooms"}
+HOZ_FILES = {
+    "kitchen": "Kitchens",
+    "living_room": "Living_Rooms",
+    "bedroom": "Bedrooms",
+    "bathroom": "Bathrooms",
+}
 
 
 @dataclass(frozen=True)
@@ -35,8 +39,12 @@ def load_hoz_graphs(folder: str | Path) -> dict[str, HozGraph]:
     out = {}
     for room, name in HOZ_FILES.items():
         doc = read_json(Path(folder) / f"{name}.json")
-        out[room] = HozGraph(room, tuple(doc["classes"]), np.asarray(doc["node_features"], float),
-                             np.asarray(doc["edges"], float))
+        out[room] = HozGraph(
+            room,
+            tuple(doc["classes"]),
+            np.asarray(doc["node_features"], float),
+            np.asarray(doc["edges"], float),
+        )
     return out
 
 
@@ -47,8 +55,9 @@ def _pearson(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(a, b)[0, 1])
 
 
-def compare_prior(prior: RoomPrior, hoz: HozGraph, n_perm: int = 1000,
-                  seed: int = 0) -> dict[str, Any]:
+def compare_prior(
+    prior: RoomPrior, hoz: HozGraph, n_perm: int = 1000, seed: int = 0
+) -> dict[str, Any]:
     """Correlations between a prior (restricted to HOZ's classes) and HOZ's graph.
 
     Returns: ``node_corr`` (features of matched zones, K x C values), ``edge_corr`` (off-diagonal
@@ -59,20 +68,25 @@ def compare_prior(prior: RoomPrior, hoz: HozGraph, n_perm: int = 1000,
     cols = [prior.vocab.index(c) for c in hoz.classes]
     ours = prior.features[:, cols].astype(float)  # (K, C)
     if ours.shape != hoz.features.shape:
-        raise ValueError(f"compare_prior({prior.room_type}): our prior has {ours.shape[0]} zones, "
-                         f"HOZ's {hoz.features.shape[0]}; build with zones={hoz.features.shape[0]}")
+        raise ValueError(
+            f"compare_prior({prior.room_type}): our prior has {ours.shape[0]} zones, "
+            f"HOZ's {hoz.features.shape[0]}; build with zones={hoz.features.shape[0]}"
+        )
     match = assign(ours, hoz.features)  # our zone i <-> HOZ zone match[i]
     theirs = hoz.features[match]
     iu = np.triu_indices(len(match), 1)
     rng = np.random.default_rng(seed)
     rand = [_pearson(ours, hoz.features[rng.permutation(len(match))]) for _ in range(n_perm)]
     return {
-        "room_type": prior.room_type, "scenes": len(prior.scenes), "match": match.tolist(),
+        "room_type": prior.room_type,
+        "scenes": len(prior.scenes),
+        "match": match.tolist(),
         "node_corr": _pearson(ours, theirs),
         "node_corr_random": float(np.nanmean(rand)),
         "class_corr": _pearson(ours.mean(0), hoz.features.mean(0)),
         "edge_corr": _pearson(prior.proximity[iu], hoz.edges[np.ix_(match, match)][iu]),
-        "mean_feature_ours": float(ours.mean()), "mean_feature_hoz": float(hoz.features.mean()),
+        "mean_feature_ours": float(ours.mean()),
+        "mean_feature_hoz": float(hoz.features.mean()),
         "mean_edge_ours": float(prior.proximity[iu].mean()),
         "mean_edge_hoz": float(hoz.edges[iu].mean()),
         "edge_std_ours": float(prior.proximity[iu].std()),

@@ -26,34 +26,52 @@ def object_node(category: str) -> str:
 
 def to_networkx(graph: ZoneGraph) -> nx.DiGraph:
     """The hierarchy as a directed graph; every attribute is a plain Python value (JSON-ready)."""
-    g = nx.DiGraph(format=FORMAT, version=FORMAT_VERSION, scene=graph.scene,
-                   room_type=graph.room_type, split=graph.split, n_zones=graph.n_zones,
-                   vocab=list(graph.vocab), grid_size=graph.grid_size,
-                   cells=graph.cells.tolist(), n_poses=graph.n_poses,
-                   recorded=[c for c, r in zip(graph.vocab, graph.recorded, strict=True) if r],
-                   settings=graph.settings)
+    g = nx.DiGraph(
+        format=FORMAT,
+        version=FORMAT_VERSION,
+        scene=graph.scene,
+        room_type=graph.room_type,
+        split=graph.split,
+        n_zones=graph.n_zones,
+        vocab=list(graph.vocab),
+        grid_size=graph.grid_size,
+        cells=graph.cells.tolist(),
+        n_poses=graph.n_poses,
+        recorded=[c for c, r in zip(graph.vocab, graph.recorded, strict=True) if r],
+        settings=graph.settings,
+    )
     scene, room = f"scene/{graph.scene}", f"room/{graph.scene}"
     g.add_node(scene, kind="scene", name=graph.scene)
     g.add_node(room, kind="room", room_type=graph.room_type)
     g.add_edge(scene, room, kind="contains")
     for k in range(graph.n_zones):
-        g.add_node(zone_node(k), kind="zone", index=k,
-                   features=[float(v) for v in graph.features[k]],
-                   full_features=[float(v) for v in graph.full_features[k]],
-                   centroid=[float(v) for v in graph.centroid[k]],
-                   anchor_pose=int(graph.anchor_pose[k]), poses=graph.members(k).tolist())
+        g.add_node(
+            zone_node(k),
+            kind="zone",
+            index=k,
+            features=[float(v) for v in graph.features[k]],
+            full_features=[float(v) for v in graph.full_features[k]],
+            centroid=[float(v) for v in graph.centroid[k]],
+            anchor_pose=int(graph.anchor_pose[k]),
+            poses=graph.members(k).tolist(),
+        )
         g.add_edge(room, zone_node(k), kind="contains")
     for i in range(graph.n_zones):
         for j in range(graph.n_zones):
             if i != j:
-                g.add_edge(zone_node(i), zone_node(j), kind="near",
-                           proximity=float(graph.proximity[i, j]),
-                           path_length=int(graph.path_length[i, j]))
+                g.add_edge(
+                    zone_node(i),
+                    zone_node(j),
+                    kind="near",
+                    proximity=float(graph.proximity[i, j]),
+                    path_length=int(graph.path_length[i, j]),
+                )
     for cat, k in graph.object_zone.items():
         c = graph.vocab.index(cat)
         freq = float(graph.features[k, c])
-        g.add_node(object_node(cat), kind="object", category=cat, vocab_index=c, zone=k,
-                   frequency=freq)
+        g.add_node(
+            object_node(cat), kind="object", category=cat, vocab_index=c, zone=k, frequency=freq
+        )
         g.add_edge(zone_node(k), object_node(cat), kind="contains", frequency=freq)
     return g
 
@@ -63,12 +81,15 @@ def from_networkx(g: nx.DiGraph, where: str = "graph") -> ZoneGraph:
     errors, e.g. the file it was read from)."""
     meta = g.graph
     if meta.get("format") != FORMAT:
-        raise ValueError(f"{where}: not a zone graph (format {meta.get('format')!r}, expected "
-                         f"{FORMAT!r})")
+        raise ValueError(
+            f"{where}: not a zone graph (format {meta.get('format')!r}, expected {FORMAT!r})"
+        )
     if meta.get("version") != FORMAT_VERSION:
-        raise ValueError(f"{where}: zone graph format version {meta.get('version')!r}, this "
-                         f"loat_graph reads version {FORMAT_VERSION}; rebuild it with "
-                         "loat-build-graphs")
+        raise ValueError(
+            f"{where}: zone graph format version {meta.get('version')!r}, this "
+            f"loat_graph reads version {FORMAT_VERSION}; rebuild it with "
+            "loat-build-graphs"
+        )
     vocab, k, n_poses = tuple(meta["vocab"]), int(meta["n_zones"]), int(meta["n_poses"])
     zones = [g.nodes[zone_node(i)] for i in range(k)]
     pose_zone = np.full(n_poses, -1, dtype=np.int64)
@@ -83,27 +104,38 @@ def from_networkx(g: nx.DiGraph, where: str = "graph") -> ZoneGraph:
                 e = g.edges[zone_node(i), zone_node(j)]
                 proximity[i, j], path[i, j] = e["proximity"], e["path_length"]
     recorded = set(meta["recorded"])
-    object_zone = {d["category"]: int(d["zone"]) for _, d in g.nodes(data=True)
-                   if d.get("kind") == "object"}
+    object_zone = {
+        d["category"]: int(d["zone"]) for _, d in g.nodes(data=True) if d.get("kind") == "object"
+    }
     return ZoneGraph(
-        scene=meta["scene"], room_type=meta["room_type"], split=meta["split"], n_zones=k,
-        vocab=vocab, cells=np.asarray(meta["cells"], dtype=np.int64).reshape(-1, 2),
-        grid_size=float(meta["grid_size"]), pose_zone=pose_zone,
+        scene=meta["scene"],
+        room_type=meta["room_type"],
+        split=meta["split"],
+        n_zones=k,
+        vocab=vocab,
+        cells=np.asarray(meta["cells"], dtype=np.int64).reshape(-1, 2),
+        grid_size=float(meta["grid_size"]),
+        pose_zone=pose_zone,
         recorded=np.array([c in recorded for c in vocab], dtype=bool),
         features=np.asarray([z["features"] for z in zones], dtype=np.float32),
         full_features=np.asarray([z["full_features"] for z in zones], dtype=np.float32),
         centroid=np.asarray([z["centroid"] for z in zones], dtype=np.float64),
         anchor_pose=np.asarray([z["anchor_pose"] for z in zones], dtype=np.int64),
-        proximity=proximity, path_length=path, object_zone=object_zone,
-        settings=dict(meta["settings"]))
+        proximity=proximity,
+        path_length=path,
+        object_zone=object_zone,
+        settings=dict(meta["settings"]),
+    )
 
 
 def _zone_edges(graph: ZoneGraph) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Zone pairs i != j with proximity > 0: edge_index (2, E), weight (E,), path length (E,)."""
     src, dst = np.nonzero((graph.proximity > 0) & ~np.eye(graph.n_zones, dtype=bool))
-    return (torch.as_tensor(np.stack([src, dst]), dtype=torch.long),
-            torch.as_tensor(graph.proximity[src, dst], dtype=torch.float32),
-            torch.as_tensor(graph.path_length[src, dst], dtype=torch.float32))
+    return (
+        torch.as_tensor(np.stack([src, dst]), dtype=torch.long),
+        torch.as_tensor(graph.proximity[src, dst], dtype=torch.float32),
+        torch.as_tensor(graph.path_length[src, dst], dtype=torch.float32),
+    )
 
 
 def to_zone_data(graph: ZoneGraph) -> Data:
@@ -113,11 +145,16 @@ def to_zone_data(graph: ZoneGraph) -> Data:
     loops; edge_weight (E,) proximity; path_length (E,); pos (K, 2) centroids; anchor_pose (K,).
     """
     edge_index, weight, path = _zone_edges(graph)
-    return Data(x=torch.from_numpy(graph.features.copy()), edge_index=edge_index,
-                edge_weight=weight, path_length=path,
-                pos=torch.as_tensor(np.array(graph.centroid), dtype=torch.float32),
-                anchor_pose=torch.as_tensor(np.array(graph.anchor_pose), dtype=torch.long),
-                scene=graph.scene, num_nodes=graph.n_zones)
+    return Data(
+        x=torch.from_numpy(graph.features.copy()),
+        edge_index=edge_index,
+        edge_weight=weight,
+        path_length=path,
+        pos=torch.as_tensor(np.array(graph.centroid), dtype=torch.float32),
+        anchor_pose=torch.as_tensor(np.array(graph.anchor_pose), dtype=torch.long),
+        scene=graph.scene,
+        num_nodes=graph.n_zones,
+    )
 
 
 def to_hetero_data(graph: ZoneGraph) -> HeteroData:

@@ -30,9 +30,11 @@ def load_graph(path: str | Path) -> ZoneGraph:
         raise ValueError(f"{path}: not a node-link zone graph file (no 'graph' attributes)")
     meta = doc["graph"]
     if meta.get("format") != FORMAT or meta.get("version") != FORMAT_VERSION:
-        raise ValueError(f"{path}: zone graph format {meta.get('format')!r} version "
-                         f"{meta.get('version')!r}; this loat_graph reads {FORMAT!r} version "
-                         f"{FORMAT_VERSION}; rebuild it with loat-build-graphs")
+        raise ValueError(
+            f"{path}: zone graph format {meta.get('format')!r} version "
+            f"{meta.get('version')!r}; this loat_graph reads {FORMAT!r} version "
+            f"{FORMAT_VERSION}; rebuild it with loat-build-graphs"
+        )
     return from_networkx(nx.node_link_graph(doc, directed=True, edges="edges"), where=str(path))
 
 
@@ -44,9 +46,15 @@ PYG_LAYOUT = "to_dict"
 def save_pyg(graph: ZoneGraph, path: str | Path) -> Path:
     """Write ``{"format", "version", "settings", "hetero", "zone"}`` with torch, the PyG objects
     as plain dicts (:func:`load_pyg` rebuilds them)."""
-    obj = {"format": FORMAT, "version": FORMAT_VERSION, "layout": PYG_LAYOUT, "scene": graph.scene,
-           "settings": graph.settings, "hetero": to_hetero_data(graph).to_dict(),
-           "zone": to_zone_data(graph).to_dict()}
+    obj = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "layout": PYG_LAYOUT,
+        "scene": graph.scene,
+        "settings": graph.settings,
+        "hetero": to_hetero_data(graph).to_dict(),
+        "zone": to_zone_data(graph).to_dict(),
+    }
     return atomic_write(path, lambda p: torch.save(obj, p))
 
 
@@ -67,31 +75,53 @@ def load_pyg(path: str | Path) -> dict[str, Any]:
             obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a truncated or foreign file
         why = "empty file" if path.stat().st_size == 0 else type(exc).__name__
-        raise ValueError(f"{path}: not a readable PyG zone graph file ({why}); this loat_graph "
-                         "reads only plain-tensor files written by save_pyg; rebuild it with "
-                         "loat-build-graphs") from None
-    if not isinstance(obj, dict) or obj.get("format") != FORMAT \
-            or obj.get("version") != FORMAT_VERSION or obj.get("layout") != PYG_LAYOUT:
-        found = ((obj.get("format"), obj.get("version"), obj.get("layout"))
-                 if isinstance(obj, dict) else type(obj).__name__)
-        raise ValueError(f"{path}: PyG zone graph {found}; this loat_graph reads {FORMAT!r} "
-                         f"version {FORMAT_VERSION} layout {PYG_LAYOUT!r}; rebuild it with "
-                         "loat-build-graphs")
+        raise ValueError(
+            f"{path}: not a readable PyG zone graph file ({why}); this loat_graph "
+            "reads only plain-tensor files written by save_pyg; rebuild it with "
+            "loat-build-graphs"
+        ) from None
+    if (
+        not isinstance(obj, dict)
+        or obj.get("format") != FORMAT
+        or obj.get("version") != FORMAT_VERSION
+        or obj.get("layout") != PYG_LAYOUT
+    ):
+        found = (
+            (obj.get("format"), obj.get("version"), obj.get("layout"))
+            if isinstance(obj, dict)
+            else type(obj).__name__
+        )
+        raise ValueError(
+            f"{path}: PyG zone graph {found}; this loat_graph reads {FORMAT!r} "
+            f"version {FORMAT_VERSION} layout {PYG_LAYOUT!r}; rebuild it with "
+            "loat-build-graphs"
+        )
     try:
-        return {**obj, "hetero": HeteroData.from_dict(obj["hetero"]),
-                "zone": Data.from_dict(obj["zone"])}
+        return {
+            **obj,
+            "hetero": HeteroData.from_dict(obj["hetero"]),
+            "zone": Data.from_dict(obj["zone"]),
+        }
     except (KeyError, TypeError, AttributeError, ValueError) as exc:
-        raise ValueError(f"{path}: PyG zone graph file with malformed graphs ({type(exc).__name__}: "
-                         f"{exc}); rebuild it with loat-build-graphs") from None
+        raise ValueError(
+            f"{path}: PyG zone graph file with malformed graphs ({type(exc).__name__}: "
+            f"{exc}); rebuild it with loat-build-graphs"
+        ) from None
 
 
 def graph_summary(graph: ZoneGraph) -> dict[str, Any]:
     """Counts a user checks a build by: zones, nodes and edges of the hierarchy."""
     g = to_networkx(graph)
     kinds = [d["kind"] for _, d in g.nodes(data=True)]
-    return {"scene": graph.scene, "room_type": graph.room_type, "split": graph.split,
-            "zones": graph.n_zones, "objects": kinds.count("object"), "nodes": g.number_of_nodes(),
-            "edges": g.number_of_edges(),
-            "zone_edges": int((graph.proximity > 0).sum() - graph.n_zones),
-            "poses": graph.n_poses, "recorded_categories": int(graph.recorded.sum())}
-
+    return {
+        "scene": graph.scene,
+        "room_type": graph.room_type,
+        "split": graph.split,
+        "zones": graph.n_zones,
+        "objects": kinds.count("object"),
+        "nodes": g.number_of_nodes(),
+        "edges": g.number_of_edges(),
+        "zone_edges": int((graph.proximity > 0).sum() - graph.n_zones),
+        "poses": graph.n_poses,
+        "recorded_categories": int(graph.recorded.sum()),
+    }

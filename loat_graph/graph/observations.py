@@ -45,9 +45,11 @@ def map_prior_mask(vocab: Sequence[str], prior: str, scene: Scene) -> np.ndarray
     for o in scene.objects:
         i = index.get(o.type)
         if i is None:
-            raise ValueError(f"scene {scene.name}: object {o.id} has type {o.type!r} outside the "
-                             f"vocabulary of {len(vocab)} categories; build the vocabulary from "
-                             "the same scene file (loat_graph.scenes.vocabulary)")
+            raise ValueError(
+                f"scene {scene.name}: object {o.id} has type {o.type!r} outside the "
+                f"vocabulary of {len(vocab)} categories; build the vocabulary from "
+                "the same scene file (loat_graph.scenes.vocabulary)"
+            )
         present[i] = True
         pickupable[i] |= o.pickupable
     return present & ~pickupable
@@ -73,6 +75,8 @@ def pose_observations(visibility: VisibilityTable, recorded: np.ndarray) -> np.n
     """
     recorded = np.asarray(recorded, dtype=bool)
     if recorded.shape != (len(visibility.vocab),):
-        raise ValueError(f"recorded mask has shape {recorded.shape}, expected "
-                         f"({len(visibility.vocab)},) for the visibility table's vocabulary")
+        raise ValueError(
+            f"recorded mask has shape {recorded.shape}, expected "
+            f"({len(visibility.vocab)},) for the visibility table's vocabulary"
+        )
     return visibility.categories & recorded[None, :]

@@ -56,13 +56,20 @@ class OnlineZoneGraph:
     Shapes: features (K, V) float32; seen (V,) bool; visited (K,) bool.
     """
 
-    def __init__(self, graph: ZoneGraph, alpha: float = 0.5, forget_after: int = 0,
-                 view_range: float = 1.5, hfov: float = 90.0) -> None:
+    def __init__(
+        self,
+        graph: ZoneGraph,
+        alpha: float = 0.5,
+        forget_after: int = 0,
+        view_range: float = 1.5,
+        hfov: float = 90.0,
+    ) -> None:
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"OnlineZoneGraph: alpha={alpha} must be in [0, 1]")
         if int(forget_after) != forget_after or forget_after < 0:
-            raise ValueError(f"OnlineZoneGraph: forget_after={forget_after!r} must be an "
-                             "integer >= 0")
+            raise ValueError(
+                f"OnlineZoneGraph: forget_after={forget_after!r} must be an integer >= 0"
+            )
         self.graph = graph
         self.alpha = float(alpha)
         self.forget_after = int(forget_after)
@@ -78,8 +85,9 @@ class OnlineZoneGraph:
         self._places: list[_Place] = []
         self.forgotten: list[str] = []  # categories forgotten in this episode, in order
 
-    def update(self, pose_id: int, detected: np.ndarray,
-               positions: np.ndarray | None = None) -> int:
+    def update(
+        self, pose_id: int, detected: np.ndarray, positions: np.ndarray | None = None
+    ) -> int:
         """Apply one step's detections at ``pose_id``; returns the agent's zone.
 
         ``positions`` (the reports' estimated (x, z), NaN where none) are needed with
@@ -88,13 +96,17 @@ class OnlineZoneGraph:
         Shapes: detected (V,) bool over ``graph.vocab``; positions (V, 2) float.
         """
         if not 0 <= int(pose_id) < self.graph.n_poses:
-            raise ValueError(f"OnlineZoneGraph({self.graph.scene}): pose id {pose_id} outside "
-                             f"[0, {self.graph.n_poses}); was the graph built for this scene?")
+            raise ValueError(
+                f"OnlineZoneGraph({self.graph.scene}): pose id {pose_id} outside "
+                f"[0, {self.graph.n_poses}); was the graph built for this scene?"
+            )
         detected = np.asarray(detected)
         if detected.shape != self.seen.shape:
-            raise ValueError(f"OnlineZoneGraph({self.graph.scene}): detections have shape "
-                             f"{detected.shape}, expected {self.seen.shape} over the graph's "
-                             "vocabulary")
+            raise ValueError(
+                f"OnlineZoneGraph({self.graph.scene}): detections have shape "
+                f"{detected.shape}, expected {self.seen.shape} over the graph's "
+                "vocabulary"
+            )
         detected = detected.astype(bool)
         zone = self.graph.zone_of(int(pose_id))
         obs = detected.astype(np.float32)
@@ -107,12 +119,16 @@ class OnlineZoneGraph:
         self.seen |= detected
         if self.forget_after:
             if positions is None:
-                raise ValueError(f"OnlineZoneGraph({self.graph.scene}): forget_after="
-                                 f"{self.forget_after} needs the reports' positions")
+                raise ValueError(
+                    f"OnlineZoneGraph({self.graph.scene}): forget_after="
+                    f"{self.forget_after} needs the reports' positions"
+                )
             positions = np.asarray(positions, dtype=np.float64)
             if positions.shape != (len(self.seen), 2):
-                raise ValueError(f"OnlineZoneGraph({self.graph.scene}): positions have shape "
-                                 f"{positions.shape}, expected ({len(self.seen)}, 2)")
+                raise ValueError(
+                    f"OnlineZoneGraph({self.graph.scene}): positions have shape "
+                    f"{positions.shape}, expected ({len(self.seen)}, 2)"
+                )
             self._credibility(int(pose_id), zone, detected, positions)
         return zone
 
@@ -132,8 +148,9 @@ class OnlineZoneGraph:
         bearing = np.degrees(np.arctan2(dx, dz))  # 0 faces +z, 90 faces +x
         return abs((bearing - heading + 180.0) % 360.0 - 180.0) <= 0.8 * self.hfov / 2
 
-    def _credibility(self, pose_id: int, zone: int, detected: np.ndarray,
-                     positions: np.ndarray) -> None:
+    def _credibility(
+        self, pose_id: int, zone: int, detected: np.ndarray, positions: np.ndarray
+    ) -> None:
         hor = self._view(pose_id)[3]
         dropped: list[_Place] = []
         for place in self._places:
@@ -146,8 +163,11 @@ class OnlineZoneGraph:
             x, z = positions[c]
             if not (np.isfinite(x) and np.isfinite(z)):
                 continue
-            near = [p for p in self._places if p.category == c and np.hypot(p.x - x, p.z - z)
-                    <= _SAME_PLACE_M]
+            near = [
+                p
+                for p in self._places
+                if p.category == c and np.hypot(p.x - x, p.z - z) <= _SAME_PLACE_M
+            ]
             if near:
                 place = near[0]
                 place.misses = 0

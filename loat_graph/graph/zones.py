@@ -56,8 +56,9 @@ class ZoneSettings:
         if not isinstance(self.n_zones, (int, np.integer)) or self.n_zones < 1:
             raise ValueError(f"ZoneSettings.n_zones={self.n_zones!r} must be a positive integer")
         if self.map_prior not in MAP_PRIORS:
-            raise ValueError(f"ZoneSettings.map_prior={self.map_prior!r}; expected one of "
-                             f"{MAP_PRIORS}")
+            raise ValueError(
+                f"ZoneSettings.map_prior={self.map_prior!r}; expected one of {MAP_PRIORS}"
+            )
         if self.method not in METHODS:
             raise ValueError(f"ZoneSettings.method={self.method!r}; expected one of {METHODS}")
         if self.categories is not None:
@@ -107,16 +108,27 @@ class ZoneGraph:
     settings: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("cells", "pose_zone", "recorded", "features", "full_features", "centroid",
-                     "anchor_pose", "proximity", "path_length"):
+        for name in (
+            "cells",
+            "pose_zone",
+            "recorded",
+            "features",
+            "full_features",
+            "centroid",
+            "anchor_pose",
+            "proximity",
+            "path_length",
+        ):
             arr = np.array(getattr(self, name))
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         k = self.n_zones
         sizes = np.bincount(self.pose_zone, minlength=k)
         if len(sizes) != k or (sizes == 0).any():
-            raise ValueError(f"zone graph of {self.scene}: zone sizes {sizes.tolist()} do not give "
-                             f"{k} non-empty zones")
+            raise ValueError(
+                f"zone graph of {self.scene}: zone sizes {sizes.tolist()} do not give "
+                f"{k} non-empty zones"
+            )
 
     @property
     def n_poses(self) -> int:
@@ -135,8 +147,9 @@ class ZoneGraph:
         return int(self.pose_zone[pose_id])
 
 
-def proximity_weights(positions: np.ndarray, counts: np.ndarray,
-                      radius: float = PROXIMITY_RADIUS) -> np.ndarray:
+def proximity_weights(
+    positions: np.ndarray, counts: np.ndarray, radius: float = PROXIMITY_RADIUS
+) -> np.ndarray:
     """HOZ's zone proximity: the fraction of location pairs of two zones that are near.
 
     .. math:: w_{ij} = \\frac{|\\{(a, b) \\in Z_i \\times Z_j : |a_x - b_x| + |a_z - b_z|
@@ -158,8 +171,13 @@ def proximity_weights(positions: np.ndarray, counts: np.ndarray,
     return w
 
 
-def choose_anchors(obs: np.ndarray, pose_zone: np.ndarray, features: np.ndarray,
-                   pose_xz: np.ndarray, centroid: np.ndarray) -> np.ndarray:
+def choose_anchors(
+    obs: np.ndarray,
+    pose_zone: np.ndarray,
+    features: np.ndarray,
+    pose_xz: np.ndarray,
+    centroid: np.ndarray,
+) -> np.ndarray:
     """The anchor of each zone: the member pose whose recorded view is closest to the zone's
     feature vector by :func:`hoz_distance` (it sees the objects the zone is made of); ties go to
     the pose nearest the centroid, then to the lowest pose id. Under map prior ``none`` every view
@@ -197,18 +215,29 @@ def canonical_order(labels: np.ndarray, xz: np.ndarray, k: int) -> np.ndarray:
     return new[labels]
 
 
-def build_zone_graph(world: World, n_zones: int = 8, map_prior: str = "landmarks",
-                     method: str = "position", seed: int = 0,
-                     categories: tuple[str, ...] | list[str] | None = None,
-                     obs_weight: float = 1.0) -> ZoneGraph:
+def build_zone_graph(
+    world: World,
+    n_zones: int = 8,
+    map_prior: str = "landmarks",
+    method: str = "position",
+    seed: int = 0,
+    categories: tuple[str, ...] | list[str] | None = None,
+    obs_weight: float = 1.0,
+) -> ZoneGraph:
     """Cluster a scene's poses into zones and compute features, anchors and edges.
 
     See :class:`ZoneSettings` for the arguments. Raises ``ValueError`` when the scene cannot give
     ``n_zones`` distinct zones (fewer cells, or for ``hoz`` fewer distinct views, than zones) and
     for ``method='hoz'`` with ``map_prior='none'`` (nothing to cluster on).
     """
-    s = ZoneSettings(n_zones, map_prior, method, seed,
-                     None if categories is None else tuple(categories), obs_weight)
+    s = ZoneSettings(
+        n_zones,
+        map_prior,
+        method,
+        seed,
+        None if categories is None else tuple(categories),
+        obs_weight,
+    )
     scene, graph, vis = world.scene, world.graph, world.visibility
     vocab, k = tuple(vis.vocab), s.n_zones
     recorded = map_prior_mask(vocab, s.map_prior, scene) & category_mask(vocab, s.categories)
@@ -218,19 +247,25 @@ def build_zone_graph(world: World, n_zones: int = 8, map_prior: str = "landmarks
 
     if s.method == "hoz":
         if not recorded.any():
-            raise ValueError(f"scene {scene.name}: method='hoz' clusters on recorded views, but "
-                             f"map_prior={s.map_prior!r} records nothing; use method='position'")
+            raise ValueError(
+                f"scene {scene.name}: method='hoz' clusters on recorded views, but "
+                f"map_prior={s.map_prior!r} records nothing; use method='position'"
+            )
         cols = np.flatnonzero(recorded)
         distinct = len(np.unique(obs[:, cols], axis=0))
         if distinct < k:
-            raise ValueError(f"scene {scene.name}: only {distinct} distinct recorded views for "
-                             f"n_zones={k} (map_prior={s.map_prior!r}); use fewer zones or "
-                             "method='position'")
+            raise ValueError(
+                f"scene {scene.name}: only {distinct} distinct recorded views for "
+                f"n_zones={k} (map_prior={s.map_prior!r}); use fewer zones or "
+                "method='position'"
+            )
         pose_zone, _ = hoz_kmeans(obs[:, cols], k, rng)
     else:
         if graph.n_cells < k:
-            raise ValueError(f"scene {scene.name}: {graph.n_cells} reachable cells for "
-                             f"n_zones={k}; use at most {graph.n_cells} zones")
+            raise ValueError(
+                f"scene {scene.name}: {graph.n_cells} reachable cells for "
+                f"n_zones={k}; use at most {graph.n_cells} zones"
+            )
         cell_obs = obs.reshape(graph.n_cells, POSES_PER_CELL, -1).mean(1)  # (N, V)
         cell_zone = position_kmeans(cell_xz, cell_obs, k, rng, obs_weight=s.obs_weight)
         cell_zone = make_contiguous(graph.cells, cell_zone, k)
@@ -242,8 +277,10 @@ def build_zone_graph(world: World, n_zones: int = 8, map_prior: str = "landmarks
     onehot[pose_zone, np.arange(graph.n_poses)] = 1.0
     size = onehot.sum(1, keepdims=True)
     if (size == 0).any():  # the clusterings re-seed empty zones; this guards the invariant
-        raise RuntimeError(f"scene {scene.name}: clustering left zones "
-                           f"{np.flatnonzero(size[:, 0] == 0).tolist()} empty")
+        raise RuntimeError(
+            f"scene {scene.name}: clustering left zones "
+            f"{np.flatnonzero(size[:, 0] == 0).tolist()} empty"
+        )
     features = (onehot @ obs) / size  # (K, V)
     full = (onehot @ vis.categories.astype(np.float32)) / size
     centroid = (onehot @ pose_xz) / size
@@ -251,14 +288,29 @@ def build_zone_graph(world: World, n_zones: int = 8, map_prior: str = "landmarks
     anchors = choose_anchors(obs, pose_zone, features, pose_xz, centroid)
     best = features.argmax(0)
     object_zone = {vocab[c]: int(best[c]) for c in np.flatnonzero(features.max(0) > 0)}
-    settings = {**asdict(s), "categories": None if s.categories is None else list(s.categories),
-                "format_version": FORMAT_VERSION, "scene_digest": scene.digest(),
-                "detector": asdict(world.detector)}
+    settings = {
+        **asdict(s),
+        "categories": None if s.categories is None else list(s.categories),
+        "format_version": FORMAT_VERSION,
+        "scene_digest": scene.digest(),
+        "detector": asdict(world.detector),
+    }
     return ZoneGraph(
-        scene=scene.name, room_type=scene.room_type, split=scene.split, n_zones=k, vocab=vocab,
-        cells=graph.cells, grid_size=float(graph.grid_size), pose_zone=pose_zone.astype(np.int64),
-        recorded=recorded, features=features.astype(np.float32),
-        full_features=full.astype(np.float32), centroid=centroid.astype(np.float64),
-        anchor_pose=anchors, proximity=proximity_weights(cell_xz, counts),
-        path_length=anchor_path_lengths(world, anchors), object_zone=object_zone,
-        settings=settings)
+        scene=scene.name,
+        room_type=scene.room_type,
+        split=scene.split,
+        n_zones=k,
+        vocab=vocab,
+        cells=graph.cells,
+        grid_size=float(graph.grid_size),
+        pose_zone=pose_zone.astype(np.int64),
+        recorded=recorded,
+        features=features.astype(np.float32),
+        full_features=full.astype(np.float32),
+        centroid=centroid.astype(np.float64),
+        anchor_pose=anchors,
+        proximity=proximity_weights(cell_xz, counts),
+        path_length=anchor_path_lengths(world, anchors),
+        object_zone=object_zone,
+        settings=settings,
+    )

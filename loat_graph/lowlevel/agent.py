@@ -23,8 +23,12 @@ class LowLevelAgent(StepAgent):
         deterministic: argmax instead of sampling. (default True)
     """
 
-    def __init__(self, policy: LowLevelPolicy, planners: SubgoalPlanners | None = None,
-                 deterministic: bool = True) -> None:
+    def __init__(
+        self,
+        policy: LowLevelPolicy,
+        planners: SubgoalPlanners | None = None,
+        deterministic: bool = True,
+    ) -> None:
         if policy.subgoal and planners is None:
             raise ValueError("LowLevelAgent: the policy takes sub-goal inputs; pass planners")
         self.policy = policy.eval()
@@ -33,8 +37,10 @@ class LowLevelAgent(StepAgent):
 
     def reset(self, env: GridNavEnv, seed: int) -> None:
         if len(env.world.vocab) != self.policy.vocab_size:
-            raise ValueError(f"LowLevelAgent: {env.world.scene.name} has {len(env.world.vocab)} "
-                             f"categories, the policy {self.policy.vocab_size}")
+            raise ValueError(
+                f"LowLevelAgent: {env.world.scene.name} has {len(env.world.vocab)} "
+                f"categories, the policy {self.policy.vocab_size}"
+            )
         self.inputs = EpisodeInputs(env, self.planners)
         self.hidden = self.policy.initial_hidden(1)
         self.generator = torch.Generator().manual_seed(seed)

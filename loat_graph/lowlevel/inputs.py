@@ -28,8 +28,10 @@ class EpisodeInputs:
         if planners is not None:
             self.planner = planners.get(env.world.scene.name)
             if self.planner.graph.vocab != env.world.vocab:
-                raise ValueError(f"EpisodeInputs: the zone graph of {env.world.scene.name} and its "
-                                 "world have different vocabularies; rebuild the graph cache")
+                raise ValueError(
+                    f"EpisodeInputs: the zone graph of {env.world.scene.name} and its "
+                    "world have different vocabularies; rebuild the graph cache"
+                )
         self.prev_action = NO_ACTION
 
     def __call__(self, obs: dict[str, Any]) -> LowLevelInput:
@@ -38,8 +40,13 @@ class EpisodeInputs:
         if self.planner is None:
             return LowLevelInput(detected, self.target, prev)
         row, scalars = self.planner.inputs(int(obs["pose"]), int(obs["target"]))
-        return LowLevelInput(detected, self.target, prev, torch.from_numpy(row)[None],
-                             torch.from_numpy(scalars)[None])
+        return LowLevelInput(
+            detected,
+            self.target,
+            prev,
+            torch.from_numpy(row)[None],
+            torch.from_numpy(scalars)[None],
+        )
 
     def record(self, action: int) -> None:
         self.prev_action = int(action)

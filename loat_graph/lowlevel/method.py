@@ -29,8 +29,10 @@ class LowLevelMethod:
         self.planners: SubgoalPlanners | None = None
         if cfg.lowlevel.subgoal:
             if not cfg.use_prior:
-                raise ValueError("lowlevel.subgoal=true needs use_prior=true: HOZ's sub-goal is "
-                                 "planned on the room-type prior graph")
+                raise ValueError(
+                    "lowlevel.subgoal=true needs use_prior=true: HOZ's sub-goal is "
+                    "planned on the room-type prior graph"
+                )
             self.planners = SubgoalPlanners(SceneGraphs(cfg.graph, use_prior=True))
 
     def prepare(self, worlds: Sequence, episodes: Sequence[EpisodeSpec]) -> None:
@@ -43,14 +45,21 @@ class LowLevelMethod:
 
     def build_model(self) -> LowLevelPolicy:
         emb = CachedEncoder(self.cfg.policy.text_model).embed(list(vocabulary()))
-        return LowLevelPolicy(torch.from_numpy(emb), hidden=self.cfg.lowlevel.hidden,
-                              subgoal=self.cfg.lowlevel.subgoal)
+        return LowLevelPolicy(
+            torch.from_numpy(emb),
+            hidden=self.cfg.lowlevel.hidden,
+            subgoal=self.cfg.lowlevel.subgoal,
+        )
 
     def architecture(self, model: LowLevelPolicy) -> dict[str, Any]:
         return {"hidden": model.hidden_dim, "subgoal": model.subgoal, "embed": model.embed_dim}
 
-    def make_worker(self, rank: int, model: LowLevelPolicy, sampler: EpisodeSampler,
-                    ) -> LowLevelWorker:
+    def make_worker(
+        self,
+        rank: int,
+        model: LowLevelPolicy,
+        sampler: EpisodeSampler,
+    ) -> LowLevelWorker:
         return LowLevelWorker(rank, self.cfg, model, sampler, self.planners)
 
     def make_agent(self, model: LowLevelPolicy, deterministic: bool = True) -> LowLevelAgent:
@@ -59,7 +68,8 @@ class LowLevelMethod:
     @staticmethod
     def model_from_checkpoint(doc: dict[str, Any]) -> LowLevelPolicy:
         state, arch = doc["model"], doc["architecture"]
-        model = LowLevelPolicy(state["embeddings"], hidden=arch["hidden"],
-                               subgoal=arch["subgoal"], embed=arch["embed"])
+        model = LowLevelPolicy(
+            state["embeddings"], hidden=arch["hidden"], subgoal=arch["subgoal"], embed=arch["embed"]
+        )
         model.load_state_dict(state)
         return model

@@ -63,8 +63,9 @@ def _stack(items: list[Tensor | None]) -> Tensor | None:
 
 def stack_inputs(items: list[LowLevelInput]) -> LowLevelInput:
     """Concatenate the batches of several inputs (e.g. the T steps of a rollout)."""
-    return LowLevelInput(*(_stack([getattr(x, f) for x in items])
-                           for f in LowLevelInput.__dataclass_fields__))
+    return LowLevelInput(
+        *(_stack([getattr(x, f) for x in items]) for f in LowLevelInput.__dataclass_fields__)
+    )
 
 
 def _log_probs_entropy(logits: Tensor) -> tuple[Tensor, Tensor]:
@@ -107,11 +108,14 @@ class LowLevelPolicy(nn.Module):
         output: logits (B, 6), value (B,), hidden (h, c).
     """
 
-    def __init__(self, embeddings: Tensor, hidden: int = 128, subgoal: bool = False,
-                 embed: int = 192) -> None:
+    def __init__(
+        self, embeddings: Tensor, hidden: int = 128, subgoal: bool = False, embed: int = 192
+    ) -> None:
         super().__init__()
         if embeddings.dim() != 2:
-            raise ValueError(f"LowLevelPolicy: embeddings must be (V, D), got {tuple(embeddings.shape)}")
+            raise ValueError(
+                f"LowLevelPolicy: embeddings must be (V, D), got {tuple(embeddings.shape)}"
+            )
         v, d = embeddings.shape
         self.hidden_dim, self.subgoal, self.embed_dim = hidden, subgoal, embed
         self.register_buffer("embeddings", embeddings.float())
@@ -142,16 +146,24 @@ class LowLevelPolicy(nn.Module):
         """The LSTM's input (B, embed) for B independent steps."""
         m = x.detected  # (B, V)
         if m.shape[-1] != self.vocab_size:
-            raise ValueError(f"LowLevelPolicy: detections over {m.shape[-1]} categories, the model "
-                             f"was built for {self.vocab_size}; use the same vocabulary")
+            raise ValueError(
+                f"LowLevelPolicy: detections over {m.shape[-1]} categories, the model "
+                f"was built for {self.vocab_size}; use the same vocabulary"
+            )
         mean_emb = (m @ self.embeddings) / m.sum(-1, keepdim=True).clamp(min=1.0)  # (B, D)
-        parts = [m, mean_emb, self.embeddings[x.target],
-                 m.gather(1, x.target[:, None]),  # (B, 1) the detector's report on the target
-                 F.one_hot(x.prev_action, N_ACTIONS + 1).to(m.dtype)]
+        parts = [
+            m,
+            mean_emb,
+            self.embeddings[x.target],
+            m.gather(1, x.target[:, None]),  # (B, 1) the detector's report on the target
+            F.one_hot(x.prev_action, N_ACTIONS + 1).to(m.dtype),
+        ]
         if self.subgoal:
             if x.subgoal is None or x.subgoal_scalars is None:
-                raise ValueError("LowLevelPolicy(subgoal=True) needs subgoal inputs; build them "
-                                 "with a SubgoalPlanners (loat_graph.lowlevel.subgoal)")
+                raise ValueError(
+                    "LowLevelPolicy(subgoal=True) needs subgoal inputs; build them "
+                    "with a SubgoalPlanners (loat_graph.lowlevel.subgoal)"
+                )
             parts += [x.subgoal @ self.embeddings, x.subgoal_scalars]  # (B, D), (B, S)
         return F.relu(self.input_layer(torch.cat(parts, -1)))
 
@@ -159,15 +171,23 @@ class LowLevelPolicy(nn.Module):
         out = self.heads(h)  # (B, 7)
         return out[:, :N_ACTIONS], out[:, N_ACTIONS]
 
-    def forward(self, x: LowLevelInput, hidden: tuple[Tensor, Tensor],
-                ) -> tuple[Tensor, Tensor, tuple[Tensor, Tensor]]:
+    def forward(
+        self,
+        x: LowLevelInput,
+        hidden: tuple[Tensor, Tensor],
+    ) -> tuple[Tensor, Tensor, tuple[Tensor, Tensor]]:
         """One step of B agents: logits (B, 6), value (B,), the new (h, c)."""
         h, c = torch.lstm_cell(self.encode(x), hidden, *self.lstm.all_weights[0])  # (B, H) each
         logits, value = self._heads(h)
         return logits, value, (h, c)
 
-    def act(self, x: LowLevelInput, hidden: tuple[Tensor, Tensor], deterministic: bool = False,
-            generator: torch.Generator | None = None) -> StepOutput:
+    def act(
+        self,
+        x: LowLevelInput,
+        hidden: tuple[Tensor, Tensor],
+        deterministic: bool = False,
+        generator: torch.Generator | None = None,
+    ) -> StepOutput:
         """Sample (or, ``deterministic``, take the argmax of) an action."""
         logits, value, hidden = self(x, hidden)
         log_p, entropy = _log_probs_entropy(logits)  # (B, 6), (B,)
@@ -176,14 +196,16 @@ class LowLevelPolicy(nn.Module):
         else:  # inverse-CDF sampling: a third of torch.multinomial's cost at batch 1
             u = torch.rand(logits.shape[0], 1, generator=generator)
             action = (log_p.exp().cumsum(-1) < u).sum(-1).clamp(max=N_ACTIONS - 1)
-        return StepOutput(action, log_p.gather(1, action[:, None])[:, 0], entropy, value, hidden,
-                          logits)
+        return StepOutput(
+            action, log_p.gather(1, action[:, None])[:, 0], entropy, value, hidden, logits
+        )
 
     def get_value(self, x: LowLevelInput, hidden: tuple[Tensor, Tensor]) -> Tensor:
         return self(x, hidden)[1]
 
-    def evaluate_actions(self, xs: LowLevelInput, hidden: tuple[Tensor, Tensor],
-                         actions: Tensor) -> Evaluation:
+    def evaluate_actions(
+        self, xs: LowLevelInput, hidden: tuple[Tensor, Tensor], actions: Tensor
+    ) -> Evaluation:
         """Log-probabilities, entropies and values of T consecutive steps of one episode from
         the LSTM state ``hidden`` (each (1, H)) before the first: the same numbers as T calls
         of ``act``, in one sequence pass (what the A3C loss back-propagates through).

@@ -121,12 +121,15 @@ class ScenePlanner:
         self.to_scene = np.argsort(self.to_prior)  # prior zone -> scene zone
         self.pose_prior_zone = self.to_prior[graph.pose_zone]  # (P,)
         cells = np.asarray(graph.cells, dtype=np.float64) * graph.grid_size
-        self.anchor_xz = cells[np.asarray(graph.anchor_pose) // POSES_PER_CELL]  # (K, 2), scene zones
+        self.anchor_xz = cells[
+            np.asarray(graph.anchor_pose) // POSES_PER_CELL
+        ]  # (K, 2), scene zones
         self.cells_xz = cells
         self.features = np.asarray(prior.features, dtype=np.float32)  # (K, V)
         total = self.features.sum(1, keepdims=True)
-        self.rows = np.divide(self.features, total, out=np.zeros_like(self.features),
-                              where=total > 0)
+        self.rows = np.divide(
+            self.features, total, out=np.zeros_like(self.features), where=total > 0
+        )
         self.zero_row = np.zeros(self.features.shape[1], np.float32)
 
     def prior_zone(self, pose_id: int) -> int:
@@ -149,10 +152,16 @@ class ScenePlanner:
         dist = math.hypot(dx, dz)
         heading = (pose_id // 2) % N_HEADINGS * (2 * math.pi / N_HEADINGS)
         rel = math.atan2(dx, dz) - heading  # bearing 0 faces +z, pi/2 faces +x, as headings
-        out[:] = (1.0, float(cur == nxt), float(cur == self.table.target_zone[target]),
-                  self.table.hops[target, cur] / max(k - 1, 1), self.features[nxt, target],
-                  math.sin(rel) if dist > 0 else 0.0, math.cos(rel) if dist > 0 else 0.0,
-                  dist / _DIST_SCALE_M)
+        out[:] = (
+            1.0,
+            float(cur == nxt),
+            float(cur == self.table.target_zone[target]),
+            self.table.hops[target, cur] / max(k - 1, 1),
+            self.features[nxt, target],
+            math.sin(rel) if dist > 0 else 0.0,
+            math.cos(rel) if dist > 0 else 0.0,
+            dist / _DIST_SCALE_M,
+        )
         return self.rows[nxt], out
 
 
@@ -166,10 +175,14 @@ class SubgoalPlanners:
 
     def __init__(self, graphs: SceneGraphs, edge_cost: str = "inverse_proximity") -> None:
         if not graphs.use_prior:
-            raise ValueError("SubgoalPlanners: HOZ's sub-goal needs the room-type prior; set "
-                             "use_prior=true (or lowlevel.subgoal=false)")
+            raise ValueError(
+                "SubgoalPlanners: HOZ's sub-goal needs the room-type prior; set "
+                "use_prior=true (or lowlevel.subgoal=false)"
+            )
         if edge_cost not in EDGE_COSTS:
-            raise ValueError(f"SubgoalPlanners: edge_cost={edge_cost!r}; expected one of {EDGE_COSTS}")
+            raise ValueError(
+                f"SubgoalPlanners: edge_cost={edge_cost!r}; expected one of {EDGE_COSTS}"
+            )
         self.graphs, self.edge_cost = graphs, edge_cost
         self._tables: dict[str, SubgoalTable] = {}
         self._scenes: dict[str, ScenePlanner] = {}

@@ -26,8 +26,14 @@ class LowLevelWorker(A3CWorker):
     continues across rollouts, bootstrapped by the critic; a rollout stops at the episode's end,
     and the next one starts a new episode with a zero LSTM state)."""
 
-    def __init__(self, rank: int, cfg: RunConfig, model: LowLevelPolicy, sampler: EpisodeSampler,
-                 planners: SubgoalPlanners | None = None) -> None:
+    def __init__(
+        self,
+        rank: int,
+        cfg: RunConfig,
+        model: LowLevelPolicy,
+        sampler: EpisodeSampler,
+        planners: SubgoalPlanners | None = None,
+    ) -> None:
         super().__init__(rank, cfg, model, sampler, graphs=None)  # type: ignore[arg-type]
         self.planners = planners
         self.env: GridNavEnv | None = None
@@ -64,22 +70,42 @@ class LowLevelWorker(A3CWorker):
                 actions.append(action)
                 rewards.append(reward)
                 if terminated or truncated:
-                    finished.append({"success": env.success, "steps": env.steps,
-                                     "spl": spl(env.success, env.shortest_path, env.steps),
-                                     "scene": env.world.scene.name, "target": env.target})
+                    finished.append(
+                        {
+                            "success": env.success,
+                            "steps": env.steps,
+                            "spl": spl(env.success, env.shortest_path, env.steps),
+                            "scene": env.world.scene.name,
+                            "target": env.target,
+                        }
+                    )
                     self.obs = None
                     break
             if self.obs is not None:
                 bootstrap = self.model.get_value(self.inputs(self.obs), self.hidden)[0]
         ev = self.model.evaluate_actions(stack_inputs(inputs), start_hidden, torch.tensor(actions))
         log_probs, values, entropies = ev.log_prob, ev.value, ev.entropy
-        loss = a3c_loss(log_probs, values, entropies,
-                        torch.tensor(rewards, dtype=torch.float32), bootstrap, a.gamma, a.tau,
-                        a.entropy_coef, a.value_coef)
+        loss = a3c_loss(
+            log_probs,
+            values,
+            entropies,
+            torch.tensor(rewards, dtype=torch.float32),
+            bootstrap,
+            a.gamma,
+            a.tau,
+            a.entropy_coef,
+            a.value_coef,
+        )
         if not math.isfinite(float(loss.total.detach())):
             raise NonFiniteLoss(f"worker {self.rank}: loss is {float(loss.total)}")
         n = len(rewards)
-        stats = RolloutStats(n, float(loss.total.detach()), float(loss.policy.detach()),
-                             float(loss.value.detach()), float(loss.entropy.detach()) / n,
-                             0.0, tuple(finished))
+        stats = RolloutStats(
+            n,
+            float(loss.total.detach()),
+            float(loss.policy.detach()),
+            float(loss.value.detach()),
+            float(loss.entropy.detach()) / n,
+            0.0,
+            tuple(finished),
+        )
         return loss.total, stats

@@ -21,8 +21,12 @@ class ZoneAgent(ABC):
     #: Re-perception settings of the zone environment (default off); settable on any zone agent.
     reperception: Reperception = Reperception()
 
-    def __init__(self, graphs: SceneGraphs | None = None, look_around: bool = False,
-                 reperception: Reperception | None = None) -> None:
+    def __init__(
+        self,
+        graphs: SceneGraphs | None = None,
+        look_around: bool = False,
+        reperception: Reperception | None = None,
+    ) -> None:
         self.graphs = graphs or SceneGraphs()
         self.look_around = look_around
         if reperception is not None:
@@ -42,8 +46,9 @@ class ZoneAgent(ABC):
         ``pose`` (after it), ``path`` (pose ids from the decision's start, one per low-level
         action, Done included), ``actions``, and whatever ``choose`` put in ``self.info``."""
         graph, prior = self.graphs.get(env.world.scene.name)
-        zenv = ZoneNavEnv(graph, prior, look_around=self.look_around,
-                          reperception=self.reperception)
+        zenv = ZoneNavEnv(
+            graph, prior, look_around=self.look_around, reperception=self.reperception
+        )
         walk = _PathRecorder(env)
         obs = zenv.reset(walk)  # type: ignore[arg-type]  # a GridNavEnv in all but name
         self.begin(zenv, seed)
@@ -53,9 +58,16 @@ class ZoneAgent(ABC):
             first = len(walk.actions)
             zone = self.choose(obs, zenv)
             obs, res = zenv.step(zone)
-            self.trace.append({"zone": zone, "steps": res.steps, "pose": env.pose_id,
-                               "path": walk.poses[first:], "actions": walk.actions[first:],
-                               **self.info})
+            self.trace.append(
+                {
+                    "zone": zone,
+                    "steps": res.steps,
+                    "pose": env.pose_id,
+                    "path": walk.poses[first:],
+                    "actions": walk.actions[first:],
+                    **self.info,
+                }
+            )
 
 
 class _PathRecorder:
@@ -80,9 +92,14 @@ class _PathRecorder:
 class PolicyAgent(ZoneAgent):
     """A trained ``ZonePolicy``: greedy (argmax) by default, as HOZ's evaluation."""
 
-    def __init__(self, policy: ZonePolicy, graphs: SceneGraphs | None = None,
-                 deterministic: bool = True, look_around: bool = False,
-                 reperception: Reperception | None = None) -> None:
+    def __init__(
+        self,
+        policy: ZonePolicy,
+        graphs: SceneGraphs | None = None,
+        deterministic: bool = True,
+        look_around: bool = False,
+        reperception: Reperception | None = None,
+    ) -> None:
         super().__init__(graphs, look_around, reperception)
         self.policy = policy.eval()
         self.deterministic = deterministic
@@ -97,6 +114,10 @@ class PolicyAgent(ZoneAgent):
         out = self.policy.act(zone_batch(obs, env.graph), self.hidden, self.deterministic)
         self.hidden = out.hidden
         self.gammas.append(float(out.gamma[0, 0]))
-        self.info = {"gamma": self.gammas[-1], "affinity": out.affinity[0].numpy().copy(),
-                     "present": obs.present.copy(), "logits": out.logits[0].numpy().copy()}
+        self.info = {
+            "gamma": self.gammas[-1],
+            "affinity": out.affinity[0].numpy().copy(),
+            "present": obs.present.copy(),
+            "logits": out.logits[0].numpy().copy(),
+        }
         return int(out.action[0])

@@ -41,10 +41,18 @@ class PolicyConfig:
     fallback_threshold: float = 0.5
 
     def __post_init__(self) -> None:
-        check_fields(self, "model.", {
-            "hidden": at_least(1), "key_dim": at_least(1), "gnn_layers": at_least(0),
-            "text_model": non_empty, "relevance_table": non_empty,
-            "fallback_threshold": between(-1, 1)})
+        check_fields(
+            self,
+            "model.",
+            {
+                "hidden": at_least(1),
+                "key_dim": at_least(1),
+                "gnn_layers": at_least(0),
+                "text_model": non_empty,
+                "relevance_table": non_empty,
+                "fallback_threshold": between(-1, 1),
+            },
+        )
         if self.affinity not in AFFINITY_MODES:
             raise ValueError(f"model.affinity={self.affinity!r}: expected one of {AFFINITY_MODES}")
 
@@ -53,8 +61,17 @@ def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> Zon
     vocab = vocab or vocabulary()
     encoder = CachedEncoder(cfg.text_model)
     emb = torch.from_numpy(encoder.embed(list(vocab)))
-    source = TableWithFallback(load_relevance_table(cfg.relevance_table),
-                               EmbeddingFallback(encoder, cfg.fallback_threshold), known=vocab)
+    source = TableWithFallback(
+        load_relevance_table(cfg.relevance_table),
+        EmbeddingFallback(encoder, cfg.fallback_threshold),
+        known=vocab,
+    )
     rel = torch.from_numpy(relevance_matrix(source, vocab, vocab))
-    return ZonePolicy(emb, rel, affinity=cfg.affinity, hidden=cfg.hidden, key_dim=cfg.key_dim,
-                      gnn_layers=cfg.gnn_layers)
+    return ZonePolicy(
+        emb,
+        rel,
+        affinity=cfg.affinity,
+        hidden=cfg.hidden,
+        key_dim=cfg.key_dim,
+        gnn_layers=cfg.gnn_layers,
+    )

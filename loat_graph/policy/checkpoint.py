@@ -23,22 +23,37 @@ FORMAT = "loat_graph.checkpoint"
 VERSION = 1
 
 
-def save_checkpoint(path: str | Path, model: torch.nn.Module, architecture: dict[str, Any],
-                    config: dict[str, Any], counters: dict[str, Any],
-                    optimizer: torch.optim.Optimizer | None = None,
-                    extra: dict[str, Any] | None = None) -> Path:
-    doc = {"format": FORMAT, "version": VERSION, "package_version": loat_graph.__version__,
-           "method": config.get("method"), "architecture": architecture,
-           "model": model.state_dict(),
-           "optimizer": optimizer.state_dict() if optimizer is not None else None,
-           "counters": dict(counters), "config": config, **(extra or {})}
+def save_checkpoint(
+    path: str | Path,
+    model: torch.nn.Module,
+    architecture: dict[str, Any],
+    config: dict[str, Any],
+    counters: dict[str, Any],
+    optimizer: torch.optim.Optimizer | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    doc = {
+        "format": FORMAT,
+        "version": VERSION,
+        "package_version": loat_graph.__version__,
+        "method": config.get("method"),
+        "architecture": architecture,
+        "model": model.state_dict(),
+        "optimizer": optimizer.state_dict() if optimizer is not None else None,
+        "counters": dict(counters),
+        "config": config,
+        **(extra or {}),
+    }
     return atomic_write(path, lambda tmp: torch.save(doc, tmp))
 
 
 #: Paragraphs of torch's load errors that give advice, never right for this package (retrying
 #: with ``weights_only=False`` would run whatever code the file names).
-_TORCH_ADVICE = re.compile(r"weights_only|weights only load failed|file an issue|documentation "
-                           r"of torch\.load", re.IGNORECASE)
+_TORCH_ADVICE = re.compile(
+    r"weights_only|weights only load failed|file an issue|documentation "
+    r"of torch\.load",
+    re.IGNORECASE,
+)
 #: Entries a checkpoint needs besides format and version, with the type each must have.
 _REQUIRED = {"config": dict, "architecture": dict, "model": dict}
 
@@ -58,8 +73,11 @@ def _load_failure(path: Path, exc: BaseException) -> str:
 def _first_non_finite(state: dict[str, Any]) -> str | None:
     """The first key of a state dict whose floating (or complex) tensor holds NaN or inf."""
     for key, value in state.items():
-        if (isinstance(value, torch.Tensor) and (value.is_floating_point() or value.is_complex())
-                and not bool(torch.isfinite(value).all())):
+        if (
+            isinstance(value, torch.Tensor)
+            and (value.is_floating_point() or value.is_complex())
+            and not bool(torch.isfinite(value).all())
+        ):
             return str(key)
     return None
 
@@ -80,23 +98,32 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
             warnings.simplefilter("ignore")
             doc = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a truncated or foreign file
-        raise ValueError(f"{path}: not a readable loat_graph checkpoint "
-                         f"({_load_failure(path, exc)})") from None
+        raise ValueError(
+            f"{path}: not a readable loat_graph checkpoint ({_load_failure(path, exc)})"
+        ) from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise ValueError(f"{path}: not a loat_graph checkpoint (format {FORMAT!r} expected)")
     if doc.get("version") != VERSION:
-        raise ValueError(f"{path}: checkpoint format version {doc.get('version')} is not "
-                         f"supported by loat_graph {loat_graph.__version__} (needs {VERSION}); "
-                         "retrain or use the package version that wrote it")
+        raise ValueError(
+            f"{path}: checkpoint format version {doc.get('version')} is not "
+            f"supported by loat_graph {loat_graph.__version__} (needs {VERSION}); "
+            "retrain or use the package version that wrote it"
+        )
     for key, kind in _REQUIRED.items():
         if key not in doc:
-            raise ValueError(f"{path}: checkpoint has no {key!r} entry; it was not written by "
-                             "loat-train (save_checkpoint writes config, architecture and model)")
+            raise ValueError(
+                f"{path}: checkpoint has no {key!r} entry; it was not written by "
+                "loat-train (save_checkpoint writes config, architecture and model)"
+            )
         if not isinstance(doc[key], kind):
-            raise ValueError(f"{path}: checkpoint entry {key!r} is a {type(doc[key]).__name__}, "
-                             f"not a {kind.__name__}")
+            raise ValueError(
+                f"{path}: checkpoint entry {key!r} is a {type(doc[key]).__name__}, "
+                f"not a {kind.__name__}"
+            )
     bad = _first_non_finite(doc["model"])
     if bad is not None:
-        raise ValueError(f"{path}: weight {bad!r} holds NaN or inf; the checkpoint is unusable "
-                         "(a diverged run?); use an earlier checkpoint or retrain")
+        raise ValueError(
+            f"{path}: weight {bad!r} holds NaN or inf; the checkpoint is unusable "
+            "(a diverged run?); use an earlier checkpoint or retrain"
+        )
     return doc

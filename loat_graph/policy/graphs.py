@@ -31,8 +31,12 @@ class SceneGraphs:
         use_prior: match each scene to its room type's prior (else zeros).
     """
 
-    def __init__(self, settings: ZoneSettings | None = None, use_prior: bool = True,
-                 detector: DetectorConfig | None = None) -> None:
+    def __init__(
+        self,
+        settings: ZoneSettings | None = None,
+        use_prior: bool = True,
+        detector: DetectorConfig | None = None,
+    ) -> None:
         self.settings = settings or ZoneSettings()
         self.use_prior = use_prior
         self.detector = detector
@@ -44,8 +48,15 @@ class SceneGraphs:
         g = self._graphs.get(scene)
         if g is None:
             s = self.settings
-            g = build_zone_graph(load_world(scene, self.detector), s.n_zones, s.map_prior,
-                                 s.method, s.seed, s.categories, s.obs_weight)
+            g = build_zone_graph(
+                load_world(scene, self.detector),
+                s.n_zones,
+                s.map_prior,
+                s.method,
+                s.seed,
+                s.categories,
+                s.obs_weight,
+            )
             self._graphs[scene] = g
         return g
 
@@ -56,20 +67,26 @@ class SceneGraphs:
         cache file is rebuilt with one warning."""
         if self._priors is None:
             train = load_scenes(split="train")
-            key = priors_cache_key(train, vocabulary(), self.settings,
-                                   self.detector or DetectorConfig())
+            key = priors_cache_key(
+                train, vocabulary(), self.settings, self.detector or DetectorConfig()
+            )
             path = cache_dir() / "priors" / f"priors-{key[:16]}.json"
             try:
                 self._priors = load_priors(path, key=key, n_zones=self.settings.n_zones)
                 rooms = {s.room_type for s in train}
                 if set(self._priors) != rooms:
-                    raise ValueError(f"{path}: priors for {sorted(self._priors)}, the training "
-                                     f"scenes have {sorted(rooms)}")
+                    raise ValueError(
+                        f"{path}: priors for {sorted(self._priors)}, the training "
+                        f"scenes have {sorted(rooms)}"
+                    )
             except FileNotFoundError:
                 self._priors = None
             except ValueError as exc:
-                log.warning("priors cache %s is stale or damaged (%s); rebuilding it", path,
-                            str(exc).removeprefix(f"{path}: "))
+                log.warning(
+                    "priors cache %s is stale or damaged (%s); rebuilding it",
+                    path,
+                    str(exc).removeprefix(f"{path}: "),
+                )
                 self._priors = None
             if self._priors is None:
                 graphs = [self.graph(s.name) for s in train]

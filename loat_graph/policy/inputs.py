@@ -16,8 +16,16 @@ def zone_batch(obs: ZoneObs, graph: ZoneGraph) -> ZoneBatch:
     k = graph.n_zones
     in_zone = np.zeros(k, np.float32)
     in_zone[obs.agent_zone] = 1.0
-    scalars = np.stack([in_zone, obs.visited.astype(np.float32), obs.anchor_dist,
-                        obs.prior_target, obs.features[:, obs.target]], -1)  # (K, 5)
+    scalars = np.stack(
+        [
+            in_zone,
+            obs.visited.astype(np.float32),
+            obs.anchor_dist,
+            obs.prior_target,
+            obs.features[:, obs.target],
+        ],
+        -1,
+    )  # (K, 5)
     context = np.array([obs.step_fraction, obs.visited.mean(), obs.seen_fraction], np.float32)
     return ZoneBatch(
         features=torch.from_numpy(np.ascontiguousarray(obs.features, np.float32))[None],

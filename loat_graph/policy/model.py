@@ -51,8 +51,9 @@ class ZoneBatch:
 
     @staticmethod
     def stack(items: list[ZoneBatch]) -> ZoneBatch:
-        return ZoneBatch(*(torch.cat([getattr(b, f) for b in items])
-                           for f in ZoneBatch.__dataclass_fields__))
+        return ZoneBatch(
+            *(torch.cat([getattr(b, f) for b in items]) for f in ZoneBatch.__dataclass_fields__)
+        )
 
 
 @dataclass(frozen=True)
@@ -103,14 +104,25 @@ class ZonePolicy(nn.Module):
         key_dim: size of E.A.'s queries and keys. (default 64)
     """
 
-    def __init__(self, embeddings: Tensor, relevance: Tensor, affinity: str = "loat",
-                 hidden: int = 64, key_dim: int = 64, gnn_layers: int = 2) -> None:
+    def __init__(
+        self,
+        embeddings: Tensor,
+        relevance: Tensor,
+        affinity: str = "loat",
+        hidden: int = 64,
+        key_dim: int = 64,
+        gnn_layers: int = 2,
+    ) -> None:
         super().__init__()
         if affinity not in AFFINITY_MODES:
-            raise ValueError(f"ZonePolicy: unknown affinity {affinity!r}; use one of {AFFINITY_MODES}")
+            raise ValueError(
+                f"ZonePolicy: unknown affinity {affinity!r}; use one of {AFFINITY_MODES}"
+            )
         v, d = embeddings.shape
         if relevance.shape != (v, v):
-            raise ValueError(f"ZonePolicy: relevance must be ({v}, {v}), got {tuple(relevance.shape)}")
+            raise ValueError(
+                f"ZonePolicy: relevance must be ({v}, {v}), got {tuple(relevance.shape)}"
+            )
         self.affinity_mode, self.hidden_dim = affinity, hidden
         self.register_buffer("embeddings", embeddings.float())
         self.register_buffer("relevance", relevance.float())
@@ -126,8 +138,7 @@ class ZonePolicy(nn.Module):
         self.target_in = nn.Linear(d, hidden)
         self.lstm = nn.LSTMCell(3 * hidden, hidden)
         self.actor = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
-        self.critic = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(),
-                                    nn.Linear(hidden, 1))
+        self.critic = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
 
     def initial_hidden(self, batch: int = 1) -> tuple[Tensor, Tensor]:
         z = torch.zeros(batch, self.hidden_dim, device=self.embeddings.device)
@@ -142,8 +153,11 @@ class ZonePolicy(nn.Module):
         if self.affinity_mode == "none":
             return torch.zeros_like(obs.present, dtype=torch.float32), torch.zeros(b, 1)
         t_emb = self.embeddings[obs.target]  # (B, D)
-        a_e = (self.experiential(t_emb, self.embeddings, obs.present) if self.experiential
-               is not None else torch.zeros_like(obs.present, dtype=torch.float32))
+        a_e = (
+            self.experiential(t_emb, self.embeddings, obs.present)
+            if self.experiential is not None
+            else torch.zeros_like(obs.present, dtype=torch.float32)
+        )
         a_g = generalized_affinity(self.relevance[obs.target], obs.present)  # (B, V)
         fused = self.fusion(a_e, a_g, h, obs.context)
         return fused.affinity, fused.gamma
@@ -170,8 +184,9 @@ class ZonePolicy(nn.Module):
         tn = self.target_nodes(t_emb)[:, None, :]  # (B, 1, 2H)
         hd = self.hidden_dim
         derived = torch.cat([obs.scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7)
-        x = torch.relu(proj[..., :hd] + tn[..., :hd] + proj[..., hd:] * tn[..., hd:]
-                       + self.scalars_in(derived))  # (B, K, H)
+        x = torch.relu(
+            proj[..., :hd] + tn[..., :hd] + proj[..., hd:] * tn[..., hd:] + self.scalars_in(derived)
+        )  # (B, K, H)
         k = x.shape[1]
         for conv in self.gnn:
             x = torch.relu(conv(x, obs.adjacency)) + x  # (B, K, H), residual
@@ -185,25 +200,45 @@ class ZonePolicy(nn.Module):
         value = self.critic(torch.cat([h, mean, top], -1)).squeeze(-1)  # (B,)
         return logits, value, (h, c), gamma, a_f
 
-    def act(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor],
-            deterministic: bool = False, generator: torch.Generator | None = None) -> PolicyOutput:
+    def act(
+        self,
+        obs: ZoneBatch,
+        hidden: tuple[Tensor, Tensor],
+        deterministic: bool = False,
+        generator: torch.Generator | None = None,
+    ) -> PolicyOutput:
         logits, value, hidden, gamma, a_f = self._forward(obs, hidden)
         log_p, entropy = _log_probs_entropy(logits, obs.valid)
         if deterministic:
             action = logits.argmax(-1)
         else:
             # Inverse-CDF sampling: cheaper than torch.multinomial at batch 1.
-            u = torch.rand(log_p.shape[0], 1, generator=generator).clamp_min(1e-7)  # never pick a p = 0 zone
+            u = torch.rand(log_p.shape[0], 1, generator=generator).clamp_min(
+                1e-7
+            )  # never pick a p = 0 zone
             cdf = log_p.exp().cumsum(-1)
             action = (cdf < u * cdf[:, -1:]).sum(-1).clamp_max(log_p.shape[-1] - 1)
-        return PolicyOutput(action, log_p.gather(-1, action[:, None]).squeeze(-1), entropy, value,
-                            hidden, gamma, a_f, logits)
+        return PolicyOutput(
+            action,
+            log_p.gather(-1, action[:, None]).squeeze(-1),
+            entropy,
+            value,
+            hidden,
+            gamma,
+            a_f,
+            logits,
+        )
 
     def get_value(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]) -> Tensor:
         return self._forward(obs, hidden)[1]
 
-    def evaluate_actions(self, obs: list[ZoneBatch], actions: Tensor, hidden: tuple[Tensor, Tensor],
-                         episode_start: Tensor) -> PolicyOutput:
+    def evaluate_actions(
+        self,
+        obs: list[ZoneBatch],
+        actions: Tensor,
+        hidden: tuple[Tensor, Tensor],
+        episode_start: Tensor,
+    ) -> PolicyOutput:
         """Re-run the policy over a sequence of T decisions of B environments.
 
         The LSTM state is reset inline where an episode starts: ``state * (1 - start)``.
@@ -217,7 +252,16 @@ class ZonePolicy(nn.Module):
             h, c = h * keep, c * keep
             logits, value, (h, c), gamma, a_f = self._forward(ob, (h, c))
             log_p, entropy = _log_probs_entropy(logits, ob.valid)
-            outs.append((actions[t], log_p.gather(-1, actions[t][:, None]).squeeze(-1), entropy,
-                         value, gamma, a_f, logits))
+            outs.append(
+                (
+                    actions[t],
+                    log_p.gather(-1, actions[t][:, None]).squeeze(-1),
+                    entropy,
+                    value,
+                    gamma,
+                    a_f,
+                    logits,
+                )
+            )
         a, lp, ent, val, gam, af, lg = (torch.stack(z) for z in zip(*outs, strict=True))
         return PolicyOutput(a, lp, ent, val, (h, c), gam, af, lg)

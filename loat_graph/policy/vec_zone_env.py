@@ -72,15 +72,16 @@ def cell_distances(world: World) -> np.ndarray:
             if out.shape != (g.n_cells, g.n_poses) or out.dtype != np.int16 or _digest(out) != sha:
                 raise ValueError("shape, type or checksum differs")
         except (OSError, ValueError, KeyError) as exc:
-            logging.getLogger(__name__).warning("cell-distance cache %s is unusable (%s); "
-                                                "rebuilding it", path, exc)
+            logging.getLogger(__name__).warning(
+                "cell-distance cache %s is unusable (%s); rebuilding it", path, exc
+            )
             out = None
     if out is None:
         out = np.empty((g.n_cells, g.n_poses), np.int16)
         goal = np.zeros(g.n_poses, bool)
         for c in range(g.n_cells):
             goal[:] = False
-            goal[c * POSES_PER_CELL:(c + 1) * POSES_PER_CELL] = True
+            goal[c * POSES_PER_CELL : (c + 1) * POSES_PER_CELL] = True
             d = distance_to_goals(g.next_pose, goal, count_done=False, reverse=world.reverse)
             out[c] = np.where(d < 0, FAR, d)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -104,8 +105,9 @@ class ZoneTables:
         proximity (S, K, K) float32.
     """
 
-    def __init__(self, worlds: Sequence[World], graphs: SceneGraphs,
-                 with_cell_dist: bool = True) -> None:
+    def __init__(
+        self, worlds: Sequence[World], graphs: SceneGraphs, with_cell_dist: bool = True
+    ) -> None:
         self.worlds = list(worlds)
         self.names = [w.scene.name for w in self.worlds]
         self.index = {n: i for i, n in enumerate(self.names)}
@@ -120,20 +122,28 @@ class ZoneTables:
         self.n_poses = n_poses
         self.offset = np.concatenate([[0], np.cumsum(n_poses)[:-1]]).astype(np.int64)
         self.next_pose = np.concatenate(
-            [w.graph.next_pose[:, :N_MOVES] + o for w, o in zip(self.worlds, self.offset,
-                                                                strict=True)]).astype(np.int64)
+            [
+                w.graph.next_pose[:, :N_MOVES] + o
+                for w, o in zip(self.worlds, self.offset, strict=True)
+            ]
+        ).astype(np.int64)
         self.vis = np.concatenate([w.visibility.categories for w in self.worlds])
         self.pose_zone = np.concatenate([g.pose_zone for g, _ in gs]).astype(np.int64)
         self.pose_cell = np.concatenate([np.arange(p) // POSES_PER_CELL for p in n_poses])
         self.anchor_dist = np.concatenate(
-            [np.clip(np.where(anchor_distances(g, w) < 0, FAR, anchor_distances(g, w)), 0, FAR)
-             .T.astype(np.int16) for (g, _), w in zip(gs, self.worlds, strict=True)])
+            [
+                np.clip(
+                    np.where(anchor_distances(g, w) < 0, FAR, anchor_distances(g, w)), 0, FAR
+                ).T.astype(np.int16)
+                for (g, _), w in zip(gs, self.worlds, strict=True)
+            ]
+        )
         cells = [[np.unique(g.members(z) // POSES_PER_CELL) for z in range(k)] for g, _ in gs]
         u = max(len(c) for zs in cells for c in zs)
         self.zone_cells = np.full((len(gs), k, u), -1, np.int64)
         for s, zs in enumerate(cells):
             for z, c in enumerate(zs):
-                self.zone_cells[s, z, :len(c)] = c
+                self.zone_cells[s, z, : len(c)] = c
         self.n_cells = np.array([w.graph.n_cells for w in self.worlds])
         self.features0 = np.stack([g.features for g, _ in gs]).astype(np.float32)
         self.prior = np.stack([p for _, p in gs]).astype(np.float32)
@@ -167,8 +177,9 @@ class VecZoneEnv:
         step_gamma: discount per low-level action for ``discounted_reward``.
     """
 
-    def __init__(self, tables: ZoneTables, n: int, alpha: float = 0.5,
-                 step_gamma: float = 0.99) -> None:
+    def __init__(
+        self, tables: ZoneTables, n: int, alpha: float = 0.5, step_gamma: float = 0.99
+    ) -> None:
         if tables.cell_dist is None:
             raise ValueError("VecZoneEnv needs ZoneTables(with_cell_dist=True) for local searches")
         self.t, self.n, self.alpha, self.step_gamma = tables, n, float(alpha), float(step_gamma)
@@ -187,8 +198,15 @@ class VecZoneEnv:
         self.visited_cells = np.zeros((n, int(tables.n_cells.max())), bool)
 
     # -- episodes --------------------------------------------------------------------------
-    def reset_one(self, i: int, scene: str, target: str, start_pose_id: int,
-                  shortest_path: int, max_steps: int | None = None) -> None:
+    def reset_one(
+        self,
+        i: int,
+        scene: str,
+        target: str,
+        start_pose_id: int,
+        shortest_path: int,
+        max_steps: int | None = None,
+    ) -> None:
         """Start episode ``i``: ``target`` in ``scene`` from local pose ``start_pose_id``."""
         t = self.t
         s = t.index[scene]
@@ -220,8 +238,9 @@ class VecZoneEnv:
         """(n, K) zones whose every cell was reached in the episode."""
         idx = np.arange(self.n) if idx is None else idx
         zc = self.t.zone_cells[self.scene[idx]]  # (n, K, U)
-        vc = np.take_along_axis(self.visited_cells[idx], np.maximum(zc, 0).reshape(len(idx), -1),
-                                1).reshape(zc.shape)
+        vc = np.take_along_axis(
+            self.visited_cells[idx], np.maximum(zc, 0).reshape(len(idx), -1), 1
+        ).reshape(zc.shape)
         return (vc | (zc < 0)).all(-1)
 
     def valid(self, idx: np.ndarray | None = None) -> np.ndarray:
@@ -244,16 +263,19 @@ class VecZoneEnv:
         prior_t = t.prior[self.scene, :, self.target]  # (n, K)
         feat_t = self.feats[ar, :, self.target]  # (n, K)
         scalars = np.stack([in_zone, self.visited.astype(np.float32), dist, prior_t, feat_t], -1)
-        context = np.stack([self.steps / self.max_steps, self.visited.mean(1),
-                            self.seen.mean(1)], -1).astype(np.float32)
+        context = np.stack(
+            [self.steps / self.max_steps, self.visited.mean(1), self.seen.mean(1)], -1
+        ).astype(np.float32)
         present = (self.feats > 0).any(1) | self.seen
-        return ZoneBatch(features=torch.from_numpy(self.feats.copy()),
-                         present=torch.from_numpy(present),
-                         scalars=torch.from_numpy(scalars.astype(np.float32)),
-                         adjacency=torch.from_numpy(t.proximity[self.scene]),
-                         valid=torch.from_numpy(self.valid()),
-                         target=torch.from_numpy(self.target.copy()),
-                         context=torch.from_numpy(context))
+        return ZoneBatch(
+            features=torch.from_numpy(self.feats.copy()),
+            present=torch.from_numpy(present),
+            scalars=torch.from_numpy(scalars.astype(np.float32)),
+            adjacency=torch.from_numpy(t.proximity[self.scene]),
+            valid=torch.from_numpy(self.valid()),
+            target=torch.from_numpy(self.target.copy()),
+            context=torch.from_numpy(context),
+        )
 
     # -- one decision ----------------------------------------------------------------------
     def step(self, zones: np.ndarray, active: np.ndarray | None = None) -> VecStep:
@@ -288,8 +310,14 @@ class VecZoneEnv:
         self.visited[idx, z] = True
         return VecStep(reward, disc, self.steps - steps0, self.done & act, self.success & act)
 
-    def _apply(self, j: np.ndarray, actions: np.ndarray, steps0: np.ndarray, reward: np.ndarray,
-               disc: np.ndarray) -> None:
+    def _apply(
+        self,
+        j: np.ndarray,
+        actions: np.ndarray,
+        steps0: np.ndarray,
+        reward: np.ndarray,
+        disc: np.ndarray,
+    ) -> None:
         """One low-level action for episodes ``j`` (GridNavEnv.step_raw's rules)."""
         is_done = actions == int(Action.DONE)
         gj = self.step_gamma ** (self.steps[j] - steps0[j])
@@ -307,8 +335,14 @@ class VecZoneEnv:
         reward[j] += r
         disc[j] += gj * r
 
-    def _done_if_seen(self, j: np.ndarray, det: np.ndarray, steps0: np.ndarray,
-                      reward: np.ndarray, disc: np.ndarray) -> np.ndarray:
+    def _done_if_seen(
+        self,
+        j: np.ndarray,
+        det: np.ndarray,
+        steps0: np.ndarray,
+        reward: np.ndarray,
+        disc: np.ndarray,
+    ) -> np.ndarray:
         """Issue Done for the episodes of ``j`` whose detections hold the target; returns the
         mask of those that did."""
         seen = det[np.arange(len(j)), self.target[j]]
@@ -316,8 +350,16 @@ class VecZoneEnv:
             self._apply(j[seen], np.full(int(seen.sum()), int(Action.DONE)), steps0, reward, disc)
         return seen
 
-    def _walk(self, idx: np.ndarray, zones: np.ndarray, search: np.ndarray, cells: np.ndarray,
-              goal: np.ndarray, reward: np.ndarray, disc: np.ndarray) -> None:
+    def _walk(
+        self,
+        idx: np.ndarray,
+        zones: np.ndarray,
+        search: np.ndarray,
+        cells: np.ndarray,
+        goal: np.ndarray,
+        reward: np.ndarray,
+        disc: np.ndarray,
+    ) -> None:
         """The controller's walks of episodes ``idx`` in lockstep: anchor walks (greedy on the
         anchor's distance table) and searches (greedy on the distance to the nearest goal cell,
         then a full circle of RotateRight), watching for the target at every pose."""
@@ -346,8 +388,9 @@ class VecZoneEnv:
             if a_li.any():
                 zz = zones[li[a_li]][:, None]
                 d_here[a_li] = t.anchor_dist[p[a_li], zones[li[a_li]]]
-                d_next[a_li] = np.take_along_axis(t.anchor_dist[nxt[a_li]], zz[:, :, None],
-                                                  2)[..., 0]
+                d_next[a_li] = np.take_along_axis(t.anchor_dist[nxt[a_li]], zz[:, :, None], 2)[
+                    ..., 0
+                ]
             if s_mask.any():
                 sl = li[s_mask]
                 g = goal[sl]  # (m, U)
@@ -381,8 +424,9 @@ class VecZoneEnv:
 
 
 @torch.no_grad()
-def evaluate_vec(policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence,
-                 n: int = 128) -> list:
+def evaluate_vec(
+    policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence, n: int = 128
+) -> list:
     """Greedy (argmax) outcomes of a zone policy on fixed episodes (``EpisodeSpec``), ``n`` at a
     time: what ``PolicyAgent`` on ``ZoneNavEnv`` gives, episode by episode, in a fraction of
     the time. Returns ``EpisodeResult`` in the order of ``episodes``."""
@@ -407,8 +451,10 @@ def evaluate_vec(policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence
         world = tables.worlds[tables.index[ep.scene]]
         pid = world.graph.pose_id(ep.start)
         if int(world.distances(ep.target)[pid]) != ep.shortest_path:
-            raise ValueError(f"episode {ep.id}: file says shortest path {ep.shortest_path}, the "
-                             f"simulator computes {int(world.distances(ep.target)[pid])}")
+            raise ValueError(
+                f"episode {ep.id}: file says shortest path {ep.shortest_path}, the "
+                f"simulator computes {int(world.distances(ep.target)[pid])}"
+            )
         env.reset_one(s, ep.scene, ep.target, pid, ep.shortest_path)
         slot[s] = i
 
@@ -420,9 +466,16 @@ def evaluate_vec(policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence
         hidden = out.hidden
         for s in np.flatnonzero(res.done).tolist():
             ep = episodes[slot[s]]
-            results[slot[s]] = EpisodeResult(ep.id, ep.scene, ep.room_type, ep.target, ep.seen,
-                                             ep.shortest_path, bool(env.success[s]),
-                                             int(env.steps[s]))
+            results[slot[s]] = EpisodeResult(
+                ep.id,
+                ep.scene,
+                ep.room_type,
+                ep.target,
+                ep.seen,
+                ep.shortest_path,
+                bool(env.success[s]),
+                int(env.steps[s]),
+            )
             slot[s] = -1
             hidden[0][s] = 0.0
             hidden[1][s] = 0.0

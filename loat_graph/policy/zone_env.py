@@ -32,8 +32,12 @@ def anchor_distances(graph: ZoneGraph, world: World) -> np.ndarray:
     if dist is None:
         goals = np.zeros((graph.n_zones, graph.n_poses), dtype=bool)
         goals[np.arange(graph.n_zones), graph.anchor_pose] = True
-        dist = np.stack([distance_to_goals(world.graph.next_pose, g, count_done=False,
-                                           reverse=world.reverse) for g in goals])
+        dist = np.stack(
+            [
+                distance_to_goals(world.graph.next_pose, g, count_done=False, reverse=world.reverse)
+                for g in goals
+            ]
+        )
         _ANCHOR_DIST[graph] = dist
     return dist
 
@@ -88,13 +92,19 @@ class ZoneNavEnv:
             contradict (:class:`~loat_graph.sim.detector_confirm.Reperception`; default off).
     """
 
-    def __init__(self, graph: ZoneGraph, prior_features: np.ndarray | None = None,
-                 look_around: bool = False, alpha: float = 0.5,
-                 reperception: Reperception | None = None) -> None:
+    def __init__(
+        self,
+        graph: ZoneGraph,
+        prior_features: np.ndarray | None = None,
+        look_around: bool = False,
+        alpha: float = 0.5,
+        reperception: Reperception | None = None,
+    ) -> None:
         self.graph = graph
         self.reperception = reperception or Reperception()
-        self.online = OnlineZoneGraph(graph, alpha=alpha,
-                                      forget_after=self.reperception.forget_after)
+        self.online = OnlineZoneGraph(
+            graph, alpha=alpha, forget_after=self.reperception.forget_after
+        )
         k, v = graph.features.shape
         self.prior = np.zeros((k, v), np.float32) if prior_features is None else prior_features
         self.confirm: ConfirmState | None = None
@@ -112,7 +122,9 @@ class ZoneNavEnv:
 
     def reset(self, env: GridNavEnv) -> ZoneObs:
         if env.world.scene.name != self.graph.scene:
-            raise ValueError(f"zone graph of {self.graph.scene} used on scene {env.world.scene.name}")
+            raise ValueError(
+                f"zone graph of {self.graph.scene} used on scene {env.world.scene.name}"
+            )
         self.env = env
         self.online.reset()
         if self.confirm is not None:
@@ -127,8 +139,9 @@ class ZoneNavEnv:
     def _observe(self, pose_id: int, detected: np.ndarray) -> int:
         self.visited_cells[pose_id // POSES_PER_CELL] = True
         if self.online.forget_after:
-            return self.online.update(pose_id, detected,
-                                      self.env.detector.positions(pose_id, detected))
+            return self.online.update(
+                pose_id, detected, self.env.detector.positions(pose_id, detected)
+            )
         return self.online.update(pose_id, detected)
 
     def observation(self) -> ZoneObs:
@@ -140,12 +153,18 @@ class ZoneNavEnv:
         if not valid.any():
             valid[:] = True
         feats = self.online.features
-        return ZoneObs(features=feats, present=(feats > 0).any(0) | self.online.seen,
-                       agent_zone=zone, visited=self.visited.copy(), anchor_dist=dist / 100.0,
-                       prior_target=self.prior[:, env.target_idx].astype(np.float32),
-                       valid=valid, target=env.target_idx,
-                       step_fraction=env.steps / env.max_steps,
-                       seen_fraction=float(self.online.seen.mean()))
+        return ZoneObs(
+            features=feats,
+            present=(feats > 0).any(0) | self.online.seen,
+            agent_zone=zone,
+            visited=self.visited.copy(),
+            anchor_dist=dist / 100.0,
+            prior_target=self.prior[:, env.target_idx].astype(np.float32),
+            valid=valid,
+            target=env.target_idx,
+            step_fraction=env.steps / env.max_steps,
+            seen_fraction=float(self.online.seen.mean()),
+        )
 
     def _exhausted(self) -> np.ndarray:
         return np.array([self.visited_cells[c].all() for c in self.zone_cells])
@@ -162,7 +181,7 @@ class ZoneNavEnv:
             unvisited = self.zone_cells[zone][~self.visited_cells[self.zone_cells[zone]]]
             goal = np.zeros(self.graph.n_poses, dtype=bool)
             for c in unvisited:
-                goal[c * POSES_PER_CELL:(c + 1) * POSES_PER_CELL] = True
+                goal[c * POSES_PER_CELL : (c + 1) * POSES_PER_CELL] = True
             walker, dist = (self.search if goal.any() else None), None
         else:
             goal, walker, dist = None, self.controller, self._dist[zone]

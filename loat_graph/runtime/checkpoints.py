@@ -46,5 +46,10 @@ def untrained_checkpoint(path: str | Path, affinity: str = "loat", seed: int = 0
     cfg = RunConfig(name=f"untrained-{affinity}", policy=PolicyConfig(affinity=affinity))
     method = load_method(cfg)
     model = method.build_model()
-    return save_checkpoint(Path(path), model, method.architecture(model), cfg.to_dict(),
-                           {"decisions": 0, "episodes": 0})
+    return save_checkpoint(
+        Path(path),
+        model,
+        method.architecture(model),
+        cfg.to_dict(),
+        {"decisions": 0, "episodes": 0},
+    )

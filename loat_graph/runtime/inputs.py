@@ -77,27 +77,32 @@ def as_pose(pose: RobotPose | Sequence[float]) -> RobotPose:
         try:
             values = list(pose)
         except TypeError:
-            raise ValueError(f"pose {pose!r}: expected a RobotPose or (x, z, yaw[, horizon])"
-                             ) from None
+            raise ValueError(
+                f"pose {pose!r}: expected a RobotPose or (x, z, yaw[, horizon])"
+            ) from None
         if len(values) not in (3, 4):
-            raise ValueError(f"pose {pose!r}: expected (x, z, yaw[, horizon]), got {len(values)} "
-                             "values")
+            raise ValueError(
+                f"pose {pose!r}: expected (x, z, yaw[, horizon]), got {len(values)} values"
+            )
         pose = RobotPose(*values)
-    return RobotPose(*(_finite(getattr(pose, k), f"pose.{k} of {pose}")
-                       for k in ("x", "z", "yaw", "horizon")))
+    return RobotPose(
+        *(_finite(getattr(pose, k), f"pose.{k} of {pose}") for k in ("x", "z", "yaw", "horizon"))
+    )
 
 
 def as_detection(d: Detection | Sequence[Any], i: int) -> Detection:
     """A checked :class:`Detection` (``i``: its index in the update, for the message)."""
     if not isinstance(d, Detection):
         if isinstance(d, (str, bytes)):
-            raise ValueError(f"detection {i} {d!r}: expected a Detection or (category, x, z, "
-                             "confidence)")
+            raise ValueError(
+                f"detection {i} {d!r}: expected a Detection or (category, x, z, confidence)"
+            )
         try:
             values = list(d)
         except TypeError:
-            raise ValueError(f"detection {i} {d!r}: expected a Detection or (category, x, z, "
-                             "confidence)") from None
+            raise ValueError(
+                f"detection {i} {d!r}: expected a Detection or (category, x, z, confidence)"
+            ) from None
         if len(values) not in (3, 4):
             raise ValueError(f"detection {i} {d!r}: expected (category, x, z[, confidence])")
         d = Detection(*values)
@@ -106,8 +111,12 @@ def as_detection(d: Detection | Sequence[Any], i: int) -> Detection:
     conf = _finite(d.confidence, f"detection {i} ({d.category}) confidence")
     if not 0.0 <= conf <= 1.0:
         raise ValueError(f"detection {i} ({d.category}): confidence {conf} outside [0, 1]")
-    return Detection(d.category, _finite(d.x, f"detection {i} ({d.category}) x"),
-                     _finite(d.z, f"detection {i} ({d.category}) z"), conf)
+    return Detection(
+        d.category,
+        _finite(d.x, f"detection {i} ({d.category}) x"),
+        _finite(d.z, f"detection {i} ({d.category}) z"),
+        conf,
+    )
 
 
 def as_landmark(m: Landmark | Sequence[Any], i: int) -> Landmark:
@@ -118,16 +127,20 @@ def as_landmark(m: Landmark | Sequence[Any], i: int) -> Landmark:
         try:
             values = list(m)
         except TypeError:
-            raise ValueError(f"landmark {i} {m!r}: expected a Landmark or (category, x, z, ...)"
-                             ) from None
+            raise ValueError(
+                f"landmark {i} {m!r}: expected a Landmark or (category, x, z, ...)"
+            ) from None
         if not 3 <= len(values) <= 7:
-            raise ValueError(f"landmark {i} {m!r}: expected (category, x, z[, y, size_x, size_y, "
-                             "size_z])")
+            raise ValueError(
+                f"landmark {i} {m!r}: expected (category, x, z[, y, size_x, size_y, size_z])"
+            )
         m = Landmark(*values)
     if not isinstance(m.category, str) or not m.category:
         raise ValueError(f"landmark {i}: category {m.category!r} is not a non-empty string")
-    nums = [_finite(getattr(m, k), f"landmark {i} ({m.category}) {k}")
-            for k in ("x", "z", "y", "size_x", "size_y", "size_z")]
+    nums = [
+        _finite(getattr(m, k), f"landmark {i} ({m.category}) {k}")
+        for k in ("x", "z", "y", "size_x", "size_y", "size_z")
+    ]
     if min(nums[3:]) <= 0:
         raise ValueError(f"landmark {i} ({m.category}): sizes must be > 0, got {nums[3:]}")
     return Landmark(m.category, *nums)
@@ -147,8 +160,9 @@ class CategoryResolver:
         unknown: ``map`` or ``refuse``.
     """
 
-    def __init__(self, vocab: tuple[str, ...], embeddings: np.ndarray, encoder: Any,
-                 unknown: str = "map") -> None:
+    def __init__(
+        self, vocab: tuple[str, ...], embeddings: np.ndarray, encoder: Any, unknown: str = "map"
+    ) -> None:
         if unknown not in UNKNOWN_POLICIES:
             raise ValueError(f"unknown_categories={unknown!r}: expected one of {UNKNOWN_POLICIES}")
         self.vocab, self.unknown = vocab, unknown
@@ -164,12 +178,19 @@ class CategoryResolver:
             return i
         if self.unknown == "refuse":
             log.warning("%s: unknown category %r refused (unknown_categories=refuse)", what, name)
-            raise ValueError(f"{what}: unknown category {name!r} (not among the checkpoint's "
-                             f"{len(self.vocab)} categories; unknown_categories=refuse)")
+            raise ValueError(
+                f"{what}: unknown category {name!r} (not among the checkpoint's "
+                f"{len(self.vocab)} categories; unknown_categories=refuse)"
+            )
         if name not in self._mapped:
             e = np.asarray(self.encoder.embed([name]), dtype=np.float32)[0]
             sims = self.embeddings @ (e / max(float(np.linalg.norm(e)), 1e-12))
             self._mapped[name] = self.vocab[int(np.argmax(sims))]
-            log.warning("%s: unknown category %r mapped to %r (cosine %.2f)", what, name,
-                     self._mapped[name], float(np.max(sims)))
+            log.warning(
+                "%s: unknown category %r mapped to %r (cosine %.2f)",
+                what,
+                name,
+                self._mapped[name],
+                float(np.max(sims)),
+            )
         return self.index[self._mapped[name]]

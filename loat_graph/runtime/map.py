@@ -24,16 +24,19 @@ from loat_graph.sim.visibility import DetectorConfig
 from loat_graph.sim.world import World, make_world
 
 
-def grid_cells(grid: np.ndarray, resolution: float,
-               origin: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def grid_cells(
+    grid: np.ndarray, resolution: float, origin: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
     """(N, 2) int cell coordinates of the reachable cells and the (2,) frame offset in metres.
 
     Raises ``ValueError`` for a grid that is not a 2-D bool array, has no reachable cell, or a
     resolution or origin that is not finite and positive (resolution)."""
     arr = np.asarray(grid)
     if arr.ndim != 2 or arr.dtype != bool:
-        raise ValueError(f"grid: expected a 2-D numpy bool array (True = reachable), got "
-                         f"{arr.dtype} of shape {arr.shape}")
+        raise ValueError(
+            f"grid: expected a 2-D numpy bool array (True = reachable), got "
+            f"{arr.dtype} of shape {arr.shape}"
+        )
     if not arr.any():
         raise ValueError(f"grid: no reachable cell in the {arr.shape[0]} x {arr.shape[1]} grid")
     res = float(resolution)
@@ -64,35 +67,58 @@ class RuntimeMap:
             (default: one resolution).
     """
 
-    def __init__(self, grid: np.ndarray, resolution: float, origin: Sequence[float],
-                 landmarks: Sequence[Landmark], vocab: tuple[str, ...], room_type: str,
-                 settings: ZoneSettings, prior: RoomPrior | None,
-                 detector: DetectorConfig | None = None, snap_distance: float | None = None,
-                 ) -> None:
+    def __init__(
+        self,
+        grid: np.ndarray,
+        resolution: float,
+        origin: Sequence[float],
+        landmarks: Sequence[Landmark],
+        vocab: tuple[str, ...],
+        room_type: str,
+        settings: ZoneSettings,
+        prior: RoomPrior | None,
+        detector: DetectorConfig | None = None,
+        snap_distance: float | None = None,
+    ) -> None:
         if room_type not in ROOM_TYPES:
             raise ValueError(f"room_type={room_type!r}: expected one of {ROOM_TYPES}")
         cells, self.offset = grid_cells(grid, resolution, origin)
         self.resolution = float(resolution)
         self.snap_distance = self.resolution if snap_distance is None else float(snap_distance)
         objects = tuple(
-            ObjectInstance(id=f"{m.category}|{i}", type=m.category,
-                           position=(m.x - self.offset[0], m.y, m.z - self.offset[1]),
-                           aabb_center=(m.x - self.offset[0], m.y, m.z - self.offset[1]),
-                           aabb_size=(m.size_x, m.size_y, m.size_z))
-            for i, m in enumerate(landmarks))
-        self.scene = Scene(name="runtime", room_type=room_type, split="test", reachable=cells,
-                           objects=objects, grid_size=self.resolution)
+            ObjectInstance(
+                id=f"{m.category}|{i}",
+                type=m.category,
+                position=(m.x - self.offset[0], m.y, m.z - self.offset[1]),
+                aabb_center=(m.x - self.offset[0], m.y, m.z - self.offset[1]),
+                aabb_size=(m.size_x, m.size_y, m.size_z),
+            )
+            for i, m in enumerate(landmarks)
+        )
+        self.scene = Scene(
+            name="runtime",
+            room_type=room_type,
+            split="test",
+            reachable=cells,
+            objects=objects,
+            grid_size=self.resolution,
+        )
         try:
-            self.world: World = make_world(self.scene, detector or DetectorConfig(), vocab=vocab,
-                                           use_cache=False)
+            self.world: World = make_world(
+                self.scene, detector or DetectorConfig(), vocab=vocab, use_cache=False
+            )
         except ValueError as exc:
             raise ValueError(f"grid: {exc}") from None
         s = settings
-        self.graph: ZoneGraph = build_zone_graph(self.world, s.n_zones, s.map_prior, s.method,
-                                                 s.seed, s.categories, s.obs_weight)
+        self.graph: ZoneGraph = build_zone_graph(
+            self.world, s.n_zones, s.map_prior, s.method, s.seed, s.categories, s.obs_weight
+        )
         k, v = self.graph.features.shape
-        self.prior = (np.zeros((k, v), np.float32) if prior is None else
-                      prior.features[match_to_prior(self.graph, prior)].astype(np.float32))
+        self.prior = (
+            np.zeros((k, v), np.float32)
+            if prior is None
+            else prior.features[match_to_prior(self.graph, prior)].astype(np.float32)
+        )
         self.anchor_dist = anchor_distances(self.graph, self.world)  # (K, P)
         g = self.world.graph
         self._xz = g.cell_positions()  # (N, 2) internal frame
@@ -109,9 +135,11 @@ class RuntimeMap:
             dist = np.hypot(self._xz[:, 0] - x, self._xz[:, 1] - z)
             cell, d = int(np.argmin(dist)), float(np.min(dist))
         if d > self.snap_distance + 1e-9:
-            raise ValueError(f"pose {pose}: off the reachability grid; the nearest reachable cell "
-                             f"(of the grid's largest connected piece) is {d:.2f} m away, more "
-                             f"than snap_distance={self.snap_distance} m")
+            raise ValueError(
+                f"pose {pose}: off the reachability grid; the nearest reachable cell "
+                f"(of the grid's largest connected piece) is {d:.2f} m away, more "
+                f"than snap_distance={self.snap_distance} m"
+            )
         heading = int(round(pose.yaw / (360.0 / N_HEADINGS))) % N_HEADINGS
         hor = int(np.argmin([abs(pose.horizon - h) for h in HORIZONS]))
         return (cell * N_HEADINGS + heading) * len(HORIZONS) + hor

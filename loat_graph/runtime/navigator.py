@@ -103,8 +103,10 @@ def _zone_policy_agent(checkpoint: str | Path) -> PolicyAgent:
 
     agent = load_agent(checkpoint)
     if not isinstance(agent, PolicyAgent):
-        raise ValueError(f"checkpoint {checkpoint}: not a zone policy ({type(agent).__name__}); "
-                         "the Navigator runs checkpoints of the zone method")
+        raise ValueError(
+            f"checkpoint {checkpoint}: not a zone policy ({type(agent).__name__}); "
+            "the Navigator runs checkpoints of the zone method"
+        )
     return agent
 
 
@@ -130,12 +132,20 @@ class Navigator:
         snap_distance: how far (metres) a pose may lie from a reachable cell (default one cell).
     """
 
-    def __init__(self, grid: np.ndarray, resolution: float, origin: Sequence[float],
-                 checkpoint: str | Path, room_type: str,
-                 landmarks: Sequence[Landmark | Sequence] = (), unknown_categories: str = "map",
-                 min_confidence: float = 0.0, max_steps: int | None = None,
-                 reperception: Reperception | None = None,
-                 snap_distance: float | None = None) -> None:
+    def __init__(
+        self,
+        grid: np.ndarray,
+        resolution: float,
+        origin: Sequence[float],
+        checkpoint: str | Path,
+        room_type: str,
+        landmarks: Sequence[Landmark | Sequence] = (),
+        unknown_categories: str = "map",
+        min_confidence: float = 0.0,
+        max_steps: int | None = None,
+        reperception: Reperception | None = None,
+        snap_distance: float | None = None,
+    ) -> None:
         from loat_graph.affinity import CachedEncoder
         from loat_graph.policy.checkpoint import read_checkpoint
 
@@ -145,27 +155,56 @@ class Navigator:
         agent = _zone_policy_agent(checkpoint)
         self.policy = agent.policy.eval()
         vocab = vocabulary()
-        text_model = read_checkpoint(checkpoint)["config"].get("policy", {}).get(
-            "text_model", "all-MiniLM-L6-v2")
+        text_model = (
+            read_checkpoint(checkpoint)["config"]
+            .get("policy", {})
+            .get("text_model", "all-MiniLM-L6-v2")
+        )
         encoder = CachedEncoder(text_model)
         emb = self.policy.embeddings.detach().cpu().numpy()
-        if emb.shape[0] != len(vocab) or not np.allclose(emb, encoder.embed(list(vocab)),
-                                                         atol=1e-4):
-            raise ValueError(f"checkpoint {checkpoint}: trained over another vocabulary ("
-                             f"{emb.shape[0]} category embeddings that are not {text_model}'s "
-                             f"of this package's {len(vocab)} categories); use a checkpoint "
-                             "trained with this scene file's vocabulary")
+        if emb.shape[0] != len(vocab) or not np.allclose(
+            emb, encoder.embed(list(vocab)), atol=1e-4
+        ):
+            raise ValueError(
+                f"checkpoint {checkpoint}: trained over another vocabulary ("
+                f"{emb.shape[0]} category embeddings that are not {text_model}'s "
+                f"of this package's {len(vocab)} categories); use a checkpoint "
+                "trained with this scene file's vocabulary"
+            )
         self.vocab = vocab
         self.resolver = CategoryResolver(vocab, emb, encoder, unknown_categories)
         marks = [as_landmark(m, i) for i, m in enumerate(landmarks)]
-        marks = [Landmark(vocab[self.resolver.resolve(m.category, f"landmark {i}")], m.x, m.z,
-                          m.y, m.size_x, m.size_y, m.size_z) for i, m in enumerate(marks)]
+        marks = [
+            Landmark(
+                vocab[self.resolver.resolve(m.category, f"landmark {i}")],
+                m.x,
+                m.z,
+                m.y,
+                m.size_x,
+                m.size_y,
+                m.size_z,
+            )
+            for i, m in enumerate(marks)
+        ]
         settings = agent.graphs.settings
-        prior = agent.graphs.priors()[room_type] if agent.graphs.use_prior and \
-            room_type in agent.graphs.priors() else None
+        prior = (
+            agent.graphs.priors()[room_type]
+            if agent.graphs.use_prior and room_type in agent.graphs.priors()
+            else None
+        )
         self.detector = DetectorConfig()
-        self.map = RuntimeMap(grid, resolution, origin, marks, vocab, room_type, settings, prior,
-                              self.detector, snap_distance)
+        self.map = RuntimeMap(
+            grid,
+            resolution,
+            origin,
+            marks,
+            vocab,
+            room_type,
+            settings,
+            prior,
+            self.detector,
+            snap_distance,
+        )
         self.look_around = bool(agent.look_around)
         self.rule = reperception or agent.reperception
         self.max_steps = int(max_steps) if max_steps is not None else max_steps_for(room_type)
@@ -183,9 +222,12 @@ class Navigator:
         t = self.resolver.resolve(target, "target")
         g = self.map.graph
         self._target = t
-        self.online = OnlineZoneGraph(g, forget_after=self.rule.forget_after,
-                                      view_range=self.detector.max_distance,
-                                      hfov=self.detector.hfov)
+        self.online = OnlineZoneGraph(
+            g,
+            forget_after=self.rule.forget_after,
+            view_range=self.detector.max_distance,
+            hfov=self.detector.hfov,
+        )
         self._confirm = ConfirmState(self.rule)
         self._visited_cells = np.zeros(len(g.cells), dtype=bool)
         self._visited = np.zeros(g.n_zones, dtype=bool)
@@ -230,8 +272,9 @@ class Navigator:
             raise RuntimeError("Navigator: call reset(target) before update() and next_goal()")
 
     # -- update -------------------------------------------------------------------------------
-    def update(self, pose: RobotPose | Sequence[float],
-               detections: Sequence[Detection | Sequence] = ()) -> None:
+    def update(
+        self, pose: RobotPose | Sequence[float], detections: Sequence[Detection | Sequence] = ()
+    ) -> None:
         """The robot's pose and what its detector reported there (category, x, z, confidence;
         map frame). Everything is checked before anything changes: a refused update (a
         ``ValueError`` naming the bad input) leaves the navigator as it was."""
@@ -239,15 +282,21 @@ class Navigator:
         p = as_pose(pose)
         pid = self.map.pose_id(p)
         if isinstance(detections, (str, bytes)) or not hasattr(detections, "__iter__"):
-            raise ValueError(f"detections {detections!r}: expected a sequence of Detection or "
-                             "(category, x, z, confidence)")
+            raise ValueError(
+                f"detections {detections!r}: expected a sequence of Detection or "
+                "(category, x, z, confidence)"
+            )
         dets = [as_detection(d, i) for i, d in enumerate(detections)]
         cats = [self.resolver.resolve(d.category, f"detection {i}") for i, d in enumerate(dets)]
         detected, positions = self._report(pid, dets, cats)
         self._advance(pid, detected, positions)
 
-    def _report(self, pid: int, dets: list[Detection], cats: list[int],
-                ) -> tuple[np.ndarray, np.ndarray]:
+    def _report(
+        self,
+        pid: int,
+        dets: list[Detection],
+        cats: list[int],
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(V,) bool reported categories and (V, 2) positions (internal frame; for several
         reports of a category the one nearest the robot)."""
         v = len(self.vocab)
@@ -313,8 +362,7 @@ class Navigator:
             return
         self._end_of_step(pid, at_start=False)
 
-    def _check(self, pid: int, detected: np.ndarray, positions: np.ndarray,
-               at_start: bool) -> None:
+    def _check(self, pid: int, detected: np.ndarray, positions: np.ndarray, at_start: bool) -> None:
         """The controller's rule at a pose: Done on a (confirmed) report, else maybe look again."""
         reported = bool(detected[self._target])
         if self._confirm.observe(pid, reported):
@@ -324,8 +372,9 @@ class Navigator:
             x, z = self.map.world.graph.cells[pid // POSES_PER_CELL] * self.map.resolution
             heading = ((pid % POSES_PER_CELL) // len(HORIZONS)) * 360.0 / N_HEADINGS
             side = report_side(float(x), float(z), heading, *positions[self._target])
-            self._probe = _Probe(side, 0, int(self._next[pid, probe_action(pid, 0, side)]),
-                                 at_start)
+            self._probe = _Probe(
+                side, 0, int(self._next[pid, probe_action(pid, 0, side)]), at_start
+            )
 
     def _end_of_step(self, pid: int, at_start: bool) -> None:
         """A step of the current decision is over (its looks included): arrival, the turn."""
@@ -362,13 +411,18 @@ class Navigator:
         if not valid.any():
             valid[:] = True
         feats = self.online.features
-        return ZoneObs(features=feats, present=(feats > 0).any(0) | self.online.seen,
-                       agent_zone=g.zone_of(pid), visited=self._visited.copy(),
-                       anchor_dist=dist / 100.0,
-                       prior_target=self.map.prior[:, self._target].astype(np.float32),
-                       valid=valid, target=self._target,
-                       step_fraction=self._steps / self.max_steps,
-                       seen_fraction=float(self.online.seen.mean()))
+        return ZoneObs(
+            features=feats,
+            present=(feats > 0).any(0) | self.online.seen,
+            agent_zone=g.zone_of(pid),
+            visited=self._visited.copy(),
+            anchor_dist=dist / 100.0,
+            prior_target=self.map.prior[:, self._target].astype(np.float32),
+            valid=valid,
+            target=self._target,
+            step_fraction=self._steps / self.max_steps,
+            seen_fraction=float(self.online.seen.mean()),
+        )
 
     def next_goal(self) -> Goal:
         """The goal to pursue: the current one until it is reached, then the policy's next
@@ -392,17 +446,19 @@ class Navigator:
             cells = self._zone_cells[zone][~self._visited_cells[self._zone_cells[zone]]]
             goal = np.zeros(g.n_poses, dtype=bool)
             for c in cells:
-                goal[c * POSES_PER_CELL:(c + 1) * POSES_PER_CELL] = True
+                goal[c * POSES_PER_CELL : (c + 1) * POSES_PER_CELL] = True
             if goal.any():
                 dist = distance_to_goals(self._next, goal, count_done=False, reverse=self._reverse)
                 self._walk = _Walk(zone, "search", dist, self._walk_end(dist, pid), spin=True)
             else:
-                self._walk = _Walk(zone, "turn", None,
-                                   int(self._next[pid, Action.ROTATE_RIGHT]), spin=False)
+                self._walk = _Walk(
+                    zone, "turn", None, int(self._next[pid, Action.ROTATE_RIGHT]), spin=False
+                )
         else:
             dist = self.map.anchor_dist[zone]
-            self._walk = _Walk(zone, "anchor", dist, int(g.anchor_pose[zone]),
-                               spin=self.look_around)
+            self._walk = _Walk(
+                zone, "anchor", dist, int(g.anchor_pose[zone]), spin=self.look_around
+            )
         if self._walk.kind != "turn" or self.rule.confirms:  # the controller's check on starting
             self._check(pid, *self._last, at_start=True)
             if self._probe is None and not self._stop:

@@ -77,17 +77,23 @@ def map_landmarks(world: World, map_prior: str) -> list[Landmark]:
     if map_prior == "none":
         return []
     hidden = hidden_instances(world.scene)
-    return [Landmark(o.type, o.aabb_center[0], o.aabb_center[2], o.aabb_center[1], *o.aabb_size)
-            for o, h in zip(world.scene.objects, hidden, strict=True)
-            if not h and (map_prior == "full" or not o.pickupable)]
+    return [
+        Landmark(o.type, o.aabb_center[0], o.aabb_center[2], o.aabb_center[1], *o.aabb_size)
+        for o, h in zip(world.scene.objects, hidden, strict=True)
+        if not h and (map_prior == "full" or not o.pickupable)
+    ]
 
 
 def _grid_header(world: World) -> dict[str, Any]:
     cells = np.asarray(world.scene.reachable, dtype=np.int64)
     lo = cells.min(0)
     gs = float(world.scene.grid_size)
-    return {"resolution": gs, "origin": [float(lo[0] * gs), float(lo[1] * gs)],
-            "shape": (cells.max(0) - lo + 1).tolist(), "cells": (cells - lo).tolist()}
+    return {
+        "resolution": gs,
+        "origin": [float(lo[0] * gs), float(lo[1] * gs)],
+        "shape": (cells.max(0) - lo + 1).tolist(),
+        "cells": (cells - lo).tolist(),
+    }
 
 
 def _pose(world: World, pose_id: int) -> RobotPose:
@@ -95,15 +101,18 @@ def _pose(world: World, pose_id: int) -> RobotPose:
     return RobotPose(p.x, p.z, float(p.rotation), float(p.horizon))
 
 
-def record_episode(agent: Any, episode: EpisodeSpec, detector: DetectorConfig | None = None,
-                   seed: int = 0) -> Trajectory:
+def record_episode(
+    agent: Any, episode: EpisodeSpec, detector: DetectorConfig | None = None, seed: int = 0
+) -> Trajectory:
     """Run a zone agent on one episode (as ``loat-eval``: the same episode seed) and record
     every pose it reached with what the detector reported there."""
     detector = detector or DetectorConfig()
     if detector.miss_prob > 0 or detector.false_positive_prob > 0:
-        raise ValueError("record_episode: miss_prob/false_positive_prob draw from the episode's "
-                         "random stream at every call and cannot be replayed; use the noise "
-                         "model (detector=realistic)")
+        raise ValueError(
+            "record_episode: miss_prob/false_positive_prob draw from the episode's "
+            "random stream at every call and cannot be replayed; use the noise "
+            "model (detector=realistic)"
+        )
     world = load_world(episode.scene, detector)
     s = episode_seed(seed, episode.id)
     env = GridNavEnv(world, episode.target, episode.start, seed=s)
@@ -111,8 +120,10 @@ def record_episode(agent: Any, episode: EpisodeSpec, detector: DetectorConfig | 
     agent.run_episode(env, s)
     trace = getattr(agent, "trace", None)
     if not trace:
-        raise ValueError(f"record_episode: {type(agent).__name__} left no decision trace; "
-                         "record a zone agent (a checkpoint of the zone method or conf/agent/)")
+        raise ValueError(
+            f"record_episode: {type(agent).__name__} left no decision trace; "
+            "record a zone agent (a checkpoint of the zone method or conf/agent/)"
+        )
     poses = [trace[0]["path"][0]]
     decided_at = []
     for d in trace:
@@ -124,30 +135,52 @@ def record_episode(agent: Any, episode: EpisodeSpec, detector: DetectorConfig | 
         reported = det(p)
         where = det.positions(p, reported)
         conf = det.report_probability(p)
-        steps.append(TrajectoryStep(_pose(world, p), tuple(
-            Detection(world.vocab[c], float(where[c, 0]), float(where[c, 1]), float(conf[c]))
-            for c in np.flatnonzero(reported))))
+        steps.append(
+            TrajectoryStep(
+                _pose(world, p),
+                tuple(
+                    Detection(
+                        world.vocab[c], float(where[c, 0]), float(where[c, 1]), float(conf[c])
+                    )
+                    for c in np.flatnonzero(reported)
+                ),
+            )
+        )
     settings = agent.graphs.settings
     header = {
-        "episode": asdict(episode), "scene": episode.scene, "room_type": world.scene.room_type,
-        "target": episode.target, "seed": seed, "episode_seed": s,
-        "detector": asdict(detector), "max_steps": env.max_steps,
+        "episode": asdict(episode),
+        "scene": episode.scene,
+        "room_type": world.scene.room_type,
+        "target": episode.target,
+        "seed": seed,
+        "episode_seed": s,
+        "detector": asdict(detector),
+        "max_steps": env.max_steps,
         "reperception": asdict(agent.reperception),
         "grid": _grid_header(world),
         "landmarks": [asdict(m) for m in map_landmarks(world, settings.map_prior)],
         "decisions": [int(d["zone"]) for d in trace],
         "decided_at": decided_at,  # index of each decision's pose in the pose lines
-        "outcome": {"success": bool(env.success), "called_done": bool(env.called_done),
-                    "steps": int(env.steps)},
+        "outcome": {
+            "success": bool(env.success),
+            "called_done": bool(env.called_done),
+            "steps": int(env.steps),
+        },
     }
     return Trajectory(header, tuple(steps))
 
 
 def write_trajectory(path: str | Path, traj: Trajectory) -> Path:
     lines = [json.dumps({"format": FORMAT, "version": VERSION, "header": traj.header})]
-    lines += [json.dumps({"pose": [s.pose.x, s.pose.z, s.pose.yaw, s.pose.horizon],
-                          "detections": [[d.category, d.x, d.z, d.confidence]
-                                         for d in s.detections]}) for s in traj.steps]
+    lines += [
+        json.dumps(
+            {
+                "pose": [s.pose.x, s.pose.z, s.pose.yaw, s.pose.horizon],
+                "detections": [[d.category, d.x, d.z, d.confidence] for d in s.detections],
+            }
+        )
+        for s in traj.steps
+    ]
     text = "\n".join(lines) + "\n"
     return atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text))
 
@@ -161,8 +194,9 @@ def read_trajectory(path: str | Path) -> Trajectory:
     try:
         docs = [json.loads(ln) for ln in lines]
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: line {exc.doc and lines.index(exc.doc) + 1}: not JSON "
-                         f"({exc.msg})") from None
+        raise ValueError(
+            f"{path}: line {exc.doc and lines.index(exc.doc) + 1}: not JSON ({exc.msg})"
+        ) from None
     if not docs or not isinstance(docs[0], dict) or docs[0].get("format") != FORMAT:
         raise ValueError(f"{path}: line 1 is not a {FORMAT} header")
     if docs[0].get("version") != VERSION:
@@ -170,8 +204,9 @@ def read_trajectory(path: str | Path) -> Trajectory:
     steps = []
     for i, d in enumerate(docs[1:], start=2):
         try:
-            steps.append(TrajectoryStep(RobotPose(*d["pose"]), tuple(
-                Detection(*x) for x in d["detections"])))
+            steps.append(
+                TrajectoryStep(RobotPose(*d["pose"]), tuple(Detection(*x) for x in d["detections"]))
+            )
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{path}: line {i}: not a pose line ({exc})") from None
     return Trajectory(docs[0]["header"], tuple(steps))
@@ -184,12 +219,22 @@ def navigator_for(traj: Trajectory, checkpoint: str | Path, **kwargs: Any) -> Na
     grid, res, origin = traj.grid()
     kwargs.setdefault("max_steps", int(traj.header["max_steps"]))
     kwargs.setdefault("reperception", Reperception(**traj.header.get("reperception", {})))
-    return Navigator(grid, res, origin, checkpoint, traj.header["room_type"],
-                     landmarks=traj.landmarks(), **kwargs)
+    return Navigator(
+        grid,
+        res,
+        origin,
+        checkpoint,
+        traj.header["room_type"],
+        landmarks=traj.landmarks(),
+        **kwargs,
+    )
 
 
-def replay(traj: Trajectory, nav: Navigator, steps: Sequence[TrajectoryStep] | None = None,
-           ) -> ReplayResult:
+def replay(
+    traj: Trajectory,
+    nav: Navigator,
+    steps: Sequence[TrajectoryStep] | None = None,
+) -> ReplayResult:
     """Feed every pose to ``nav`` as a robot would: ``update`` then ``next_goal``, until it
     says stop."""
     nav.reset(traj.header["target"])
@@ -201,5 +246,11 @@ def replay(traj: Trajectory, nav: Navigator, steps: Sequence[TrajectoryStep] | N
         goal = nav.next_goal()
         if goal.stop:
             break
-    return ReplayResult(nav.decisions, nav.decided_at, bool(goal and goal.found),
-                        bool(goal and goal.stop), fed, nav.steps)
+    return ReplayResult(
+        nav.decisions,
+        nav.decided_at,
+        bool(goal and goal.found),
+        bool(goal and goal.stop),
+        fed,
+        nav.steps,
+    )

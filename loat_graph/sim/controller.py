@@ -12,8 +12,13 @@ from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.grid import Action
 from loat_graph.sim.paths import distance_to_goals
 
-MOVES = (Action.MOVE_AHEAD, Action.ROTATE_LEFT, Action.ROTATE_RIGHT, Action.LOOK_UP,
-         Action.LOOK_DOWN)
+MOVES = (
+    Action.MOVE_AHEAD,
+    Action.ROTATE_LEFT,
+    Action.ROTATE_RIGHT,
+    Action.LOOK_UP,
+    Action.LOOK_DOWN,
+)
 
 
 @dataclass(frozen=True)
@@ -54,16 +59,21 @@ class GridController:
         key = (env.world.scene.name, np.packbits(goal).tobytes())
         dist = self._cache.get(key)
         if dist is None:
-            dist = distance_to_goals(env.world.graph.next_pose, goal, count_done=False,
-                                     reverse=env.world.reverse)
+            dist = distance_to_goals(
+                env.world.graph.next_pose, goal, count_done=False, reverse=env.world.reverse
+            )
             if len(self._cache) > 4096:
                 self._cache.clear()
             self._cache[key] = dist
         return dist
 
-    def go_to(self, env: GridNavEnv, goal: np.ndarray | None,
-              on_pose: Callable[[int, np.ndarray], object] | None = None,
-              dist: np.ndarray | None = None) -> WalkResult:
+    def go_to(
+        self,
+        env: GridNavEnv,
+        goal: np.ndarray | None,
+        on_pose: Callable[[int, np.ndarray], object] | None = None,
+        dist: np.ndarray | None = None,
+    ) -> WalkResult:
         """Walk from ``env``'s pose to the nearest pose of ``goal`` (P,) bool.
 
         ``on_pose(pose_id, detected)`` is called at every pose the walk reaches (the zone-level
@@ -85,8 +95,9 @@ class GridController:
                 plan.step(Action.ROTATE_RIGHT)
         return plan.result(arrived)
 
-    def make_walk(self, env: GridNavEnv,
-                  on_pose: Callable[[int, np.ndarray], object] | None = None) -> _Walk:
+    def make_walk(
+        self, env: GridNavEnv, on_pose: Callable[[int, np.ndarray], object] | None = None
+    ) -> _Walk:
         """The bookkeeping of one walk (subclasses change how a pose is checked)."""
         return _Walk(env, self.stop_on_target, on_pose)
 
@@ -94,15 +105,23 @@ class GridController:
 class _Walk:
     """Bookkeeping of one walk: checks the detector at every pose it reaches."""
 
-    def __init__(self, env: GridNavEnv, stop_on_target: bool,
-                 on_pose: Callable[[int, np.ndarray], object] | None = None) -> None:
+    def __init__(
+        self,
+        env: GridNavEnv,
+        stop_on_target: bool,
+        on_pose: Callable[[int, np.ndarray], object] | None = None,
+    ) -> None:
         self.env, self.stop, self.on_pose = env, stop_on_target, on_pose
         self.steps, self.reward, self.finished, self.success = 0, 0.0, False, False
         self.seen = env.detector(env.pose_id).copy()
         self._check()
 
     def _check(self) -> None:
-        if self.stop and not self.finished and self.env.detector(self.env.pose_id)[self.env.target_idx]:
+        if (
+            self.stop
+            and not self.finished
+            and self.env.detector(self.env.pose_id)[self.env.target_idx]
+        ):
             self._apply(Action.DONE)
 
     def _apply(self, action: int) -> None:

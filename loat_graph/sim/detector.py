@@ -27,27 +27,52 @@ if TYPE_CHECKING:
 #: ``tests/sim/test_detector_confusion.py`` derives them again from the cache.
 EMBEDDING_THRESHOLD = 0.65
 EMBEDDING_PAIRS = (
-    ("ArmChair", "Chair"), ("Bathtub", "BathtubBasin"), ("Bed", "DogBed"),
-    ("Bottle", "WineBottle"), ("Box", "TissueBox"), ("ButterKnife", "Knife"),
-    ("CoffeeMachine", "CoffeeTable"), ("Cup", "Mug"), ("Curtains", "ShowerCurtain"),
-    ("DeskLamp", "FloorLamp"), ("Desktop", "Laptop"), ("DiningTable", "SideTable"),
-    ("GarbageBag", "GarbageCan"), ("HandTowel", "Towel"), ("HandTowelHolder", "TowelHolder"),
-    ("Pen", "Pencil"), ("PepperShaker", "SaltShaker"), ("RoomDecor", "TableTopDecor"),
-    ("Shelf", "ShelvingUnit"), ("Sink", "SinkBasin"), ("SoapBar", "SoapBottle"),
-    ("StoveBurner", "StoveKnob"), ("ToiletPaper", "ToiletPaperHanger"),
+    ("ArmChair", "Chair"),
+    ("Bathtub", "BathtubBasin"),
+    ("Bed", "DogBed"),
+    ("Bottle", "WineBottle"),
+    ("Box", "TissueBox"),
+    ("ButterKnife", "Knife"),
+    ("CoffeeMachine", "CoffeeTable"),
+    ("Cup", "Mug"),
+    ("Curtains", "ShowerCurtain"),
+    ("DeskLamp", "FloorLamp"),
+    ("Desktop", "Laptop"),
+    ("DiningTable", "SideTable"),
+    ("GarbageBag", "GarbageCan"),
+    ("HandTowel", "Towel"),
+    ("HandTowelHolder", "TowelHolder"),
+    ("Pen", "Pencil"),
+    ("PepperShaker", "SaltShaker"),
+    ("RoomDecor", "TableTopDecor"),
+    ("Shelf", "ShelvingUnit"),
+    ("Sink", "SinkBasin"),
+    ("SoapBar", "SoapBottle"),
+    ("StoveBurner", "StoveKnob"),
+    ("ToiletPaper", "ToiletPaperHanger"),
 )
 #: Embedding neighbours that are related by use or place but do not look alike.
-NOT_LOOK_ALIKES = (("CoffeeMachine", "CoffeeTable"), ("StoveBurner", "StoveKnob"),
-                   ("ToiletPaper", "ToiletPaperHanger"))
+NOT_LOOK_ALIKES = (
+    ("CoffeeMachine", "CoffeeTable"),
+    ("StoveBurner", "StoveKnob"),
+    ("ToiletPaper", "ToiletPaperHanger"),
+)
 #: Look-alikes that text embeddings miss (same shape or size class, seen on the same surfaces).
 HAND_PAIRS = (
-    ("Pillow", "TeddyBear"), ("Apple", "Tomato"), ("Kettle", "Pot"), ("Pan", "Pot"),
-    ("Bowl", "Plate"), ("Fork", "Spoon"), ("CellPhone", "RemoteControl"), ("Book", "Laptop"),
+    ("Pillow", "TeddyBear"),
+    ("Apple", "Tomato"),
+    ("Kettle", "Pot"),
+    ("Pan", "Pot"),
+    ("Bowl", "Plate"),
+    ("Fork", "Spoon"),
+    ("CellPhone", "RemoteControl"),
+    ("Book", "Laptop"),
     ("AlarmClock", "Watch"),
 )
 #: Hash streams: one per kind of draw, so they never share uniforms.
-(STREAM_DETECT, STREAM_POS_A, STREAM_POS_B, STREAM_CLUTTER_RANGE,
- STREAM_CLUTTER_BEARING) = range(1, 6)
+(STREAM_DETECT, STREAM_POS_A, STREAM_POS_B, STREAM_CLUTTER_RANGE, STREAM_CLUTTER_BEARING) = range(
+    1, 6
+)
 #: Probabilities are stored as multiples of 1 / PROB_SCALE (uint16).
 PROB_SCALE = 65535
 
@@ -110,14 +135,16 @@ class NoiseModel:
                 raise ValueError(f"NoiseModel.{name}={getattr(self, name)} must be >= 0")
 
 
-def detection_probability(distance: np.ndarray, apparent_size_deg: np.ndarray,
-                          noise: NoiseModel, max_distance: float) -> np.ndarray:
+def detection_probability(
+    distance: np.ndarray, apparent_size_deg: np.ndarray, noise: NoiseModel, max_distance: float
+) -> np.ndarray:
     """The per-view probability of reporting a visible instance (the curve of
     :class:`NoiseModel`). Shapes: any broadcastable arrays -> their broadcast shape."""
     theta = np.maximum(np.asarray(apparent_size_deg, np.float64), 1e-9)
     size = 1.0 / (1.0 + (noise.half_size_deg / theta) ** noise.size_slope)
-    near = 1.0 - noise.distance_drop * np.clip(np.asarray(distance, np.float64) / max_distance,
-                                               0.0, 1.0)
+    near = 1.0 - noise.distance_drop * np.clip(
+        np.asarray(distance, np.float64) / max_distance, 0.0, 1.0
+    )
     return noise.recall * size * near
 
 
@@ -175,8 +202,9 @@ class DetectionTable:
         return DetectionTable(np.concatenate([t.prob for t in tables]))
 
 
-def noisy_detections(table: DetectionTable, pose_ids: np.ndarray, seeds: np.ndarray,
-                     rows: np.ndarray | None = None) -> np.ndarray:
+def noisy_detections(
+    table: DetectionTable, pose_ids: np.ndarray, seeds: np.ndarray, rows: np.ndarray | None = None
+) -> np.ndarray:
     """What the noisy detector reports at ``pose_ids`` in the episodes of ``seeds``.
 
     Args:
@@ -201,8 +229,9 @@ def _instance_geometry(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray
     index = {c: i for i, c in enumerate(world.vocab)}
     centre = np.array([o.aabb_center for o in objs], dtype=np.float64).reshape(-1, 3)
     size = np.array([o.aabb_size for o in objs], dtype=np.float64).reshape(-1, 3)
-    foot = np.stack([centre[:, [0, 2]] - size[:, [0, 2]] / 2,
-                     centre[:, [0, 2]] + size[:, [0, 2]] / 2], -1)  # (M, 2, [min, max])
+    foot = np.stack(
+        [centre[:, [0, 2]] - size[:, [0, 2]] / 2, centre[:, [0, 2]] + size[:, [0, 2]] / 2], -1
+    )  # (M, 2, [min, max])
     cat = np.array([index[o.type] for o in objs], dtype=np.int64)
     return centre, np.linalg.norm(size, axis=1), foot, cat
 
@@ -217,8 +246,11 @@ def instance_probabilities(world: World, noise: NoiseModel) -> np.ndarray:
     gx = np.maximum(np.maximum(foot[None, :, 0, 0] - ax, ax - foot[None, :, 0, 1]), 0.0)
     gz = np.maximum(np.maximum(foot[None, :, 1, 0] - az, az - foot[None, :, 1, 1]), 0.0)
     d_foot = np.hypot(gx, gz)  # (N, M)
-    d_cam = np.sqrt((centre[None, :, 0] - ax) ** 2 + (centre[None, :, 2] - az) ** 2
-                    + (centre[None, :, 1] - cfg.camera_height) ** 2)
+    d_cam = np.sqrt(
+        (centre[None, :, 0] - ax) ** 2
+        + (centre[None, :, 2] - az) ** 2
+        + (centre[None, :, 1] - cfg.camera_height) ** 2
+    )
     theta = np.degrees(2.0 * np.arctan(diag[None, :] / (2.0 * np.maximum(d_cam, 0.1))))
     return detection_probability(d_foot, theta, noise, cfg.max_distance)
 
@@ -259,8 +291,9 @@ def pose_view(world: World, pose_id: int) -> tuple[float, float, float, int]:
     return float(x), float(z), heading * 360.0 / N_HEADINGS, HORIZONS[hor]
 
 
-def detection_positions(world: World, noise: NoiseModel | None, pose_id: int,
-                        detected: np.ndarray, seed: int) -> np.ndarray:
+def detection_positions(
+    world: World, noise: NoiseModel | None, pose_id: int, detected: np.ndarray, seed: int
+) -> np.ndarray:
     """(V, 2) estimated (x, z) of every reported category at a pose, NaN where none is reported.
 
     A reported category takes the AABB centre of its nearest visible instance; failing that, of

@@ -43,14 +43,18 @@ class Reperception:
 
     def __post_init__(self) -> None:
         if int(self.confirm_views) != self.confirm_views or self.confirm_views < 1:
-            raise ValueError(f"Reperception.confirm_views={self.confirm_views!r} must be an "
-                             "integer >= 1")
+            raise ValueError(
+                f"Reperception.confirm_views={self.confirm_views!r} must be an integer >= 1"
+            )
         if int(self.probes) != self.probes or not 0 <= self.probes <= len(PROBE_ACTIONS):
-            raise ValueError(f"Reperception.probes={self.probes!r} must be an integer in "
-                             f"[0, {len(PROBE_ACTIONS)}]")
+            raise ValueError(
+                f"Reperception.probes={self.probes!r} must be an integer in "
+                f"[0, {len(PROBE_ACTIONS)}]"
+            )
         if int(self.forget_after) != self.forget_after or self.forget_after < 0:
-            raise ValueError(f"Reperception.forget_after={self.forget_after!r} must be an "
-                             "integer >= 0")
+            raise ValueError(
+                f"Reperception.forget_after={self.forget_after!r} must be an integer >= 0"
+            )
 
     @property
     def confirms(self) -> bool:
@@ -112,7 +116,7 @@ class ConfirmState:
         is confirmed at this pose (Done may be issued)."""
         pose_id, reported = int(pose_id), bool(reported)
         if not self.recent or self.recent[-1][0] != pose_id:
-            self.recent = [*self.recent, (pose_id, reported)][-self.window:]
+            self.recent = [*self.recent, (pose_id, reported)][-self.window :]
         poses = {p for p, r in self.recent if r}
         return reported and len(poses) >= self.rule.confirm_views
 
@@ -137,13 +141,15 @@ class ConfirmingController(GridController):
         super().__init__(look_around=look_around, stop_on_target=True)
         self.state = state
 
-    def make_walk(self, env: GridNavEnv,
-                  on_pose: Callable[[int, np.ndarray], object] | None = None) -> _ConfirmingWalk:
+    def make_walk(
+        self, env: GridNavEnv, on_pose: Callable[[int, np.ndarray], object] | None = None
+    ) -> _ConfirmingWalk:
         """``GridController.go_to``'s walk, with Done only once a sighting is confirmed."""
         return _ConfirmingWalk(env, self.state, on_pose)
 
-    def turn(self, env: GridNavEnv,
-             on_pose: Callable[[int, np.ndarray], object] | None = None) -> WalkResult:
+    def turn(
+        self, env: GridNavEnv, on_pose: Callable[[int, np.ndarray], object] | None = None
+    ) -> WalkResult:
         """One RotateRight with the same checks (the zone environment's "nothing left to do
         here" step)."""
         walk = _ConfirmingWalk(env, self.state, on_pose)
@@ -155,8 +161,12 @@ class ConfirmingController(GridController):
 class _ConfirmingWalk:
     """One walk: the controller's bookkeeping, with the re-perception rule at every pose."""
 
-    def __init__(self, env: GridNavEnv, state: ConfirmState,
-                 on_pose: Callable[[int, np.ndarray], object] | None) -> None:
+    def __init__(
+        self,
+        env: GridNavEnv,
+        state: ConfirmState,
+        on_pose: Callable[[int, np.ndarray], object] | None,
+    ) -> None:
         self.env, self.state, self.on_pose = env, state, on_pose
         self.steps, self.reward, self.finished, self.success = 0, 0.0, False, False
         detected = env.detector(env.pose_id)

@@ -101,8 +101,10 @@ class Detector:
             row = self._memo.get(pose_id)
             if row is None:
                 if self._seed is None:
-                    raise ValueError("Detector: the noise model needs an episode seed (GridNavEnv "
-                                     "seeds it from its seed or reset(seed=...))")
+                    raise ValueError(
+                        "Detector: the noise model needs an episode seed (GridNavEnv "
+                        "seeds it from its seed or reset(seed=...))"
+                    )
                 row = noisy_detections(self._probs, np.array([pose_id]), np.array([self._seed]))[0]
                 row.setflags(write=False)
                 self._memo[pose_id] = row
@@ -124,8 +126,9 @@ class Detector:
         (:func:`~loat_graph.sim.detector.detection_positions`)."""
         if detected is None:
             detected = self(pose_id)
-        return detection_positions(self.world, self.model, pose_id, detected,
-                                   0 if self._seed is None else self._seed)
+        return detection_positions(
+            self.world, self.model, pose_id, detected, 0 if self._seed is None else self._seed
+        )
 
 
 class GridNavEnv(gym.Env):
@@ -140,17 +143,25 @@ class GridNavEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, world: World, target: str, start: Pose | None = None,
-                 max_steps: int | None = None, seed: int | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        target: str,
+        start: Pose | None = None,
+        max_steps: int | None = None,
+        seed: int | None = None,
+    ) -> None:
         self.world = world
         self.next_pose = world.graph.next_pose
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         v = len(world.vocab)
-        self.observation_space = gym.spaces.Dict({
-            "detected": gym.spaces.MultiBinary(v),
-            "pose": gym.spaces.Discrete(world.graph.n_poses),
-            "target": gym.spaces.Discrete(v),
-        })
+        self.observation_space = gym.spaces.Dict(
+            {
+                "detected": gym.spaces.MultiBinary(v),
+                "pose": gym.spaces.Discrete(world.graph.n_poses),
+                "target": gym.spaces.Discrete(v),
+            }
+        )
         self.max_steps = max_steps or world.max_steps
         self._np_random = np.random.default_rng(seed)
         if seed is None and world.detector.noise is not None:
@@ -198,15 +209,21 @@ class GridNavEnv(gym.Env):
     def _obs(self) -> dict[str, Any]:
         # A copy: the noise-free detector returns a row of the shared visibility table, and a
         # caller may keep observations (gymnasium's check_env). step_raw stays copy-free.
-        return {"detected": self.detector(self.pose_id).copy(), "pose": self.pose_id,
-                "target": self.target_idx}
+        return {
+            "detected": self.detector(self.pose_id).copy(),
+            "pose": self.pose_id,
+            "target": self.target_idx,
+        }
 
     def step(self, action: int):
         res = self.step_raw(int(action))
         info: dict[str, Any] = {}
         if res.terminated or res.truncated:
-            info = {"success": res.success, "steps": self.steps,
-                    "shortest_path": self.shortest_path}
+            info = {
+                "success": res.success,
+                "steps": self.steps,
+                "shortest_path": self.shortest_path,
+            }
         return self._obs(), res.reward, res.terminated, res.truncated, info
 
     def step_raw(self, action: int) -> StepResult:
@@ -217,8 +234,13 @@ class GridNavEnv(gym.Env):
         if action == Action.DONE:
             self.success = bool(self.goal[self.pose_id])
             self.done = self.called_done = True
-            return StepResult(self.pose_id, SUCCESS_REWARD if self.success else STEP_PENALTY,
-                              True, False, self.success)
+            return StepResult(
+                self.pose_id,
+                SUCCESS_REWARD if self.success else STEP_PENALTY,
+                True,
+                False,
+                self.success,
+            )
         self.pose_id = int(self.next_pose[self.pose_id, action])
         self.done = self.steps >= self.max_steps
         return StepResult(self.pose_id, STEP_PENALTY, False, self.done, False)

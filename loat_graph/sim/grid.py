@@ -54,11 +54,15 @@ class CellIndex:
         self.origin = (cells.min(0) if len(cells) else np.zeros(2, np.int64)) - 1  # (2,)
         shape = (cells.max(0) - self.origin + 2) if len(cells) else np.full(2, 2)
         if int(shape[0]) * int(shape[1]) > self.MAX_BOX_CELLS:
-            raise ValueError(f"reachable cells span a box of {int(shape[0])} x {int(shape[1])} "
-                             f"cells (more than {self.MAX_BOX_CELLS}); check their units: "
-                             "'reachable' holds cell indices (metres / grid_size), not metres")
+            raise ValueError(
+                f"reachable cells span a box of {int(shape[0])} x {int(shape[1])} "
+                f"cells (more than {self.MAX_BOX_CELLS}); check their units: "
+                "'reachable' holds cell indices (metres / grid_size), not metres"
+            )
         self.grid = np.full(tuple(int(v) for v in shape), -1, dtype=np.int64)  # (X, Z)
-        self.grid[cells[:, 0] - self.origin[0], cells[:, 1] - self.origin[1]] = np.arange(len(cells))
+        self.grid[cells[:, 0] - self.origin[0], cells[:, 1] - self.origin[1]] = np.arange(
+            len(cells)
+        )
 
     def neighbours(self, cells: np.ndarray, dx: int, dz: int) -> np.ndarray:
         """(N,) row of each listed cell shifted by (dx, dz), |dx|, |dz| <= 1; -1 if absent."""
@@ -139,8 +143,10 @@ class PoseGraph:
             raise ValueError(f"pose {pose} is not on the {self.grid_size} m grid")
         cell = self._cell_index().get(cx, cz)
         if cell is None:
-            raise ValueError(f"pose {pose}: cell ({pose.x}, {pose.z}) is not reachable "
-                             "(not in the scene's largest connected component)")
+            raise ValueError(
+                f"pose {pose}: cell ({pose.x}, {pose.z}) is not reachable "
+                "(not in the scene's largest connected component)"
+            )
         if pose.rotation % 45 != 0:
             raise ValueError(f"pose {pose}: rotation must be a multiple of 45 degrees")
         if pose.horizon not in HORIZONS:
@@ -152,7 +158,9 @@ class PoseGraph:
         cell, rest = divmod(int(pose_id), POSES_PER_CELL)
         heading, hor = divmod(rest, len(HORIZONS))
         x, z = self.cells[cell]
-        return Pose(float(x * self.grid_size), float(z * self.grid_size), heading * 45, HORIZONS[hor])
+        return Pose(
+            float(x * self.grid_size), float(z * self.grid_size), heading * 45, HORIZONS[hor]
+        )
 
     def pose_cell(self, pose_ids: np.ndarray | int) -> np.ndarray:
         return np.asarray(pose_ids) // POSES_PER_CELL
@@ -200,7 +208,11 @@ def build_pose_graph(scene: Scene) -> PoseGraph:
     nxt[:, Action.LOOK_UP] = pid(cell, heading, np.maximum(hor - 1, 0))
     nxt[:, Action.LOOK_DOWN] = pid(cell, heading, np.minimum(hor + 1, n_hor - 1))
     nxt[:, Action.DONE] = np.arange(n * POSES_PER_CELL)
-    graph = PoseGraph(cells=cells, next_pose=nxt, grid_size=scene.grid_size,
-                      n_cells_total=len(unique_cells(scene.reachable)))
+    graph = PoseGraph(
+        cells=cells,
+        next_pose=nxt,
+        grid_size=scene.grid_size,
+        n_cells_total=len(unique_cells(scene.reachable)),
+    )
     object.__setattr__(graph, "_index", index)  # reused by pose_id
     return graph

@@ -20,8 +20,12 @@ def reversed_graph(next_pose: np.ndarray) -> csr_matrix:
     return csr_matrix((np.ones(int(keep.sum())), (dst[keep], src[keep])), shape=(n, n))
 
 
-def distance_to_goals(next_pose: np.ndarray, goal: np.ndarray, count_done: bool = True,
-                      reverse: csr_matrix | None = None) -> np.ndarray:
+def distance_to_goals(
+    next_pose: np.ndarray,
+    goal: np.ndarray,
+    count_done: bool = True,
+    reverse: csr_matrix | None = None,
+) -> np.ndarray:
     """Fewest actions from every pose to the nearest goal pose.
 
     With ``count_done`` the final Done counts, as in SAVN's ``compute_spl``: a goal pose is at

@@ -27,8 +27,9 @@ class BatchGridNav:
         step(actions (N,) int) -> detected (N, V) bool, reward (N,), terminated (N,), truncated (N,)
     """
 
-    def __init__(self, worlds: Sequence[World], targets: Sequence[str], n_envs: int,
-                 seed: int = 0) -> None:
+    def __init__(
+        self, worlds: Sequence[World], targets: Sequence[str], n_envs: int, seed: int = 0
+    ) -> None:
         self.pairs = eligible_pairs(worlds, targets)
         if not self.pairs:
             raise ValueError("BatchGridNav: no eligible (scene, target) pair")
@@ -37,7 +38,8 @@ class BatchGridNav:
             offsets[w.scene.name] = total
             total += w.graph.n_poses
         self.next_pose = np.concatenate(
-            [w.graph.next_pose + offsets[w.scene.name] for w in worlds]).astype(np.int64)
+            [w.graph.next_pose + offsets[w.scene.name] for w in worlds]
+        ).astype(np.int64)
         self.categories = np.concatenate([w.visibility.categories for w in worlds])
         self.vocab = worlds[0].vocab
         self.pair_target = np.array([self.vocab.index(t) for _, t in self.pairs])

@@ -28,7 +28,8 @@ log = logging.getLogger(__name__)
 
 #: Only these containers hide what they hold when closed (a Toilet is "openable" but hides nothing).
 HIDING_CONTAINERS = frozenset(
-    {"Fridge", "Cabinet", "Drawer", "Microwave", "Safe", "Box", "LaundryHamper"})
+    {"Fridge", "Cabinet", "Drawer", "Microwave", "Safe", "Box", "LaundryHamper"}
+)
 #: Bumped whenever the cache layout changes (2: categories stored beside instances; 3: a sha256
 #: of the key and the packed arrays).
 CACHE_VERSION = 3
@@ -84,8 +85,11 @@ class DetectorConfig:
 
     def geometry_key(self) -> str:
         """Hash of the settings that change the precomputed table (noise is applied online)."""
-        geo = {k: v for k, v in asdict(self).items()
-               if k not in ("miss_prob", "false_positive_prob", "noise")}
+        geo = {
+            k: v
+            for k, v in asdict(self).items()
+            if k not in ("miss_prob", "false_positive_prob", "noise")
+        }
         return hashlib.sha256(json.dumps(geo, sort_keys=True).encode()).hexdigest()[:12]
 
 
@@ -109,15 +113,21 @@ def _sample_points(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     pts, foot = [], []
     for o in scene.objects:
         c, s = np.asarray(o.aabb_center), np.maximum(np.asarray(o.aabb_size), 1e-3)
-        counts = [int(np.clip(np.ceil(s[0] / 0.25) + 1, 2, 5)), 2 if s[1] < 0.3 else 3,
-                  int(np.clip(np.ceil(s[2] / 0.25) + 1, 2, 5))]
+        counts = [
+            int(np.clip(np.ceil(s[0] / 0.25) + 1, 2, 5)),
+            2 if s[1] < 0.3 else 3,
+            int(np.clip(np.ceil(s[2] / 0.25) + 1, 2, 5)),
+        ]
         axes = [np.linspace(c[d] - s[d] / 2, c[d] + s[d] / 2, counts[d]) for d in range(3)]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
         pts.append(np.vstack([c[None], grid]))
         foot.append([[c[0] - s[0] / 2, c[0] + s[0] / 2], [c[2] - s[2] / 2, c[2] + s[2] / 2]])
     k = max((len(p) for p in pts), default=1)
-    out = np.stack([np.vstack([p, np.repeat(p[:1], k - len(p), 0)]) for p in pts]) if pts else \
-        np.zeros((0, 1, 3))
+    out = (
+        np.stack([np.vstack([p, np.repeat(p[:1], k - len(p), 0)]) for p in pts])
+        if pts
+        else np.zeros((0, 1, 3))
+    )
     return out, np.asarray(foot, dtype=np.float64).reshape(-1, 2, 2)
 
 
@@ -144,9 +154,13 @@ def _segments_blocked(agent: np.ndarray, pts: np.ndarray, rects: np.ndarray) -> 
     return (t0 <= t1) & (t0 < 0.999) & (t1 > 0.0)
 
 
-def visibility_at(scene: Scene, positions: np.ndarray, cfg: DetectorConfig,
-                  rotations: np.ndarray | None = None, horizons: tuple[int, ...] = HORIZONS,
-                  ) -> np.ndarray:
+def visibility_at(
+    scene: Scene,
+    positions: np.ndarray,
+    cfg: DetectorConfig,
+    rotations: np.ndarray | None = None,
+    horizons: tuple[int, ...] = HORIZONS,
+) -> np.ndarray:
     """Visibility of every instance from agent positions, for every heading and horizon.
 
     Args:
@@ -172,12 +186,17 @@ def visibility_at(scene: Scene, positions: np.ndarray, cfg: DetectorConfig,
     elevation = np.degrees(np.arctan2(pts[None, :, :, 1] - cfg.camera_height, np.hypot(dx, dz)))
     point_ok = np.ones(dx.shape, dtype=bool)
     if cfg.occlusion:
-        tall = [i for i, o in enumerate(scene.objects) if not o.pickupable
-                and o.aabb_center[1] + o.aabb_size[1] / 2 >= cfg.occluder_min_height]
+        tall = [
+            i
+            for i, o in enumerate(scene.objects)
+            if not o.pickupable and o.aabb_center[1] + o.aabb_size[1] / 2 >= cfg.occluder_min_height
+        ]
         if tall:
-            blocked = _segments_blocked(positions, np.stack([pts[None, :, :, 0].repeat(a, 0),
-                                                             pts[None, :, :, 2].repeat(a, 0)], -1),
-                                        foot[tall])
+            blocked = _segments_blocked(
+                positions,
+                np.stack([pts[None, :, :, 0].repeat(a, 0), pts[None, :, :, 2].repeat(a, 0)], -1),
+                foot[tall],
+            )
             own = np.zeros((m, len(tall)), dtype=bool)
             for j, t in enumerate(tall):
                 own[t, j] = True  # an object never occludes itself
@@ -227,8 +246,10 @@ def _category_matrix(scene: Scene, instances: np.ndarray, vocab: tuple[str, ...]
     index = {t: i for i, t in enumerate(vocab)}
     for o in scene.objects:
         if o.type not in index:
-            raise ValueError(f"scene {scene.name}: object {o.id} has type {o.type!r} outside the "
-                             "vocabulary; build the vocabulary from the same scene file")
+            raise ValueError(
+                f"scene {scene.name}: object {o.id} has type {o.type!r} outside the "
+                "vocabulary; build the vocabulary from the same scene file"
+            )
     out = np.zeros((instances.shape[0], len(vocab)), dtype=bool)
     if not scene.objects:
         return out
@@ -241,17 +262,23 @@ def _category_matrix(scene: Scene, instances: np.ndarray, vocab: tuple[str, ...]
     return out
 
 
-def compute_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
-                       cfg: DetectorConfig) -> VisibilityTable:
+def compute_visibility(
+    scene: Scene, graph: PoseGraph, vocab: tuple[str, ...], cfg: DetectorConfig
+) -> VisibilityTable:
     vis = visibility_at(scene, graph.cell_positions(), cfg)  # (N, R, H, M)
     inst = vis.reshape(graph.n_poses, -1)
-    return VisibilityTable(instances=inst, categories=_category_matrix(scene, inst, vocab),
-                           vocab=vocab)
+    return VisibilityTable(
+        instances=inst, categories=_category_matrix(scene, inst, vocab), vocab=vocab
+    )
 
 
 def _cache_path(scene: Scene, cfg: DetectorConfig, vocab: tuple[str, ...]) -> Path:
     vh = hashlib.sha256("|".join(vocab).encode()).hexdigest()[:8]
-    return cache_dir() / "visibility" / f"{scene.name}-{scene.digest()}-{cfg.geometry_key()}-{vh}-v{CACHE_VERSION}.npz"
+    return (
+        cache_dir()
+        / "visibility"
+        / f"{scene.name}-{scene.digest()}-{cfg.geometry_key()}-{vh}-v{CACHE_VERSION}.npz"
+    )
 
 
 def _unpack(z: np.lib.npyio.NpzFile, name: str, shape: tuple[int, int]) -> np.ndarray:
@@ -277,8 +304,9 @@ def _checksum(key: str, instances: np.ndarray, categories: np.ndarray) -> str:
     return h.hexdigest()
 
 
-def _read_cache(path: Path, n_poses: int, n_objects: int,
-                n_vocab: int) -> tuple[np.ndarray, np.ndarray]:
+def _read_cache(
+    path: Path, n_poses: int, n_objects: int, n_vocab: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The table stored at ``path``; raises ValueError (or a zip/IO error, or KeyError for a
     missing member) if it is not exactly the table this key names."""
     with np.load(path, allow_pickle=False) as z:
@@ -292,8 +320,13 @@ def _read_cache(path: Path, n_poses: int, n_objects: int,
     return inst, cats
 
 
-def load_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
-                    cfg: DetectorConfig, use_cache: bool = True) -> VisibilityTable:
+def load_visibility(
+    scene: Scene,
+    graph: PoseGraph,
+    vocab: tuple[str, ...],
+    cfg: DetectorConfig,
+    use_cache: bool = True,
+) -> VisibilityTable:
     """Visibility from the disk cache, or computed and cached.
 
     The cache file is named by the scene's digest, the detector geometry, the vocabulary and
@@ -318,9 +351,13 @@ def load_visibility(scene: Scene, graph: PoseGraph, vocab: tuple[str, ...],
 
         def write(tmp: Path) -> None:
             with open(tmp, "wb") as f:
-                np.savez_compressed(f, key=np.array(path.stem), instances=packed_inst,
-                                    categories=packed_cats,
-                                    sha256=np.array(_checksum(path.stem, packed_inst, packed_cats)))
+                np.savez_compressed(
+                    f,
+                    key=np.array(path.stem),
+                    instances=packed_inst,
+                    categories=packed_cats,
+                    sha256=np.array(_checksum(path.stem, packed_inst, packed_cats)),
+                )
 
         atomic_write(path, write)
     return table

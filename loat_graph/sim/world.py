@@ -48,10 +48,15 @@ class World:
         idx = self.vocab.index(category)
         if not self.visibility.categories[:, idx].any():
             present = any(o.type == category for o in self.scene.objects)
-            why = ("every instance is hidden in a closed container or off the reachable grid"
-                   if present else "the scene has no instance of it")
-            raise ValueError(f"target {category!r} is not visible from any pose of scene "
-                             f"{self.scene.name} ({why})")
+            why = (
+                "every instance is hidden in a closed container or off the reachable grid"
+                if present
+                else "the scene has no instance of it"
+            )
+            raise ValueError(
+                f"target {category!r} is not visible from any pose of scene "
+                f"{self.scene.name} ({why})"
+            )
         return idx
 
     def goal_mask(self, category: str) -> np.ndarray:
@@ -60,8 +65,9 @@ class World:
     def distances(self, category: str) -> np.ndarray:
         """(P,) actions to a pose seeing ``category``, counting Done (cached)."""
         if category not in self._dist:
-            self._dist[category] = distance_to_goals(self.graph.next_pose, self.goal_mask(category),
-                                                     reverse=self.reverse)
+            self._dist[category] = distance_to_goals(
+                self.graph.next_pose, self.goal_mask(category), reverse=self.reverse
+            )
         return self._dist[category]
 
     @property
@@ -72,8 +78,12 @@ class World:
         return rev
 
 
-def make_world(scene: Scene, detector: DetectorConfig | None = None,
-               vocab: tuple[str, ...] | None = None, use_cache: bool = True) -> World:
+def make_world(
+    scene: Scene,
+    detector: DetectorConfig | None = None,
+    vocab: tuple[str, ...] | None = None,
+    use_cache: bool = True,
+) -> World:
     detector = detector or DetectorConfig()
     graph = build_pose_graph(scene)
     vocab = vocab if vocab is not None else vocabulary()

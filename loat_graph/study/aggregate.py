@@ -38,13 +38,15 @@ def _block(t: dict, mask: np.ndarray, n_boot: int, seed: int) -> dict:
         per_episode = arr[:, mask].mean(0)
         out[key] = float(per_episode.mean())
         out[f"{key}_seed_sd"] = float(per_seed.std(ddof=1)) if len(per_seed) > 1 else 0.0
-        out[f"{key}_ci"] = (clustered_bootstrap(per_episode, rooms, scenes, n_boot, seed)
-                            if n_boot else None)
+        out[f"{key}_ci"] = (
+            clustered_bootstrap(per_episode, rooms, scenes, n_boot, seed) if n_boot else None
+        )
     return out
 
 
-def summarize_seeds(runs: Sequence[Sequence[EpisodeResult]], n_boot: int = 1000,
-                    seed: int = 0) -> dict:
+def summarize_seeds(
+    runs: Sequence[Sequence[EpisodeResult]], n_boot: int = 1000, seed: int = 0
+) -> dict:
     """Summary of one method over seeds: all, long (L >= 5), per room type, seen/unseen."""
     t = _table(runs)
     meta = t["meta"]
@@ -58,14 +60,20 @@ def summarize_seeds(runs: Sequence[Sequence[EpisodeResult]], n_boot: int = 1000,
     rooms = np.array([m.room_type for m in meta])
     out["per_room"] = {r: both(rooms == r) for r in sorted(set(rooms))}
     seen = np.array([m.seen for m in meta])
-    out["per_seen"] = {k: both(seen == flag) for k, flag in (("seen", True), ("unseen", False))
-                       if (seen == flag).any()}
+    out["per_seen"] = {
+        k: both(seen == flag)
+        for k, flag in (("seen", True), ("unseen", False))
+        if (seen == flag).any()
+    }
     return out
 
 
-def paired_seed_difference(a: Sequence[Sequence[EpisodeResult]],
-                           b: Sequence[Sequence[EpisodeResult]], n_boot: int = 1000,
-                           seed: int = 0) -> dict:
+def paired_seed_difference(
+    a: Sequence[Sequence[EpisodeResult]],
+    b: Sequence[Sequence[EpisodeResult]],
+    n_boot: int = 1000,
+    seed: int = 0,
+) -> dict:
     """Mean of a - b (seed-averaged per episode) with intervals, for all/long and seen/unseen."""
     ta, tb = _table(a), _table(b)
     if [m.id for m in ta["meta"]] != [m.id for m in tb["meta"]]:
@@ -77,8 +85,7 @@ def paired_seed_difference(a: Sequence[Sequence[EpisodeResult]],
     out = {}
     subsets = {"all": np.ones(len(meta), bool), "long": long_}
     if not seen.all():
-        subsets.update({"seen_long": seen & long_, "unseen_long": ~seen & long_,
-                        "unseen": ~seen})
+        subsets.update({"seen_long": seen & long_, "unseen_long": ~seen & long_, "unseen": ~seen})
     for name, mask in subsets.items():
         if not mask.any():
             continue

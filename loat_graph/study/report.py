@@ -6,18 +6,38 @@ from pathlib import Path
 
 from loat_graph.io import atomic_write_text
 
-ORDER = ["random", "random_zone", "nearest_unvisited", "llm_greedy", "llm_greedy_weighted",
-         "potential", "potential_lookahead", "savn", "hoz_lowlevel", "hoz", "hoz_ea", "hoz_ga",
-         "loat", "oracle_zone", "oracle"]
+ORDER = [
+    "random",
+    "random_zone",
+    "nearest_unvisited",
+    "llm_greedy",
+    "llm_greedy_weighted",
+    "potential",
+    "potential_lookahead",
+    "savn",
+    "hoz_lowlevel",
+    "hoz",
+    "hoz_ea",
+    "hoz_ga",
+    "loat",
+    "oracle_zone",
+    "oracle",
+]
 LABELS = {
-    "random": "random actions", "random_zone": "random zone",
-    "nearest_unvisited": "nearest unvisited zone", "llm_greedy": "LLM-greedy zone (no learning)",
+    "random": "random actions",
+    "random_zone": "random zone",
+    "nearest_unvisited": "nearest unvisited zone",
+    "llm_greedy": "LLM-greedy zone (no learning)",
     "llm_greedy_weighted": "LLM-greedy zone, weighted score (no learning)",
     "potential": "supervised potential (PONI-style, no RL)",
     "potential_lookahead": "supervised potential + expected-cost lookahead",
-    "savn": "A3C low-level (SAVN, non-adaptive)", "hoz_lowlevel": "HOZ low-level (sub-goal zone)",
-    "hoz": "HOZ zone policy (no affinity)", "hoz_ea": "HOZ + E.A.", "hoz_ga": "HOZ + G.A.",
-    "loat": "HOZ + LOAT (two stages)", "oracle_zone": "oracle zone (privileged)",
+    "savn": "A3C low-level (SAVN, non-adaptive)",
+    "hoz_lowlevel": "HOZ low-level (sub-goal zone)",
+    "hoz": "HOZ zone policy (no affinity)",
+    "hoz_ea": "HOZ + E.A.",
+    "hoz_ga": "HOZ + G.A.",
+    "loat": "HOZ + LOAT (two stages)",
+    "oracle_zone": "oracle zone (privileged)",
     "oracle": "shortest-path oracle",
 }
 
@@ -28,8 +48,11 @@ def _cell(b: dict, key: str) -> str:
     ci = b.get(f"{key}_ci")
     sd = b.get(f"{key}_seed_sd", 0.0)
     seeds = b.get("seeds", 1)
-    return (f"{100 * b[key]:.1f}" + (f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else "")
-            + (f" ±{100 * sd:.1f}" if seeds > 1 else ""))
+    return (
+        f"{100 * b[key]:.1f}"
+        + (f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else "")
+        + (f" ±{100 * sd:.1f}" if seeds > 1 else "")
+    )
 
 
 def _methods(summary: dict) -> list[str]:
@@ -37,35 +60,48 @@ def _methods(summary: dict) -> list[str]:
 
 
 def _suite_table(summary: dict, suite: str) -> str:
-    rows = ["| method | n | SR | SPL | n (L>=5) | SR (L>=5) | SPL (L>=5) |",
-            "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| method | n | SR | SPL | n (L>=5) | SR (L>=5) | SPL (L>=5) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for m in _methods(summary):
         s = summary[m][suite]
-        rows.append(f"| {LABELS.get(m, m)} | {s['all']['n']} | {_cell(s['all'], 'sr')} | "
-                    f"{_cell(s['all'], 'spl')} | {s['long']['n']} | {_cell(s['long'], 'sr')} | "
-                    f"{_cell(s['long'], 'spl')} |")
+        rows.append(
+            f"| {LABELS.get(m, m)} | {s['all']['n']} | {_cell(s['all'], 'sr')} | "
+            f"{_cell(s['all'], 'spl')} | {s['long']['n']} | {_cell(s['long'], 'sr')} | "
+            f"{_cell(s['long'], 'spl')} |"
+        )
     return "\n".join(rows)
 
 
 def _headline(summary: dict) -> str:
-    rows = ["| method | SPL seen (L>=5) | SPL unseen (L>=5) | SR seen (L>=5) | SR unseen (L>=5) |",
-            "|---|---|---|---|---|"]
+    rows = [
+        "| method | SPL seen (L>=5) | SPL unseen (L>=5) | SR seen (L>=5) | SR unseen (L>=5) |",
+        "|---|---|---|---|---|",
+    ]
     for m in _methods(summary):
         ps = summary[m]["small"]["per_seen"]
-        rows.append(f"| {LABELS.get(m, m)} | {_cell(ps['seen']['long'], 'spl')} | "
-                    f"{_cell(ps['unseen']['long'], 'spl')} | {_cell(ps['seen']['long'], 'sr')} | "
-                    f"{_cell(ps['unseen']['long'], 'sr')} |")
+        rows.append(
+            f"| {LABELS.get(m, m)} | {_cell(ps['seen']['long'], 'spl')} | "
+            f"{_cell(ps['unseen']['long'], 'spl')} | {_cell(ps['seen']['long'], 'sr')} | "
+            f"{_cell(ps['unseen']['long'], 'sr')} |"
+        )
     return "\n".join(rows)
 
 
 def _rooms(summary: dict, suite: str) -> str:
     rooms = sorted(next(iter(summary.values()))[suite]["per_room"])
-    rows = ["| method | " + " | ".join(f"{r} SPL (L>=5)" for r in rooms) + " |",
-            "|---|" + "---|" * len(rooms)]
+    rows = [
+        "| method | " + " | ".join(f"{r} SPL (L>=5)" for r in rooms) + " |",
+        "|---|" + "---|" * len(rooms),
+    ]
     for m in _methods(summary):
         pr = summary[m][suite]["per_room"]
-        rows.append(f"| {LABELS.get(m, m)} | "
-                    + " | ".join(_cell(pr[r]["long"], "spl") for r in rooms) + " |")
+        rows.append(
+            f"| {LABELS.get(m, m)} | "
+            + " | ".join(_cell(pr[r]["long"], "spl") for r in rooms)
+            + " |"
+        )
     return "\n".join(rows)
 
 
@@ -74,32 +110,46 @@ def _diffs(diffs: dict) -> str:
     for name, by_suite in diffs.items():
         for suite, blocks in by_suite.items():
             for subset, b in blocks.items():
-                sr = f"{100 * b['sr']:+.1f} [{100 * b['sr_ci'][0]:+.1f}, {100 * b['sr_ci'][1]:+.1f}]"
-                spl = (f"{100 * b['spl']:+.1f} [{100 * b['spl_ci'][0]:+.1f}, "
-                       f"{100 * b['spl_ci'][1]:+.1f}]")
-                rows.append(f"| {name.replace('-', ' − ')} | {suite} | {subset} | {b['n']} | {sr} | {spl} |")
+                sr = (
+                    f"{100 * b['sr']:+.1f} [{100 * b['sr_ci'][0]:+.1f}, {100 * b['sr_ci'][1]:+.1f}]"
+                )
+                spl = (
+                    f"{100 * b['spl']:+.1f} [{100 * b['spl_ci'][0]:+.1f}, "
+                    f"{100 * b['spl_ci'][1]:+.1f}]"
+                )
+                rows.append(
+                    f"| {name.replace('-', ' − ')} | {suite} | {subset} | {b['n']} | {sr} | {spl} |"
+                )
     return "\n".join(rows)
 
 
 def _budget(doc: dict) -> str:
-    rows = ["| method | seed | stage | decisions (zone) / actions (low-level) | train s | best val SPL |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| method | seed | stage | decisions (zone) / actions (low-level) | train s | best val SPL |",
+        "|---|---|---|---|---|---|",
+    ]
     for m, seeds in doc["budget"].items():
         for seed, stages in zip(doc["seeds"], seeds, strict=True):
             for st in stages:
                 ts = st["train_seconds"]
-                rows.append(f"| {LABELS.get(m, m)} | {seed} | {st['experiment']} | {st['decisions']:,} | "
-                            f"{ts:.0f} | {100 * st['best_val_spl']:.1f} |")
+                rows.append(
+                    f"| {LABELS.get(m, m)} | {seed} | {st['experiment']} | {st['decisions']:,} | "
+                    f"{ts:.0f} | {100 * st['best_val_spl']:.1f} |"
+                )
     return "\n".join(rows)
 
 
 def _released(doc: dict) -> str:
-    rows = ["| method | seed | file | size | hoz22 test SPL (L>=5) | small test SPL (L>=5) |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| method | seed | file | size | hoz22 test SPL (L>=5) | small test SPL (L>=5) |",
+        "|---|---|---|---|---|---|",
+    ]
     for m, r in doc["released"].items():
         t = r["test"]
-        rows.append(f"| {LABELS.get(m, m)} | {r['seed']} | `{r['file']}` | {r['bytes'] / 1e6:.2f} MB | "
-                    f"{100 * t['hoz22']['long']['spl']:.2f} | {100 * t['small']['long']['spl']:.2f} |")
+        rows.append(
+            f"| {LABELS.get(m, m)} | {r['seed']} | `{r['file']}` | {r['bytes'] / 1e6:.2f} MB | "
+            f"{100 * t['hoz22']['long']['spl']:.2f} | {100 * t['small']['long']['spl']:.2f} |"
+        )
     return "\n".join(rows)
 
 
@@ -112,8 +162,9 @@ def plot_curves(doc: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, ax_low) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110,
-                                     gridspec_kw={"width_ratios": [2, 1]})
+    fig, (ax, ax_low) = plt.subplots(
+        1, 2, figsize=(11, 4.2), dpi=110, gridspec_kw={"width_ratios": [2, 1]}
+    )
     for i, (m, seeds) in enumerate(doc["budget"].items()):
         target = ax_low if m in ("savn", "hoz_lowlevel") else ax
         for j, stages in enumerate(seeds):
@@ -123,15 +174,29 @@ def plot_curves(doc: dict, path: Path) -> None:
                     xs.append((offset + h["decisions"]) / 1e6)
                     ys.append(100 * h["val_spl"])
                 offset += st["decisions"]
-            target.plot(xs, ys, color=f"C{i}", alpha=0.8, marker=".",
-                        label=LABELS.get(m, m) if j == 0 else None)
+            target.plot(
+                xs,
+                ys,
+                color=f"C{i}",
+                alpha=0.8,
+                marker=".",
+                label=LABELS.get(m, m) if j == 0 else None,
+            )
     refs = doc.get("val_references") or {}
-    styles = {"llm_greedy_weighted": ("k", "--"), "potential_lookahead": ("grey", "-."),
-              "oracle_zone": ("k", ":")}
+    styles = {
+        "llm_greedy_weighted": ("k", "--"),
+        "potential_lookahead": ("grey", "-."),
+        "oracle_zone": ("k", ":"),
+    }
     for name, (color, ls) in styles.items():
         if name in refs.get("rules", {}):
-            ax.axhline(100 * refs["rules"][name]["spl"], color=color, ls=ls, lw=1,
-                       label=f"{LABELS.get(name, name)} (rule)")
+            ax.axhline(
+                100 * refs["rules"][name]["spl"],
+                color=color,
+                ls=ls,
+                lw=1,
+                label=f"{LABELS.get(name, name)} (rule)",
+            )
     untrained = refs.get("untrained", {}).get("none", {})
     if untrained:
         mean = sum(v["spl"] for v in untrained.values()) / len(untrained)
@@ -158,19 +223,25 @@ def _references(doc: dict) -> str:
     rows = ["| agent | val SR | val SPL | val SPL (L>=5) |", "|---|---|---|---|"]
     for aff, seeds in refs.get("untrained", {}).items():
         for seed, r in seeds.items():
-            rows.append(f"| untrained policy, affinity {aff}, seed {seed} | {100 * r['sr']:.1f} | "
-                        f"{100 * r['spl']:.1f} | {100 * r['spl_long']:.1f} |")
+            rows.append(
+                f"| untrained policy, affinity {aff}, seed {seed} | {100 * r['sr']:.1f} | "
+                f"{100 * r['spl']:.1f} | {100 * r['spl_long']:.1f} |"
+            )
     for name, r in refs.get("rules", {}).items():
-        rows.append(f"| {LABELS.get(name, name)} | {100 * r['sr']:.1f} | {100 * r['spl']:.1f} | "
-                    f"{100 * r['spl_long']:.1f} |")
+        rows.append(
+            f"| {LABELS.get(name, name)} | {100 * r['sr']:.1f} | {100 * r['spl']:.1f} | "
+            f"{100 * r['spl_long']:.1f} |"
+        )
     return "\n".join(rows)
 
 
 def _robustness(docs: Path) -> str:
     path = docs / "robustness.md"
     if not path.exists():
-        return ("(not measured yet: `scripts/robustness.py ... --doc docs/robustness.md`, then "
-                "`scripts/study.py --report-only`)")
+        return (
+            "(not measured yet: `scripts/robustness.py ... --doc docs/robustness.md`, then "
+            "`scripts/study.py --report-only`)"
+        )
     body = path.read_text().split("\n", 1)[-1].strip()  # without its own title
     return body.replace("\n## ", "\n### ")
 
@@ -181,15 +252,15 @@ def write_report(doc: dict, docs: Path) -> Path:
     plot_curves(doc, docs / "img" / "results" / "curves.png")
     text = f"""# Results
 
-Written by `{doc['command']}` (through `scripts/study.sh`) in {doc['study_seconds'] / 60:.0f} minutes
+Written by `{doc["command"]}` (through `scripts/study.sh`) in {doc["study_seconds"] / 60:.0f} minutes
 on this project's 2-core CPU machine. Every zone policy (HOZ, E.A., G.A., LOAT) was trained with
-seeds {', '.join(map(str, doc['seeds']))}, `algo={doc.get('algo')}` with the same hyper-parameters and
-the same budget of **{doc.get('decisions_per_run', 0):,} decisions per seed** (LOAT's two stages share
-it, 3/4 and 1/4); the low-level baselines (A3C) got {doc.get('lowlevel_minutes')} minutes per seed, their
+seeds {", ".join(map(str, doc["seeds"]))}, `algo={doc.get("algo")}` with the same hyper-parameters and
+the same budget of **{doc.get("decisions_per_run", 0):,} decisions per seed** (LOAT's two stages share
+it, 3/4 and 1/4); the low-level baselines (A3C) got {doc.get("lowlevel_minutes")} minutes per seed, their
 budget in actions in the table "Budget actually used". All trained on the train scenes with the
 `study` targets (HOZ's 22 classes and the seen classes of `small`; the 12 unseen classes of
 `small` are never trained on). Checkpoints were selected on the val episodes of `hoz22` and
-`small` ({doc.get('val_episodes')} spread over both), never on test. Test episodes: the committed
+`small` ({doc.get("val_episodes")} spread over both), never on test. Test episodes: the committed
 `loat_graph/data/episodes/{{hoz22,small}}_test.json.gz`, 1000 each.
 
 Cells: mean over seeds in %, [95% clustered-bootstrap interval of the seed-averaged per-episode
@@ -220,21 +291,21 @@ affinity maps and gamma along an episode of the released LOAT checkpoint are in
 
 ## `small`, test, all targets
 
-{_suite_table(s, 'small')}
+{_suite_table(s, "small")}
 
 ## `hoz22`, test
 
-{_suite_table(s, 'hoz22')}
+{_suite_table(s, "hoz22")}
 
 ## Per room type, long trials
 
 `small`:
 
-{_rooms(s, 'small')}
+{_rooms(s, "small")}
 
 `hoz22`:
 
-{_rooms(s, 'hoz22')}
+{_rooms(s, "hoz22")}
 
 ## Differences (paired, seed-averaged per episode): against HOZ, and every learned zone policy against the non-privileged rules
 
@@ -247,7 +318,7 @@ affinity maps and gamma along an episode of the released LOAT checkpoint are in
 ![learning curves](img/results/curves.png)
 
 The references drawn in the figure, on the same val episodes (`docs/val_references.json`, by
-`scripts/val_references.py --out docs/val_references.json --val-episodes {doc.get('val_episodes')}`):
+`scripts/val_references.py --out docs/val_references.json --val-episodes {doc.get("val_episodes")}`):
 
 {_references(doc)}
 

@@ -23,11 +23,39 @@ from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec
 from loat_graph.sim.world import load_world
 
-SCENES = ("FloorPlan1", "FloorPlan2", "FloorPlan3", "FloorPlan201", "FloorPlan202",
-          "FloorPlan301", "FloorPlan302", "FloorPlan401", "FloorPlan402")
-TARGETS = ("Fridge", "Microwave", "Toaster", "Sink", "Television", "Laptop", "Pillow",
-           "Bed", "Toilet", "Towel", "Mirror", "SoapBottle", "Book", "Vase", "Lamp", "Sofa",
-           "Chair", "GarbageCan", "CoffeeMachine", "Mug")
+SCENES = (
+    "FloorPlan1",
+    "FloorPlan2",
+    "FloorPlan3",
+    "FloorPlan201",
+    "FloorPlan202",
+    "FloorPlan301",
+    "FloorPlan302",
+    "FloorPlan401",
+    "FloorPlan402",
+)
+TARGETS = (
+    "Fridge",
+    "Microwave",
+    "Toaster",
+    "Sink",
+    "Television",
+    "Laptop",
+    "Pillow",
+    "Bed",
+    "Toilet",
+    "Towel",
+    "Mirror",
+    "SoapBottle",
+    "Book",
+    "Vase",
+    "Lamp",
+    "Sofa",
+    "Chair",
+    "GarbageCan",
+    "CoffeeMachine",
+    "Mug",
+)
 MARGIN = 0.05
 UPDATES = 120
 
@@ -52,8 +80,10 @@ def _train(world_set, seed: int) -> tuple[float, float]:
     model = build_policy(PolicyConfig(affinity="none"))
     before = _spl(model, tables, episodes)
     model.train()
-    cfg = RunConfig(seed=seed, algo=A2CConfig(backend="single", workers=1, envs_per_worker=64,
-                                              rollout=8, lr=1e-3))
+    cfg = RunConfig(
+        seed=seed,
+        algo=A2CConfig(backend="single", workers=1, envs_per_worker=64, rollout=8, lr=1e-3),
+    )
     opt = torch.optim.Adam(model.parameters(), lr=cfg.algo.lr, eps=1e-5)
     trainer = sync.SyncTrainer(cfg, model, opt, tables, EpisodeSampler(worlds, targets, seed))
     for _ in range(UPDATES):

@@ -27,10 +27,21 @@ def _alive(p: psutil.Process) -> bool:
 @pytest.mark.parametrize("algo", sorted(CASES))
 def test_no_worker_survives_a_sigkill_of_the_main_process(algo, tmp_path):
     settings, n_workers = CASES[algo]
-    args = [sys.executable, "-m", "loat_graph.cli.train", "experiment=hoz", "debug=tiny",
-            *settings, "algo.total_decisions=100000000", "algo.workers=2",
-            f"out_dir={tmp_path / 'run'}", "suite=small", "val_suites=[small]", "val_episodes=8",
-            "progress=false"]
+    args = [
+        sys.executable,
+        "-m",
+        "loat_graph.cli.train",
+        "experiment=hoz",
+        "debug=tiny",
+        *settings,
+        "algo.total_decisions=100000000",
+        "algo.workers=2",
+        f"out_dir={tmp_path / 'run'}",
+        "suite=small",
+        "val_suites=[small]",
+        "val_episodes=8",
+        "progress=false",
+    ]
     with open(tmp_path / "log.txt", "wb") as log:
         main = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT)
     workers: list[psutil.Process] = []

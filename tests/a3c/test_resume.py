@@ -21,9 +21,18 @@ from loat_graph.policy.checkpoint import read_checkpoint
 
 def small(out, **kw) -> RunConfig:
     algo = {"backend": "single", "total_decisions": 60, **kw.pop("algo", {})}
-    return RunConfig(**{"name": "t", "out_dir": str(out), "val_episodes": 8,
-                        "eval_every": 10**9, "checkpoint_every": 10**9, "progress": False,
-                        "algo": A3CConfig(**algo), **kw})
+    return RunConfig(
+        **{
+            "name": "t",
+            "out_dir": str(out),
+            "val_episodes": 8,
+            "eval_every": 10**9,
+            "checkpoint_every": 10**9,
+            "progress": False,
+            "algo": A3CConfig(**algo),
+            **kw,
+        }
+    )
 
 
 def decisions(path) -> list[int]:
@@ -41,8 +50,9 @@ def test_truncate_scalars_keeps_rows_up_to_the_checkpoint(tmp_path):
     path = tmp_path / "scalars.csv"
     header = ",".join(RunLogger.FIELDS)
     row = lambda d: f"{d},1,1,1.0,1.0" + "," * (len(RunLogger.FIELDS) - 5)  # noqa: E731
-    path.write_text("\r\n".join([header, row(100), row(200), row(300), "garbage",
-                                 row(400)]) + "\r\n" + "50,1,")  # the kill cut the last row
+    path.write_text(
+        "\r\n".join([header, row(100), row(200), row(300), "garbage", row(400)]) + "\r\n" + "50,1,"
+    )  # the kill cut the last row
     assert truncate_scalars(path, 200) == 4
     assert decisions(path) == [100, 200]
     assert truncate_scalars(path, 200) == 0  # nothing more to drop: the file is left as it is
@@ -69,8 +79,7 @@ def test_failed_setup_or_resume_leaves_config_json(tmp_path):
     assert json.loads(written)["policy"]["hidden"] == 64
     assert [p.name for p in out.iterdir() if p.name.endswith(".tmp")] == []
 
-    other = small(out, resume=True, policy=PolicyConfig(hidden=32),
-                  algo={"total_decisions": 120})
+    other = small(out, resume=True, policy=PolicyConfig(hidden=32), algo={"total_decisions": 120})
     with pytest.raises(ValueError, match="checkpoint architecture"):
         trainer.train(other)
     assert (out / "config.json").read_bytes() == written  # the failed resume did not touch it
@@ -88,9 +97,9 @@ def test_resume_cuts_the_log_back_to_the_checkpoint(tmp_path, capsys):
     out_summary = trainer.train(small(out, resume=True, algo={"total_decisions": saved + 60}))
     assert f"resumed from {out / 'last.pt'} at {saved} decisions" in capsys.readouterr().out
     after = decisions(out / "scalars.csv")
-    assert after[:len(before)] == before
+    assert after[: len(before)] == before
     assert after == sorted(after) and max(after) <= out_summary["decisions"]
-    assert min(after[len(before):]) > saved
+    assert min(after[len(before) :]) > saved
     assert out_summary["decisions"] >= saved + 60
 
 
@@ -98,13 +107,27 @@ def test_resume_cuts_the_log_back_to_the_checkpoint(tmp_path, capsys):
 def test_killed_a2c_run_resumes_from_last_checkpoint(tmp_path):
     out = tmp_path / "a2c"
     every, per_update = 2000, 16 * 8  # envs_per_worker x rollout decisions per update
-    args = ["experiment=hoz", "algo=a2c", "suite=small", "val_suites=[small]", "val_episodes=8",
-            "algo.envs_per_worker=16", "algo.workers=1", "algo.backend=single",
-            f"checkpoint_every={every}", "eval_every=100000", "progress=false",
-            f"out_dir={out}"]
+    args = [
+        "experiment=hoz",
+        "algo=a2c",
+        "suite=small",
+        "val_suites=[small]",
+        "val_episodes=8",
+        "algo.envs_per_worker=16",
+        "algo.workers=1",
+        "algo.backend=single",
+        f"checkpoint_every={every}",
+        "eval_every=100000",
+        "progress=false",
+        f"out_dir={out}",
+    ]
     cmd = [sys.executable, "-m", "loat_graph.cli.train", *args]
-    proc = subprocess.Popen([*cmd, "algo.total_decisions=100000000"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [*cmd, "algo.total_decisions=100000000"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:  # kill it once it logged rows after a checkpoint
         deadline = time.time() + 400
         while time.time() < deadline:
@@ -121,8 +144,12 @@ def test_killed_a2c_run_resumes_from_last_checkpoint(tmp_path):
     assert ckpt["decisions"] >= every and logged > ckpt["decisions"]
     assert logged - ckpt["decisions"] <= every + per_update  # at most one interval lost
 
-    p = subprocess.run([*cmd, "resume=true", f"algo.total_decisions={ckpt['decisions'] + 500}"],
-                       capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [*cmd, "resume=true", f"algo.total_decisions={ckpt['decisions'] + 500}"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     assert f"resumed from {out / 'last.pt'} at {ckpt['decisions']} decisions" in p.stdout
     summary = json.loads((out / "summary.json").read_text())
@@ -130,5 +157,7 @@ def test_killed_a2c_run_resumes_from_last_checkpoint(tmp_path):
     assert summary["episodes"] > ckpt["episodes"] and summary["updates"] > ckpt["updates"]
     after = decisions(out / "scalars.csv")
     assert after == sorted(after)  # the killed run's rows after last.pt were dropped
-    assert json.loads((out / "config.json").read_text())["algo"]["total_decisions"] == \
-        ckpt["decisions"] + 500
+    assert (
+        json.loads((out / "config.json").read_text())["algo"]["total_decisions"]
+        == ckpt["decisions"] + 500
+    )

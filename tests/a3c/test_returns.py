@@ -26,8 +26,9 @@ def test_a3c_loss_by_hand():
     v = torch.tensor([1.0, 2.0], requires_grad=True)
     ent = torch.tensor([0.5, 0.25])
     r = torch.tensor([1.0, 3.0])
-    loss = a3c_loss(lp, v, ent, r, bootstrap=0.0, gamma=1.0, tau=1.0, entropy_coef=0.1,
-                    value_coef=0.5)
+    loss = a3c_loss(
+        lp, v, ent, r, bootstrap=0.0, gamma=1.0, tau=1.0, entropy_coef=0.1, value_coef=0.5
+    )
     # returns [4, 3]; advantages [3, 1]; policy = -(-1*3 + -2*1) - 0.1*0.75 = 5 - 0.075
     assert loss.policy.item() == pytest.approx(4.925)
     # value = 0.5 * ((4-1)^2 + (3-2)^2) = 5; total = 4.925 + 0.5 * 5

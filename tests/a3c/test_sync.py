@@ -28,22 +28,37 @@ def test_batched_evaluation_equals_the_agent(affinity):
     tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], graphs)
     batched = evaluate_vec(model, tables, episodes, n=16)
     agent = run_episodes(PolicyAgent(model, graphs), episodes, progress=False)
-    assert [(r.id, r.success, r.steps) for r in batched] == \
-        [(r.id, r.success, r.steps) for r in agent]
+    assert [(r.id, r.success, r.steps) for r in batched] == [
+        (r.id, r.success, r.steps) for r in agent
+    ]
     assert len({r.steps for r in batched}) > 3  # not a degenerate policy
 
 
 def _small(tmp_path, algo) -> RunConfig:
-    return RunConfig(name="t", out_dir=str(tmp_path / "run"), suite="small",
-                     val_suites=("small",), val_episodes=16, eval_every=1024,
-                     checkpoint_every=1024, progress=False, algo=algo)
+    return RunConfig(
+        name="t",
+        out_dir=str(tmp_path / "run"),
+        suite="small",
+        val_suites=("small",),
+        val_episodes=16,
+        eval_every=1024,
+        checkpoint_every=1024,
+        progress=False,
+        algo=algo,
+    )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cls", [A2CConfig, PPOConfig])
 def test_single_process_run(tmp_path, cls):
-    algo = cls(backend="single", workers=1, envs_per_worker=16, rollout=4,
-               total_decisions=3000, **({"minibatches": 2} if cls is PPOConfig else {}))
+    algo = cls(
+        backend="single",
+        workers=1,
+        envs_per_worker=16,
+        rollout=4,
+        total_decisions=3000,
+        **({"minibatches": 2} if cls is PPOConfig else {}),
+    )
     s = trainer.train(_small(tmp_path, algo))
     assert s["decisions"] >= 3000 and len(s["history"]) >= 2
     doc = read_checkpoint(tmp_path / "run" / "best.pt")
@@ -55,30 +70,38 @@ def test_single_process_run(tmp_path, cls):
 
 @pytest.mark.slow
 def test_two_processes_keep_equal_weights(tmp_path):
-    algo = A2CConfig(backend="local", workers=2, envs_per_worker=8, rollout=4,
-                     total_decisions=2000)
+    algo = A2CConfig(backend="local", workers=2, envs_per_worker=8, rollout=4, total_decisions=2000)
     s = trainer.train(_small(tmp_path, algo))
     assert s["decisions"] >= 2000
     assert s["decisions"] % (2 * 8 * 4) == 0  # both ranks' decisions are counted
 
 
-@pytest.mark.parametrize("bad, key", [
-    ({"name": "a2c", "clip": 0.1}, "algo.clip"),
-    ({"name": "a2c", "envs_per_worker": 0}, "algo.envs_per_worker"),
-    ({"name": "ppo", "envs_per_worker": 2000}, "algo.envs_per_worker"),
-    ({"name": "a2c", "workers": 100}, "algo.workers"),
-    ({"name": "a2c", "backend": "ray"}, "algo.backend"),
-    ({"name": "ppo", "minibatches": 64, "envs_per_worker": 16}, "algo.minibatches"),
-    ({"name": "sarsa"}, "algo.name"),
-])
+@pytest.mark.parametrize(
+    "bad, key",
+    [
+        ({"name": "a2c", "clip": 0.1}, "algo.clip"),
+        ({"name": "a2c", "envs_per_worker": 0}, "algo.envs_per_worker"),
+        ({"name": "ppo", "envs_per_worker": 2000}, "algo.envs_per_worker"),
+        ({"name": "a2c", "workers": 100}, "algo.workers"),
+        ({"name": "a2c", "backend": "ray"}, "algo.backend"),
+        ({"name": "ppo", "minibatches": 64, "envs_per_worker": 16}, "algo.minibatches"),
+        ({"name": "sarsa"}, "algo.name"),
+    ],
+)
 def test_bad_algo_settings_name_the_key(bad, key):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         algo_config(bad)
 
 
 def test_lowlevel_method_refuses_a2c(tmp_path):
-    cfg = RunConfig(name="t", out_dir=str(tmp_path), suite="small", val_suites=("small",),
-                    val_episodes=4, method="lowlevel", algo=A2CConfig(backend="single",
-                                                                     workers=1))
+    cfg = RunConfig(
+        name="t",
+        out_dir=str(tmp_path),
+        suite="small",
+        val_suites=("small",),
+        val_episodes=4,
+        method="lowlevel",
+        algo=A2CConfig(backend="single", workers=1),
+    )
     with pytest.raises(ValueError, match="algo=a3c"):
         trainer.train(cfg)

@@ -18,14 +18,24 @@ from loat_graph.policy.checkpoint import read_checkpoint
 
 
 def small(tmp_path, **algo) -> RunConfig:
-    return RunConfig(name="t", out_dir=str(tmp_path / "run"), val_episodes=8, eval_every=10**9,
-                     checkpoint_every=10**9, progress=False,
-                     algo=A3CConfig(**{"backend": "single", "total_decisions": 60, **algo}))
+    return RunConfig(
+        name="t",
+        out_dir=str(tmp_path / "run"),
+        val_episodes=8,
+        eval_every=10**9,
+        checkpoint_every=10**9,
+        progress=False,
+        algo=A3CConfig(**{"backend": "single", "total_decisions": 60, **algo}),
+    )
 
 
 def cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "loat_graph.cli.train", *args],
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "loat_graph.cli.train", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def test_single_process_run_is_repeatable(tmp_path):
@@ -45,7 +55,9 @@ def test_nan_loss_stops_with_step_and_checkpoint(tmp_path, monkeypatch):
         raise NonFiniteLoss("worker 0: loss is nan")
 
     monkeypatch.setattr(A3CWorker, "rollout", bad)
-    with pytest.raises(RuntimeError, match=r"loss is nan at decision 0; last good checkpoint: .*last\.pt"):
+    with pytest.raises(
+        RuntimeError, match=r"loss is nan at decision 0; last good checkpoint: .*last\.pt"
+    ):
         trainer.train(small(tmp_path))
 
 
@@ -75,12 +87,15 @@ def test_incompatible_checkpoint_is_refused(tmp_path):
         load_agent(tmp_path / "missing.pt")
 
 
-@pytest.mark.parametrize("args,message", [
-    (["experiment=nope"], "experiment"),
-    (["experiment=hoz", "algo.backend=gpu"], "algo.backend='gpu'"),
-    (["experiment=hoz", "model.affinity=foo"], "model.affinity='foo'"),
-    (["experiment=hoz", "zones.map_prior=some"], "map_prior='some'"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["experiment=nope"], "experiment"),
+        (["experiment=hoz", "algo.backend=gpu"], "algo.backend='gpu'"),
+        (["experiment=hoz", "model.affinity=foo"], "model.affinity='foo'"),
+        (["experiment=hoz", "zones.map_prior=some"], "map_prior='some'"),
+    ],
+)
 def test_bad_configs_fail_before_any_worker(args, message, tmp_path):
     p = cli(*args, f"out_dir={tmp_path}", timeout=120)
     assert p.returncode != 0
@@ -104,11 +119,20 @@ def test_tiny_run_in_a_subprocess_then_evaluate(tmp_path):
 @pytest.mark.slow
 def test_resume_after_kill_loses_at_most_one_checkpoint_interval(tmp_path):
     out = tmp_path / "r"
-    args = ["experiment=hoz", f"out_dir={out}", "progress=false", "checkpoint_every=200",
-            "eval_every=100000", "val_episodes=8"]
-    proc = subprocess.Popen([sys.executable, "-m", "loat_graph.cli.train", *args,
-                             "algo.total_decisions=1000000"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)
+    args = [
+        "experiment=hoz",
+        f"out_dir={out}",
+        "progress=false",
+        "checkpoint_every=200",
+        "eval_every=100000",
+        "val_episodes=8",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "loat_graph.cli.train", *args, "algo.total_decisions=1000000"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     try:
         deadline = time.time() + 300
         while not (out / "last.pt").exists() and time.time() < deadline:

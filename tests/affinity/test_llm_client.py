@@ -309,8 +309,7 @@ def test_query_relevance_script(serve, tmp_path, capsys):
 # --- Faults: redirects, broken transports, trickling servers (issue 11) ---
 
 RESPONSE = (
-    b"HTTP/1.0 200 OK\r\nContent-Type: application/json\r\n\r\n"
-    + chat('{"relevant": []}').encode()
+    b"HTTP/1.0 200 OK\r\nContent-Type: application/json\r\n\r\n" + chat('{"relevant": []}').encode()
 )
 TRUNCATED = b"HTTP/1.0 200 OK\r\nContent-Length: 500\r\n\r\n" + chat("{")[:40].encode()
 GARBAGE = b"garbage\r\n\r\n"
@@ -342,8 +341,9 @@ def test_redirect_to_another_host_is_refused_and_the_key_stays(serve, tmp_path, 
     other = serve([const(200, chat('{"relevant": ["Fridge"]}'))], host=_other_host())
     srv = serve([const(code, "", 0.0, {"Location": other.url + "/chat/completions"})])
     path = tmp_path / "t.json"
-    with pytest.raises(EndpointError, match=f"HTTP {code} from .* redirects to .*another host"
-                       ) as info:
+    with pytest.raises(
+        EndpointError, match=f"HTTP {code} from .* redirects to .*another host"
+    ) as info:
         fill_table(client(srv.url), path, ["Apple"], ["Fridge"])
     _one_line_naming(str(info.value), srv.url)
     assert len(srv.requests) == 1  # refused, not retried
@@ -359,11 +359,17 @@ def test_redirect_that_would_turn_the_post_into_a_get_is_refused(serve):
 
 
 def test_same_origin_307_is_followed_with_method_body_and_key(serve):
-    srv = serve([const(307, "", 0.0, {"Location": "/v2/chat/completions"}),
-                 const(200, chat('{"relevant": ["Fridge"]}'))])
+    srv = serve(
+        [
+            const(307, "", 0.0, {"Location": "/v2/chat/completions"}),
+            const(200, chat('{"relevant": ["Fridge"]}')),
+        ]
+    )
     assert client(srv.url).ask_relevance("Apple", ["Fridge"]) == frozenset({"Fridge"})
-    assert [(m, p) for m, p, _ in srv.seen] == [("POST", "/v1/chat/completions"),
-                                                ("POST", "/v2/chat/completions")]
+    assert [(m, p) for m, p, _ in srv.seen] == [
+        ("POST", "/v1/chat/completions"),
+        ("POST", "/v2/chat/completions"),
+    ]
     assert srv.requests[0][1] == srv.requests[1][1]
     assert all(h["Authorization"] == f"Bearer {KEY}" for h, _ in srv.requests)
 
@@ -393,7 +399,9 @@ def test_timeout_bounds_the_whole_request_not_each_read(serve):
     # The issue's probe: --timeout 3 against a server sending one byte every 2 s (here 2.5 s).
     srv = serve([raw(RESPONSE, interval=2.0)])
     start = time.monotonic()
-    with pytest.raises(EndpointError, match="TimeoutError: no complete answer within 2.5 s") as info:
+    with pytest.raises(
+        EndpointError, match="TimeoutError: no complete answer within 2.5 s"
+    ) as info:
         client(srv.url, timeout_s=2.5, max_retries=0).ask_relevance("Apple", ["Fridge"])
     assert time.monotonic() - start < 2.5 + 1.0
     _one_line_naming(str(info.value), srv.url)
@@ -406,9 +414,26 @@ def test_script_prints_one_line_and_exits_2(serve, tmp_path, capsys):
     truncated = serve([raw(TRUNCATED)])
     for srv in (redirect, truncated):
         path = tmp_path / "t.json"
-        rc = mod.main(["--base-url", srv.url, "--model", "m", "--api-key-env", "TEST_LLM_KEY",
-                       "--table", str(path), "--targets", "Apple", "--objects", "Fridge",
-                       "--retries", "1", "--backoff", "0"])
+        rc = mod.main(
+            [
+                "--base-url",
+                srv.url,
+                "--model",
+                "m",
+                "--api-key-env",
+                "TEST_LLM_KEY",
+                "--table",
+                str(path),
+                "--targets",
+                "Apple",
+                "--objects",
+                "Fridge",
+                "--retries",
+                "1",
+                "--backoff",
+                "0",
+            ]
+        )
         out, err = capsys.readouterr()
         assert rc == 2 and not path.exists() and KEY not in out + err
         line = err.strip().splitlines()[-1]

@@ -51,6 +51,7 @@ def test_policy_readouts_agree_with_the_forward_pass():
         assert a.sum() == pytest.approx(1.0, abs=1e-5) and (a[~present] == 0).all()
     a_e, a_g = module_affinities(policy, vocab.index("Apple"), present)
     np.testing.assert_allclose(a_g, out["ga"])
-    np.testing.assert_allclose(a_g, table_affinity(policy.relevance[vocab.index("Apple")].numpy(),
-                                                   present))
+    np.testing.assert_allclose(
+        a_g, table_affinity(policy.relevance[vocab.index("Apple")].numpy(), present)
+    )
     assert a_g[vocab.index("Fridge")] == pytest.approx(0.5)

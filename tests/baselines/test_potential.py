@@ -17,8 +17,9 @@ from loat_graph.suites import load_suite
 
 def test_shipped_model_ranks_target_zones_first_on_val_scenes():
     model = load_potential()
-    feats, present, target, prior, label = training_set(SceneGraphs(), "val",
-                                                        load_suite("study").seen)
+    feats, present, target, prior, label = training_set(
+        SceneGraphs(), "val", load_suite("study").seen
+    )
     with torch.no_grad():
         scores = model(feats, present, target, prior).reshape(-1).numpy()
     assert _auc(scores, label.reshape(-1).numpy()) > 0.8  # 0.5 would be chance

@@ -24,8 +24,12 @@ from loat_graph.policy.agent import ZoneAgent
 from loat_graph.scenes import vocabulary
 from tests.baselines.conftest import zone_env
 
-AGENTS = {"random_zone": RandomZoneAgent, "nearest_unvisited": NearestUnvisitedAgent,
-          "llm_greedy": LLMGreedyAgent, "oracle_zone": OracleZoneAgent}
+AGENTS = {
+    "random_zone": RandomZoneAgent,
+    "nearest_unvisited": NearestUnvisitedAgent,
+    "llm_greedy": LLMGreedyAgent,
+    "oracle_zone": OracleZoneAgent,
+}
 
 
 @pytest.fixture(scope="module")

@@ -7,14 +7,25 @@ from loat_graph.sim.world import load_world
 
 
 def run_eval(*overrides):
-    return subprocess.run([sys.executable, "-m", "loat_graph.cli.evaluate", *overrides],
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "loat_graph.cli.evaluate", *overrides],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_oracle_scores_one_and_writes_json(tmp_path):
     out = tmp_path / "oracle.json"
-    p = run_eval("agent=oracle", "suite=small", "split=test", "limit=120", "n_boot=50",
-                 "progress=false", f"output={out}")
+    p = run_eval(
+        "agent=oracle",
+        "suite=small",
+        "split=test",
+        "limit=120",
+        "n_boot=50",
+        "progress=false",
+        f"output={out}",
+    )
     assert p.returncode == 0, p.stderr
     assert "| OracleAgent | 120 | 100.0" in p.stdout
     res = json.loads(out.read_text())

@@ -7,8 +7,9 @@ def test_hoz_distance_by_hand() -> None:
     x = np.array([[1.0, 0.0], [0.0, 0.0]])
     c = np.array([[1.0, 0.0], [0.5, 0.5]])
     d = hoz_distance(x, c)
-    assert np.allclose(d, [[0.0 + 1 / 1.1, np.sqrt(0.5) + 1 / 0.6],
-                           [1.0 + 10.0, np.sqrt(0.5) + 10.0]])
+    assert np.allclose(
+        d, [[0.0 + 1 / 1.1, np.sqrt(0.5) + 1 / 0.6], [1.0 + 10.0, np.sqrt(0.5) + 10.0]]
+    )
 
 
 def test_hoz_kmeans_never_leaves_a_cluster_empty() -> None:

@@ -6,10 +6,15 @@ from loat_graph.graph.compare import HozGraph, compare_prior
 
 
 def test_compare_recovers_a_permuted_copy() -> None:
-    prior = build_room_priors([build_zone_graph(corridor_world(), n_zones=2,
-                                                map_prior="full")])["kitchen"]
-    hoz = HozGraph("kitchen", ("Fridge", "Sink", "Apple"),
-                   prior.features[[1, 0]][:, [1, 2, 0]].astype(float), prior.proximity.copy())
+    prior = build_room_priors([build_zone_graph(corridor_world(), n_zones=2, map_prior="full")])[
+        "kitchen"
+    ]
+    hoz = HozGraph(
+        "kitchen",
+        ("Fridge", "Sink", "Apple"),
+        prior.features[[1, 0]][:, [1, 2, 0]].astype(float),
+        prior.proximity.copy(),
+    )
     r = compare_prior(prior, hoz, n_perm=10)
     assert r["match"] == [1, 0]
     assert np.isclose(r["node_corr"], 1.0) and np.isclose(r["class_corr"], 1.0)

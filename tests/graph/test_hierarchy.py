@@ -18,16 +18,33 @@ from loat_graph.graph import (
     to_zone_data,
 )
 
-ARRAYS = ("cells", "pose_zone", "recorded", "features", "full_features", "centroid",
-          "anchor_pose", "proximity", "path_length")
+ARRAYS = (
+    "cells",
+    "pose_zone",
+    "recorded",
+    "features",
+    "full_features",
+    "centroid",
+    "anchor_pose",
+    "proximity",
+    "path_length",
+)
 
 
 def assert_same(a, b) -> None:
     for name in ARRAYS:
         x, y = getattr(a, name), getattr(b, name)
         assert x.dtype == y.dtype and np.array_equal(x, y), name
-    for name in ("scene", "room_type", "split", "n_zones", "vocab", "grid_size", "object_zone",
-                 "settings"):
+    for name in (
+        "scene",
+        "room_type",
+        "split",
+        "n_zones",
+        "vocab",
+        "grid_size",
+        "object_zone",
+        "settings",
+    ):
         assert getattr(a, name) == getattr(b, name), name
 
 
@@ -38,11 +55,25 @@ def test_networkx_hierarchy_counts(world) -> None:
     assert nxg.number_of_nodes() == 6 and nxg.number_of_edges() == 7
     assert sorted(nxg.successors("zone/0")) == ["object/Fridge", "zone/1"]
     assert nxg.edges["zone/0", "zone/1"]["proximity"] == pytest.approx(2 / 9)
-    assert nxg.nodes["object/Sink"] == {"kind": "object", "category": "Sink", "vocab_index": 2,
-                                        "zone": 1, "frequency": pytest.approx(5 / 12)}
-    assert graph_summary(g) == {"scene": "Corridor", "room_type": "kitchen", "split": "train",
-                                "zones": 2, "objects": 2, "nodes": 6, "edges": 7,
-                                "zone_edges": 2, "poses": 192, "recorded_categories": 2}
+    assert nxg.nodes["object/Sink"] == {
+        "kind": "object",
+        "category": "Sink",
+        "vocab_index": 2,
+        "zone": 1,
+        "frequency": pytest.approx(5 / 12),
+    }
+    assert graph_summary(g) == {
+        "scene": "Corridor",
+        "room_type": "kitchen",
+        "split": "train",
+        "zones": 2,
+        "objects": 2,
+        "nodes": 6,
+        "edges": 7,
+        "zone_edges": 2,
+        "poses": 192,
+        "recorded_categories": 2,
+    }
 
 
 def test_networkx_and_file_round_trip(world, tmp_path) -> None:
@@ -60,8 +91,10 @@ def test_other_versions_are_refused(world, tmp_path) -> None:
     doc = json.loads(path.read_text())
     doc["graph"]["version"] = 99
     path.write_text(json.dumps(doc))
-    with pytest.raises(ValueError, match="version 99; this loat_graph reads .* version 1; "
-                                         "rebuild it with loat-build-graphs"):
+    with pytest.raises(
+        ValueError,
+        match="version 99; this loat_graph reads .* version 1; rebuild it with loat-build-graphs",
+    ):
         load_graph(path)
     (tmp_path / "x.json").write_text("[1, 2]")
     with pytest.raises(ValueError, match="not a node-link zone graph"):
@@ -81,7 +114,7 @@ def test_pyg_views_keep_ids(world, tmp_path) -> None:
     assert het["object", "in", "zone"].edge_index.tolist() == [[0, 1, 2], [1, 0, 1]]
     assert torch.allclose(het["room"].x, torch.tensor([[1 / 6, 1 / 3, 1 / 3, 0.0]]))
     nxg = to_networkx(g)
-    for (o, z) in het["object", "in", "zone"].edge_index.t().tolist():
+    for o, z in het["object", "in", "zone"].edge_index.t().tolist():
         assert nxg.has_edge(f"zone/{z}", f"object/{het['object'].names[o]}")
     obj = load_pyg(save_pyg(g, tmp_path / "g.pt"))
     assert torch.equal(obj["zone"].x, data.x) and obj["settings"] == g.settings

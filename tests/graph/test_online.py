@@ -11,8 +11,9 @@ def test_update_blends_only_the_agents_zone(world) -> None:
     pose = int(g.members(1)[0])
     zone = online.update(pose, np.array([True, False, True, False]))
     assert zone == 1
-    assert np.array_equal(online.features[1], np.array([0.5, 0.125, 0.5 * (1 + 5 / 12), 0],
-                                                       dtype=np.float32))
+    assert np.array_equal(
+        online.features[1], np.array([0.5, 0.125, 0.5 * (1 + 5 / 12), 0], dtype=np.float32)
+    )
     assert np.array_equal(online.features[0], before[0])
     assert online.seen.tolist() == [True, False, True, False]
     assert online.visited.tolist() == [False, True]

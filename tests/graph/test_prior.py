@@ -14,8 +14,11 @@ from loat_graph.graph import (
 
 @pytest.fixture(scope="module")
 def worlds():
-    return {"Corridor": corridor_world(), "Mirror": corridor_world(name="Mirror", mirror=True),
-            "Valroom": corridor_world(name="Valroom", split="val", mirror=True)}
+    return {
+        "Corridor": corridor_world(),
+        "Mirror": corridor_world(name="Mirror", mirror=True),
+        "Valroom": corridor_world(name="Valroom", split="val", mirror=True),
+    }
 
 
 def graphs(worlds, **kw):
@@ -49,8 +52,9 @@ def test_match_and_fill_from_prior(worlds) -> None:
 
 
 def test_priors_refuse_mixed_settings_and_non_train(worlds, tmp_path) -> None:
-    mixed = graphs(worlds)[:1] + [build_zone_graph(worlds["Mirror"], n_zones=2, method="hoz",
-                                                   map_prior="full")]
+    mixed = graphs(worlds)[:1] + [
+        build_zone_graph(worlds["Mirror"], n_zones=2, method="hoz", map_prior="full")
+    ]
     with pytest.raises(ValueError, match="different settings \\['map_prior', 'method'\\]"):
         build_room_priors(mixed)
     with pytest.raises(ValueError, match="train-split scenes only|training scenes only"):

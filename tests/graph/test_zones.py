@@ -9,15 +9,21 @@ from loat_graph.sim.paths import distance_to_goals
 
 def test_corridor_two_zones_exact(world) -> None:
     g = build_zone_graph(world, n_zones=2)
-    assert (g.scene, g.room_type, g.split, g.n_zones, g.n_poses) == ("Corridor", "kitchen",
-                                                                   "train", 2, 192)
+    assert (g.scene, g.room_type, g.split, g.n_zones, g.n_poses) == (
+        "Corridor",
+        "kitchen",
+        "train",
+        2,
+        192,
+    )
     # Left half (x <= 0.5 m) is zone 0, right half zone 1: 6 cells = 96 poses each.
     assert g.pose_zone.reshape(12, POSES_PER_CELL)[:, 0].tolist() == [0] * 6 + [1] * 6
     assert np.bincount(g.pose_zone).tolist() == [96, 96]
     assert g.recorded.tolist() == [False, True, True, False]
     assert g.features.dtype == np.float32
-    assert np.array_equal(g.features, np.array([[0, 5 / 12, 1 / 4, 0], [0, 1 / 4, 5 / 12, 0]],
-                                               dtype=np.float32))
+    assert np.array_equal(
+        g.features, np.array([[0, 5 / 12, 1 / 4, 0], [0, 1 / 4, 5 / 12, 0]], dtype=np.float32)
+    )
     assert np.array_equal(g.full_features[:, 0], np.array([1 / 12, 1 / 4], dtype=np.float32))
     assert np.allclose(g.centroid, [[0.25, 0.125], [1.0, 0.125]])
     # 8 of the 36 cell pairs across the cut are within 2 cells Manhattan.
@@ -33,8 +39,9 @@ def test_anchor_is_the_most_typical_member_and_paths_match(world) -> None:
         members = g.members(k)
         d = hoz_distance(obs[members], g.features[k : k + 1])[:, 0]
         assert g.pose_zone[g.anchor_pose[k]] == k
-        assert np.isclose(hoz_distance(obs[g.anchor_pose[k]][None], g.features[k : k + 1])[0, 0],
-                          d.min())
+        assert np.isclose(
+            hoz_distance(obs[g.anchor_pose[k]][None], g.features[k : k + 1])[0, 0], d.min()
+        )
     for j in range(2):
         goal = np.zeros(g.n_poses, dtype=bool)
         goal[g.anchor_pose[j]] = True
@@ -47,8 +54,12 @@ def test_none_prior_anchor_is_nearest_centroid(world) -> None:
     g = build_zone_graph(world, n_zones=2, map_prior="none")
     assert not g.features.any() and g.object_zone == {}
     # Centroid (0.25, 0.125): cells (0.25, 0) and (0.25, 0.25) tie; lowest pose id wins.
-    assert [world.graph.pose(int(p)) for p in g.anchor_pose][0].__dict__ == \
-        {"x": 0.25, "z": 0.0, "rotation": 0, "horizon": 0}
+    assert [world.graph.pose(int(p)) for p in g.anchor_pose][0].__dict__ == {
+        "x": 0.25,
+        "z": 0.0,
+        "rotation": 0,
+        "horizon": 0,
+    }
 
 
 def test_deterministic_for_a_seed(world) -> None:

@@ -12,8 +12,9 @@ from loat_graph.paths import conf_dir
 @pytest.mark.parametrize(("experiment", "subgoal"), [("savn", False), ("hoz_lowlevel", True)])
 def test_experiment_composes(experiment, subgoal):
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
-        cfg = compose("train", overrides=[f"experiment={experiment}", "name=x"],
-                      return_hydra_config=False)
+        cfg = compose(
+            "train", overrides=[f"experiment={experiment}", "name=x"], return_hydra_config=False
+        )
     rc = run_config(cfg)
     assert method_class(rc.method) is LowLevelMethod
     assert rc.lowlevel.subgoal is subgoal and rc.lowlevel.hidden == 128

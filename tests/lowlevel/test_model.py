@@ -33,8 +33,9 @@ def test_act_shapes(subgoal):
     assert out.logits.shape == (3, N_ACTIONS)
     assert out.hidden[0].shape == out.hidden[1].shape == (3, H)
     assert ((out.action >= 0) & (out.action < N_ACTIONS)).all()
-    assert torch.allclose(out.log_prob, torch.log_softmax(out.logits, -1).gather(
-        1, out.action[:, None])[:, 0])
+    assert torch.allclose(
+        out.log_prob, torch.log_softmax(out.logits, -1).gather(1, out.action[:, None])[:, 0]
+    )
 
 
 def test_deterministic_is_argmax_and_initial_policy_is_near_uniform():
@@ -42,8 +43,9 @@ def test_deterministic_is_argmax_and_initial_policy_is_near_uniform():
     out = model.act(inputs(4), model.initial_hidden(4), deterministic=True)
     assert torch.equal(out.action, out.logits.argmax(-1))
     # SAVN's actor init (std 0.01): the first policy is close to uniform over the six actions
-    assert torch.allclose(out.entropy, torch.full((4,), torch.log(torch.tensor(6.0)).item()),
-                          atol=1e-3)
+    assert torch.allclose(
+        out.entropy, torch.full((4,), torch.log(torch.tensor(6.0)).item()), atol=1e-3
+    )
 
 
 def test_sampling_follows_the_distribution():
@@ -99,8 +101,9 @@ def test_sequence_pass_matches_step_by_step(subgoal):
 def test_gradients_reach_every_parameter():
     model = policy(subgoal=True)
     steps = [inputs(1, True, seed=t) for t in range(3)]
-    ev = model.evaluate_actions(stack_inputs(steps), model.initial_hidden(1),
-                                torch.tensor([0, 5, NO_ACTION - 1]))
+    ev = model.evaluate_actions(
+        stack_inputs(steps), model.initial_hidden(1), torch.tensor([0, 5, NO_ACTION - 1])
+    )
     (ev.log_prob.sum() + ev.value.sum()).backward()
     for name, p in model.named_parameters():
         assert p.grad is not None and torch.isfinite(p.grad).all(), name

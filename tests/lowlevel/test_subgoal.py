@@ -10,20 +10,31 @@ from loat_graph.scenes import ObjectInstance, Pose, Scene
 from loat_graph.sim.world import make_world
 
 # Four prior zones: a chain 0 - 1 - 2 - 3 with a weak shortcut 0 - 3; 0-2 and 1-3 never touch.
-PROXIMITY = np.array([[1.0, 0.5, 0.0, 0.05],
-                      [0.5, 1.0, 0.25, 0.0],
-                      [0.0, 0.25, 1.0, 0.5],
-                      [0.05, 0.0, 0.5, 1.0]])
-FEATURES = np.array([[0.1, 0.0, 0.0],  # category 0 most frequent in zone 3, category 1 in zone 1,
-                     [0.2, 0.8, 0.0],  # category 2 never seen in this room type
-                     [0.3, 0.1, 0.0],
-                     [0.9, 0.2, 0.0]], dtype=np.float32)
+PROXIMITY = np.array(
+    [[1.0, 0.5, 0.0, 0.05], [0.5, 1.0, 0.25, 0.0], [0.0, 0.25, 1.0, 0.5], [0.05, 0.0, 0.5, 1.0]]
+)
+FEATURES = np.array(
+    [
+        [0.1, 0.0, 0.0],  # category 0 most frequent in zone 3, category 1 in zone 1,
+        [0.2, 0.8, 0.0],  # category 2 never seen in this room type
+        [0.3, 0.1, 0.0],
+        [0.9, 0.2, 0.0],
+    ],
+    dtype=np.float32,
+)
 
 
 def hand_prior() -> RoomPrior:
-    return RoomPrior(room_type="kitchen", vocab=("A", "B", "C"), features=FEATURES,
-                     proximity=PROXIMITY, path_length=np.full((4, 4), 10.0) - 10 * np.eye(4),
-                     share=np.full(4, 0.25), scenes=(), assignment={})
+    return RoomPrior(
+        room_type="kitchen",
+        vocab=("A", "B", "C"),
+        features=FEATURES,
+        proximity=PROXIMITY,
+        path_length=np.full((4, 4), 10.0) - 10 * np.eye(4),
+        share=np.full(4, 0.25),
+        scenes=(),
+        assignment={},
+    )
 
 
 def test_edge_costs():
@@ -70,12 +81,25 @@ def test_subgoal_table_by_hand():
 def corridor_world():
     """12 cells in a 6 x 2 corridor along +x, a Fridge beyond the left end, a Sink the right."""
     cells = np.array([(x, z) for x in range(6) for z in range(2)])
-    objs = (ObjectInstance(id="Fridge|1", type="Fridge", position=(-0.6, 0.9, 0.125),
-                           aabb_center=(-0.6, 0.9, 0.125), aabb_size=(0.5, 1.8, 0.5)),
-            ObjectInstance(id="Sink|1", type="Sink", position=(1.85, 0.9, 0.125),
-                           aabb_center=(1.85, 0.9, 0.125), aabb_size=(0.5, 0.2, 0.5)))
-    scene = Scene(name="Corridor", room_type="kitchen", split="train", reachable=cells,
-                  objects=objs)
+    objs = (
+        ObjectInstance(
+            id="Fridge|1",
+            type="Fridge",
+            position=(-0.6, 0.9, 0.125),
+            aabb_center=(-0.6, 0.9, 0.125),
+            aabb_size=(0.5, 1.8, 0.5),
+        ),
+        ObjectInstance(
+            id="Sink|1",
+            type="Sink",
+            position=(1.85, 0.9, 0.125),
+            aabb_center=(1.85, 0.9, 0.125),
+            aabb_size=(0.5, 0.2, 0.5),
+        ),
+    )
+    scene = Scene(
+        name="Corridor", room_type="kitchen", split="train", reachable=cells, objects=objs
+    )
     return make_world(scene, vocab=("Fridge", "Sink", "Toaster"), use_cache=False)
 
 
@@ -98,8 +122,18 @@ def test_scene_planner_on_a_corridor():
     anchor = graph.cells[graph.anchor_pose[near_fridge] // 16] * graph.grid_size
     dx, dz = anchor[0] - 1.25, anchor[1] - 0.0
     rel = math.atan2(dx, dz) - math.pi / 2  # facing +x
-    assert s.tolist() == pytest.approx([1.0, 0.0, 0.0, 1.0, prior.features[fridge_zone, fridge],
-                                        math.sin(rel), math.cos(rel), math.hypot(dx, dz) / 5.0])
+    assert s.tolist() == pytest.approx(
+        [
+            1.0,
+            0.0,
+            0.0,
+            1.0,
+            prior.features[fridge_zone, fridge],
+            math.sin(rel),
+            math.cos(rel),
+            math.hypot(dx, dz) / 5.0,
+        ]
+    )
     assert s[6] < -0.9  # the Fridge's zone lies behind an agent facing +x
     # in the target zone the sub-goal is that zone itself, zero hops left
     p_left = [p for p in range(graph.n_poses) if planner.prior_zone(p) == fridge_zone][0]

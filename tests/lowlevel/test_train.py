@@ -17,10 +17,23 @@ from loat_graph.policy.checkpoint import read_checkpoint
 @pytest.mark.slow
 def test_tiny_train_then_evaluate_checkpoint(tmp_path):
     out = tmp_path / "run"
-    p = subprocess.run([sys.executable, "-m", "loat_graph.cli.train", "experiment=hoz_lowlevel",
-                        "debug=tiny", "algo.total_decisions=400", "eval_every=300",
-                        "val_episodes=8", "progress=false", f"out_dir={out}"],
-                       capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "loat_graph.cli.train",
+            "experiment=hoz_lowlevel",
+            "debug=tiny",
+            "algo.total_decisions=400",
+            "eval_every=300",
+            "val_episodes=8",
+            "progress=false",
+            f"out_dir={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["decisions"] >= 400 and summary["history"]

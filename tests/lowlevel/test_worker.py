@@ -15,8 +15,11 @@ METHOD = "loat_graph.lowlevel.method.LowLevelMethod"
 
 
 def setup(subgoal: bool, rollout: int = 5):
-    cfg = RunConfig(method=METHOD, lowlevel=LowLevelConfig(subgoal=subgoal, hidden=16),
-                    algo=A3CConfig(rollout=rollout, backend="single"))
+    cfg = RunConfig(
+        method=METHOD,
+        lowlevel=LowLevelConfig(subgoal=subgoal, hidden=16),
+        algo=A3CConfig(rollout=rollout, backend="single"),
+    )
     method = LowLevelMethod(cfg)
     world = load_world("FloorPlan1")
     method.prepare([world], [])

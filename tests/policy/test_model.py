@@ -17,11 +17,15 @@ def make_policy(affinity: str, seed: int = 0) -> ZonePolicy:
 def make_batch(b: int, seed: int = 0, valid: torch.Tensor | None = None) -> ZoneBatch:
     g = torch.Generator().manual_seed(seed)
     feats = (torch.rand(b, K, V, generator=g) > 0.5).float()
-    return ZoneBatch(features=feats, present=feats.amax(1) > 0,
-                     scalars=torch.rand(b, K, N_SCALARS, generator=g),
-                     adjacency=torch.ones(b, K, K), valid=torch.ones(b, K, dtype=torch.bool)
-                     if valid is None else valid,
-                     target=torch.zeros(b, dtype=torch.long), context=torch.rand(b, 3, generator=g))
+    return ZoneBatch(
+        features=feats,
+        present=feats.amax(1) > 0,
+        scalars=torch.rand(b, K, N_SCALARS, generator=g),
+        adjacency=torch.ones(b, K, K),
+        valid=torch.ones(b, K, dtype=torch.bool) if valid is None else valid,
+        target=torch.zeros(b, dtype=torch.long),
+        context=torch.rand(b, 3, generator=g),
+    )
 
 
 @pytest.mark.parametrize("affinity", ["none", "ea", "ga", "loat"])
@@ -56,7 +60,9 @@ def test_masked_entropy_has_finite_gradients():
 def test_ga_only_uses_the_relevance_table():
     pol = make_policy("ga")
     b = make_batch(1)
-    b = ZoneBatch(**{**b.__dict__, "present": torch.tensor([[True, True, True, False, False, False]])})
+    b = ZoneBatch(
+        **{**b.__dict__, "present": torch.tensor([[True, True, True, False, False, False]])}
+    )
     a_f, gamma = pol.affinities(b, pol.initial_hidden(1)[0])
     assert a_f.tolist() == [[0.5, 0.5, 0.0, 0.0, 0.0, 0.0]]  # S(0,0) = S(0,1) = 1 over 3 present
     assert gamma.item() == 1.0

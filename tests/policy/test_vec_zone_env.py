@@ -53,8 +53,13 @@ def test_matches_zone_env_on_random_choices(setup):
                 continue
             one = zone_batch(obs, zenv.graph)
             for f in ("features", "present", "scalars", "adjacency", "valid", "target", "context"):
-                np.testing.assert_allclose(getattr(b, f)[i].numpy(), getattr(one, f)[0].numpy(),
-                                           rtol=1e-6, atol=1e-6, err_msg=f)
+                np.testing.assert_allclose(
+                    getattr(b, f)[i].numpy(),
+                    getattr(one, f)[0].numpy(),
+                    rtol=1e-6,
+                    atol=1e-6,
+                    err_msg=f,
+                )
             # Prefer re-choosing the current zone now and then: local searches get exercised.
             if rng.random() < 0.4 and obs.valid[obs.agent_zone]:
                 zones[i] = obs.agent_zone
@@ -78,9 +83,10 @@ def test_matches_zone_env_on_random_choices(setup):
             r_j = np.full(res.steps, -0.01)
             if res.success:
                 r_j[-1] = 5.0
-            assert out.discounted_reward[i] == pytest.approx((0.9 ** np.arange(res.steps) * r_j).sum())
+            assert out.discounted_reward[i] == pytest.approx(
+                (0.9 ** np.arange(res.steps) * r_j).sum()
+            )
     assert decisions > 100 and searches > 10
-
 
 
 def test_cell_distance_cache_is_checked_and_rebuilt(tmp_path, monkeypatch, caplog):

@@ -13,14 +13,16 @@ RELEASED = released_zone_checkpoints()
 @pytest.fixture(scope="session")
 def untrained(tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp("checkpoints")
-    return {a: untrained_checkpoint(folder / f"untrained-{a}.pt", affinity=a)
-            for a in ("loat", "none")}
+    return {
+        a: untrained_checkpoint(folder / f"untrained-{a}.pt", affinity=a) for a in ("loat", "none")
+    }
 
 
 def checkpoint_params() -> list:
     """pytest params: the untrained policies, then every released zone checkpoint that loads."""
-    return ([pytest.param(f"untrained-{a}", id=f"untrained-{a}") for a in ("loat", "none")]
-            + [pytest.param(str(p), id=p.stem) for p in RELEASED])
+    return [pytest.param(f"untrained-{a}", id=f"untrained-{a}") for a in ("loat", "none")] + [
+        pytest.param(str(p), id=p.stem) for p in RELEASED
+    ]
 
 
 @pytest.fixture

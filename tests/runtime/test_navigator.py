@@ -37,9 +37,17 @@ def nav(recorded, untrained):
 def state(nav: Navigator) -> tuple:
     """Everything a refused update must leave as it was (next_goal() is idempotent here)."""
     obs = nav.observation()
-    return (nav.pose, nav.steps, nav.decisions, nav.next_goal(), obs.features.tobytes(),
-            obs.present.tobytes(), obs.visited.tobytes(), obs.valid.tobytes(),
-            nav._hidden[0].numpy().tobytes())
+    return (
+        nav.pose,
+        nav.steps,
+        nav.decisions,
+        nav.next_goal(),
+        obs.features.tobytes(),
+        obs.present.tobytes(),
+        obs.visited.tobytes(),
+        obs.valid.tobytes(),
+        nav._hidden[0].numpy().tobytes(),
+    )
 
 
 def test_goals_follow_the_policy_and_stop_on_the_target(nav, recorded):
@@ -63,8 +71,10 @@ def test_low_confidence_reports_are_ignored(recorded, untrained):
     p = recorded.steps[0].pose
     nav.update(p)
     nav.next_goal()
-    nav.update(RobotPose(p.x, p.z, p.yaw + 45, p.horizon),
-               [Detection(recorded.header["target"], p.x, p.z, confidence=0.2)])
+    nav.update(
+        RobotPose(p.x, p.z, p.yaw + 45, p.horizon),
+        [Detection(recorded.header["target"], p.x, p.z, confidence=0.2)],
+    )
     assert not nav.next_goal().stop
 
 
@@ -83,29 +93,38 @@ def test_unknown_category_is_mapped_or_refused_with_a_log_line(nav, recorded, un
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="loat_graph.runtime.inputs"):
         with pytest.raises(ValueError, match="detection 1: unknown category 'coffee mug'"):
-            strict.update(RobotPose(p.x, p.z, p.yaw + 45, p.horizon),
-                          [("Mug", p.x, p.z, 1.0), ("coffee mug", p.x, p.z, 0.9)])
+            strict.update(
+                RobotPose(p.x, p.z, p.yaw + 45, p.horizon),
+                [("Mug", p.x, p.z, 1.0), ("coffee mug", p.x, p.z, 0.9)],
+            )
     assert "refused" in caplog.text
     assert state(strict) == before
     with pytest.raises(ValueError, match="unknown_categories='guess'"):
         navigator_for(recorded, untrained["loat"], unknown_categories="guess")
 
 
-@pytest.mark.parametrize("pose, detections, message", [
-    ((100.0, 100.0, 0.0), [], r"off the reachability grid; the nearest reachable cell .* m away"),
-    ((float("nan"), 0.0, 0.0), [], r"pose.x .* not a finite number"),
-    ((0.0, float("inf"), 0.0), [], r"pose.z .* not a finite number"),
-    ((0.0, 0.0), [], r"expected \(x, z, yaw\[, horizon\]\)"),
-    (None, [], "expected a RobotPose"),
-    ("here", [], "pose .here.: expected a RobotPose or"),
-    ("POSE", [("Mug", float("nan"), 1.0, 1.0)], r"detection 0 \(Mug\) x: nan is not a finite"),
-    ("POSE", [("Mug", 1.0, 1.0, float("inf"))], r"detection 0 \(Mug\) confidence"),
-    ("POSE", [("Mug", 1.0, 1.0, 1.5)], r"detection 0 \(Mug\): confidence 1.5 outside"),
-    ("POSE", [(3, 1.0, 1.0, 1.0)], "detection 0: category 3 is not a non-empty string"),
-    ("POSE", [("Mug", 1.0)], r"detection 0 .* expected \(category, x, z"),
-    ("POSE", "Mug", "detections 'Mug': expected a sequence"),
-    ("POSE", ["Mug"], "detection 0 'Mug': expected a Detection"),
-])
+@pytest.mark.parametrize(
+    "pose, detections, message",
+    [
+        (
+            (100.0, 100.0, 0.0),
+            [],
+            r"off the reachability grid; the nearest reachable cell .* m away",
+        ),
+        ((float("nan"), 0.0, 0.0), [], r"pose.x .* not a finite number"),
+        ((0.0, float("inf"), 0.0), [], r"pose.z .* not a finite number"),
+        ((0.0, 0.0), [], r"expected \(x, z, yaw\[, horizon\]\)"),
+        (None, [], "expected a RobotPose"),
+        ("here", [], "pose .here.: expected a RobotPose or"),
+        ("POSE", [("Mug", float("nan"), 1.0, 1.0)], r"detection 0 \(Mug\) x: nan is not a finite"),
+        ("POSE", [("Mug", 1.0, 1.0, float("inf"))], r"detection 0 \(Mug\) confidence"),
+        ("POSE", [("Mug", 1.0, 1.0, 1.5)], r"detection 0 \(Mug\): confidence 1.5 outside"),
+        ("POSE", [(3, 1.0, 1.0, 1.0)], "detection 0: category 3 is not a non-empty string"),
+        ("POSE", [("Mug", 1.0)], r"detection 0 .* expected \(category, x, z"),
+        ("POSE", "Mug", "detections 'Mug': expected a sequence"),
+        ("POSE", ["Mug"], "detection 0 'Mug': expected a Detection"),
+    ],
+)
 def test_bad_updates_are_refused_and_change_nothing(nav, pose, detections, message):
     here = nav.pose
     pose = RobotPose(here.x, here.z, here.yaw + 45.0) if pose == "POSE" else pose
@@ -152,12 +171,18 @@ def test_checkpoints_that_cannot_drive_the_navigator_are_refused(recorded, untra
     method = load_method(cfg)
     model = method.build_model()
     # Another vocabulary: 50 categories, or the right number with other embeddings.
-    for name, emb in (("short", model.embeddings[:50]),
-                      ("shuffled", model.embeddings[torch.randperm(len(model.embeddings))])):
+    for name, emb in (
+        ("short", model.embeddings[:50]),
+        ("shuffled", model.embeddings[torch.randperm(len(model.embeddings))]),
+    ):
         other = ZonePolicy(emb.clone(), torch.zeros(len(emb), len(emb)), affinity="none")
-        path = save_checkpoint(tmp_path / f"{name}.pt", other, method.architecture(other),
-                               {**cfg.to_dict(), "policy": {**cfg.to_dict()["policy"],
-                                                            "affinity": "none"}}, {})
+        path = save_checkpoint(
+            tmp_path / f"{name}.pt",
+            other,
+            method.architecture(other),
+            {**cfg.to_dict(), "policy": {**cfg.to_dict()["policy"], "affinity": "none"}},
+            {},
+        )
         with pytest.raises(ValueError, match="trained over another vocabulary"):
             Navigator(grid, res, origin, path, "kitchen")
     lowlevel = data_dir() / "checkpoints" / "savn.pt"

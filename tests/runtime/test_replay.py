@@ -55,8 +55,11 @@ def test_navigator_decides_as_the_simulated_agent(checkpoint, detector, tmp_path
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("rule", [Reperception(), Reperception(2, 3, 2), Reperception(3, 3, 1)],
-                         ids=["off", "2-3-2", "3-3-1"])
+@pytest.mark.parametrize(
+    "rule",
+    [Reperception(), Reperception(2, 3, 2), Reperception(3, 3, 1)],
+    ids=["off", "2-3-2", "3-3-1"],
+)
 @pytest.mark.parametrize("checkpoint", checkpoint_params()[:1], indirect=True)
 def test_replay_with_clutter_and_reperception(checkpoint, rule):
     agent = load_agent(checkpoint)
@@ -65,8 +68,11 @@ def test_replay_with_clutter_and_reperception(checkpoint, rule):
     for ep in _episodes(3):
         world = load_world(ep.scene, CLUTTERED)
         start = world.graph.pose_id(ep.start)
-        reports = [s for s in range(60) if Detector(world, None, episode_seed(s, ep.id))(start)[
-            world.vocab.index(ep.target)]]
+        reports = [
+            s
+            for s in range(60)
+            if Detector(world, None, episode_seed(s, ep.id))(start)[world.vocab.index(ep.target)]
+        ]
         for seed in [0, 1, *reports[:1]]:  # and one whose start pose reports the target
             traj = record_episode(agent, ep, CLUTTERED, seed=seed)
             assert traj.header["reperception"]["confirm_views"] == rule.confirm_views
@@ -91,8 +97,13 @@ def test_a_shifted_map_frame_gives_the_same_decisions(checkpoint):
     h = dict(traj.header)
     h["grid"] = {**h["grid"], "origin": [h["grid"]["origin"][0] + dx, h["grid"]["origin"][1] + dz]}
     h["landmarks"] = [{**m, "x": m["x"] + dx, "z": m["z"] + dz} for m in h["landmarks"]]
-    steps = tuple(TrajectoryStep(replace(s.pose, x=s.pose.x + dx, z=s.pose.z + dz), tuple(
-        replace(d, x=d.x + dx, z=d.z + dz) for d in s.detections)) for s in traj.steps)
+    steps = tuple(
+        TrajectoryStep(
+            replace(s.pose, x=s.pose.x + dx, z=s.pose.z + dz),
+            tuple(replace(d, x=d.x + dx, z=d.z + dz) for d in s.detections),
+        )
+        for s in traj.steps
+    )
     shifted = Trajectory(h, steps)
     nav = navigator_for(shifted, checkpoint)
     _check(shifted, nav)
@@ -101,7 +112,8 @@ def test_a_shifted_map_frame_gives_the_same_decisions(checkpoint):
     graph, _ = agent.graphs.get(ep.scene)
     cols = graph.recorded
     world = load_world(ep.scene)
-    assert (nav.map.world.visibility.categories[:, cols]
-            == world.visibility.categories[:, cols]).all()
+    assert (
+        nav.map.world.visibility.categories[:, cols] == world.visibility.categories[:, cols]
+    ).all()
     assert (nav.map.graph.pose_zone == graph.pose_zone).all()
     assert (nav.map.graph.anchor_pose == graph.anchor_pose).all()

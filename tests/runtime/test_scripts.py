@@ -14,8 +14,9 @@ from loat_graph.paths import REPO_ROOT
 
 
 def _script(name: str):
-    spec = importlib.util.spec_from_file_location(f"{name}_script",
-                                                  REPO_ROOT / "scripts" / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(
+        f"{name}_script", REPO_ROOT / "scripts" / f"{name}.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -23,8 +24,12 @@ def _script(name: str):
 
 @pytest.mark.parametrize("name", ["record_trajectory", "replay", "robustness"])
 def test_help(name):
-    p = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / f"{name}.py"), "--help"],
-                       capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, str(REPO_ROOT / "scripts" / f"{name}.py"), "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0 and "usage:" in p.stdout
 
 
@@ -32,14 +37,31 @@ def test_help(name):
 def test_record_then_replay_matches(untrained, tmp_path, capsys):
     ck = str(untrained["loat"])
     out = tmp_path / "traj"
-    assert _script("record_trajectory").main(["--checkpoint", ck, "--suite", "small", "--split",
-                                              "val", "--limit", "2", "--detector", "realistic",
-                                              "--out", str(out)]) == 0
+    assert (
+        _script("record_trajectory").main(
+            [
+                "--checkpoint",
+                ck,
+                "--suite",
+                "small",
+                "--split",
+                "val",
+                "--limit",
+                "2",
+                "--detector",
+                "realistic",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     files = sorted(out.glob("*.jsonl"))
     assert len(files) == 2
     summary = tmp_path / "replay.json"
-    assert _script("replay").main(["--checkpoint", ck, *map(str, files),
-                                   "--json", str(summary)]) == 0
+    assert (
+        _script("replay").main(["--checkpoint", ck, *map(str, files), "--json", str(summary)]) == 0
+    )
     doc = json.loads(summary.read_text())
     assert doc["mismatches"] == 0 and all(r["match"] for r in doc["files"])
     assert "MISMATCH" not in capsys.readouterr().out
@@ -56,10 +78,25 @@ def test_record_then_replay_matches(untrained, tmp_path, capsys):
 @pytest.mark.slow
 def test_robustness_table_on_two_episodes(untrained, tmp_path):
     doc, js = tmp_path / "robustness.md", tmp_path / "robustness.json"
-    rc = _script("robustness").main([
-        "--methods", "nearest=agent:nearest_unvisited", f"untrained=checkpoint:{untrained['loat']}",
-        "--limit", "2", "--n-boot", "20", "--reperception", "2,3,2",
-        "--pair", "untrained,nearest", "--doc", str(doc), "--json", str(js)])
+    rc = _script("robustness").main(
+        [
+            "--methods",
+            "nearest=agent:nearest_unvisited",
+            f"untrained=checkpoint:{untrained['loat']}",
+            "--limit",
+            "2",
+            "--n-boot",
+            "20",
+            "--reperception",
+            "2,3,2",
+            "--pair",
+            "untrained,nearest",
+            "--doc",
+            str(doc),
+            "--json",
+            str(js),
+        ]
+    )
     assert rc == 0
     text = doc.read_text()
     for det in ("exact", "realistic", "harsh"):

@@ -52,8 +52,14 @@ def test_uniforms_are_a_deterministic_hash():
 @pytest.fixture
 def mug_world(tmp_cache):
     """A Mug 1 m ahead of the corridor's start, a Cup (its look-alike) out of view behind."""
-    scene = make_scene(CORRIDOR, [obj("Mug", 0.0, 1.0, y=1.0, size=0.1),
-                                  obj("Cup", 0.0, 2.75 + 3.0, size=0.1), obj("Bowl", 0.0, 9.0)])
+    scene = make_scene(
+        CORRIDOR,
+        [
+            obj("Mug", 0.0, 1.0, y=1.0, size=0.1),
+            obj("Cup", 0.0, 2.75 + 3.0, size=0.1),
+            obj("Bowl", 0.0, 9.0),
+        ],
+    )
     noise = NoiseModel(look_alike_rate=0.3, clutter_rate=0.01)
     return make_world(scene, DetectorConfig(noise=noise), vocab=("Bowl", "Cup", "Mug"))
 
@@ -67,8 +73,9 @@ def test_per_view_rates_follow_the_table(mug_world):
     expected = 1 - (1 - p_mug) * (1 - noise.clutter_rate)
     assert table.prob[pose, 2] == round(expected * PROB_SCALE)
     # Cup: not visible, its look-alike Mug is: rho * p_mug, plus clutter. Bowl: clutter only.
-    assert table.prob[pose, 1] == round((1 - (1 - noise.look_alike_rate * p_mug)
-                                         * (1 - noise.clutter_rate)) * PROB_SCALE)
+    assert table.prob[pose, 1] == round(
+        (1 - (1 - noise.look_alike_rate * p_mug) * (1 - noise.clutter_rate)) * PROB_SCALE
+    )
     assert table.prob[pose, 0] == round(noise.clutter_rate * PROB_SCALE)
     det = noisy_detections(table, np.full(len(SEEDS), pose), SEEDS)
     rates = det.mean(0)
@@ -102,9 +109,11 @@ def test_env_detector_is_the_batched_function_and_keyed_by_seed_and_pose(mug_wor
     both = DetectionTable.concatenate([table, table])
     pid = w.graph.pose_id(start)
     np.testing.assert_array_equal(
-        noisy_detections(both, np.array([pid]), np.array([11]), rows=np.array([w.graph.n_poses
-                                                                               + pid]))[0],
-        env.detector.__class__(w, np.random.default_rng(0), 11)(pid))
+        noisy_detections(
+            both, np.array([pid]), np.array([11]), rows=np.array([w.graph.n_poses + pid])
+        )[0],
+        env.detector.__class__(w, np.random.default_rng(0), 11)(pid),
+    )
 
 
 def test_exact_detector_is_unchanged():
@@ -123,8 +132,9 @@ def test_exact_detector_is_unchanged():
 def test_realistic_noise_on_a_real_scene_misses_and_invents():
     w = load_world("FloorPlan1", DetectorConfig(noise=NoiseModel()))
     vis = w.visibility.categories
-    det = noisy_detections(detection_table(w, w.detector.noise), np.arange(len(vis)),
-                           np.full(len(vis), 5))
+    det = noisy_detections(
+        detection_table(w, w.detector.noise), np.arange(len(vis)), np.full(len(vis), 5)
+    )
     recall = (det & vis).sum() / vis.sum()
     assert 0.6 < recall < 0.95
     assert 0.0 < (det & ~vis).sum() / len(vis) < 0.5  # false reports per view

@@ -50,9 +50,15 @@ def test_probe_actions_turn_towards_the_report():
     assert report_side(0.0, 0.0, 90.0, 1.0, -1.0) == 1 and report_side(0, 0, 0, np.nan, 1) == 1
     pose_h0, pose_h30 = 32, 33  # horizon index = pose id % 2
     assert [probe_action(pose_h0, k, 1) for k in range(3)] == [
-        Action.ROTATE_RIGHT, Action.LOOK_DOWN, Action.ROTATE_LEFT]
+        Action.ROTATE_RIGHT,
+        Action.LOOK_DOWN,
+        Action.ROTATE_LEFT,
+    ]
     assert [probe_action(pose_h30, k, -1) for k in range(3)] == [
-        Action.ROTATE_LEFT, Action.LOOK_UP, Action.ROTATE_RIGHT]
+        Action.ROTATE_LEFT,
+        Action.LOOK_UP,
+        Action.ROTATE_RIGHT,
+    ]
 
 
 def test_settings_are_checked():
@@ -78,22 +84,33 @@ def test_one_view_walks_as_the_grid_controller():
         goal[rng.choice(world.graph.n_poses, 3)] = True
         turn = seed % 2 == 0
         runs = []
-        for ctl in (GridController(look_around=turn),
-                    ConfirmingController(ConfirmState(Reperception()), look_around=turn)):
+        for ctl in (
+            GridController(look_around=turn),
+            ConfirmingController(ConfirmState(Reperception()), look_around=turn),
+        ):
             env = GridNavEnv(world, "Toaster", seed=seed)
             env.reset()
             seen: list = []
             res = ctl.go_to(env, goal, on_pose=lambda p, d, seen=seen: seen.append((p, d.copy())))
-            runs.append((res.steps, res.reward, res.done, res.success, res.arrived,
-                         res.seen.tolist(), env.pose_id, [(p, d.tolist()) for p, d in seen]))
+            runs.append(
+                (
+                    res.steps,
+                    res.reward,
+                    res.done,
+                    res.success,
+                    res.arrived,
+                    res.seen.tolist(),
+                    env.pose_id,
+                    [(p, d.tolist()) for p, d in seen],
+                )
+            )
         assert runs[0] == runs[1]
 
 
 def test_a_false_report_needs_confirming_and_looks_cost_steps(tmp_cache):
     # No Mug in view anywhere near the start; clutter invents one now and then.
     scene = make_scene(CORRIDOR, [obj("Mug", 0.0, 2.75, y=1.2, size=0.1)])
-    world = make_world(scene, DetectorConfig(noise=NoiseModel(clutter_rate=0.05)),
-                       vocab=("Mug",))
+    world = make_world(scene, DetectorConfig(noise=NoiseModel(clutter_rate=0.05)), vocab=("Mug",))
     far = np.zeros(world.graph.n_poses, dtype=bool)
     far[world.graph.pose_id(Pose(0.0, 2.5, 0, 0))] = True
     false_done = {1: 0, 2: 0}
@@ -102,8 +119,11 @@ def test_a_false_report_needs_confirming_and_looks_cost_steps(tmp_cache):
         steps = {}
         for views in (1, 2):
             env = _noisy(seed, world)
-            ctl = (GridController() if views == 1 else
-                   ConfirmingController(ConfirmState(Reperception(confirm_views=2))))
+            ctl = (
+                GridController()
+                if views == 1
+                else ConfirmingController(ConfirmState(Reperception(confirm_views=2)))
+            )
             ctl.go_to(env, far)
             false_done[views] += env.called_done and not env.success
             steps[views] = env.steps
@@ -115,8 +135,9 @@ def test_a_false_report_needs_confirming_and_looks_cost_steps(tmp_cache):
 
 def test_zone_env_with_reperception_lowers_false_done_on_real_scenes():
     graphs = SceneGraphs()
-    world = load_world("FloorPlan1", DetectorConfig(noise=NoiseModel(look_alike_rate=0.5,
-                                                                     clutter_rate=0.02)))
+    world = load_world(
+        "FloorPlan1", DetectorConfig(noise=NoiseModel(look_alike_rate=0.5, clutter_rate=0.02))
+    )
     graph, prior = graphs.get("FloorPlan1")
     counts = {}
     for rp in (Reperception(), Reperception(confirm_views=2, forget_after=2)):

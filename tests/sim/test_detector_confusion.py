@@ -21,8 +21,11 @@ def test_embedding_pairs_are_the_mutual_nearest_neighbours_of_the_shipped_cache(
     sim = emb @ emb.T
     np.fill_diagonal(sim, -1.0)
     nn = sim.argmax(1)
-    derived = {tuple(sorted((vocab[i], vocab[nn[i]]))) for i in range(len(vocab))
-               if nn[nn[i]] == i and sim[i, nn[i]] >= EMBEDDING_THRESHOLD}
+    derived = {
+        tuple(sorted((vocab[i], vocab[nn[i]])))
+        for i in range(len(vocab))
+        if nn[nn[i]] == i and sim[i, nn[i]] >= EMBEDDING_THRESHOLD
+    }
     assert derived == {tuple(sorted(p)) for p in EMBEDDING_PAIRS}
     assert set(NOT_LOOK_ALIKES) <= set(EMBEDDING_PAIRS)
 
@@ -31,8 +34,12 @@ def test_table_holds_the_brief_pairs_and_is_symmetric():
     vocab = vocabulary()
     m = look_alike_matrix(vocab)
     assert (m == m.T).all() and not m.diagonal().any()
-    for a, b in (("ButterKnife", "Knife"), ("Cup", "Mug"), ("Pen", "Pencil"),
-                 ("Pillow", "TeddyBear")):
+    for a, b in (
+        ("ButterKnife", "Knife"),
+        ("Cup", "Mug"),
+        ("Pen", "Pencil"),
+        ("Pillow", "TeddyBear"),
+    ):
         assert m[vocab.index(a), vocab.index(b)]
     for a, b in NOT_LOOK_ALIKES:
         assert not m[vocab.index(a), vocab.index(b)]

@@ -43,8 +43,11 @@ def test_presets_compose_to_detector_configs():
 @pytest.mark.slow
 @pytest.mark.parametrize("agent", AGENTS)
 def test_every_agent_runs_with_the_realistic_detector(agent, tmp_path):
-    out = run(eval_cfg(f"agent={agent}", "detector=realistic", "suite=small",
-                       f"output={tmp_path / 'r.json'}"))
+    out = run(
+        eval_cfg(
+            f"agent={agent}", "detector=realistic", "suite=small", f"output={tmp_path / 'r.json'}"
+        )
+    )
     doc = json.loads((tmp_path / "r.json").read_text())
     assert doc["false_done_rate"] == out["false_done_rate"]
     flags = [e["false_done"] for e in doc["episodes"]]
@@ -55,13 +58,25 @@ def test_every_agent_runs_with_the_realistic_detector(agent, tmp_path):
 @pytest.mark.slow
 def test_checkpoints_run_with_the_realistic_detector_and_reperception(tmp_path):
     ck = untrained_checkpoint(tmp_path / "u.pt")
-    out = run(eval_cfg(f"checkpoint={ck}", "detector=realistic", "+reperception.confirm_views=2",
-                       "+reperception.forget_after=2"))
+    out = run(
+        eval_cfg(
+            f"checkpoint={ck}",
+            "detector=realistic",
+            "+reperception.confirm_views=2",
+            "+reperception.forget_after=2",
+        )
+    )
     assert out["n"] == 2 and 0.0 <= out["false_done_rate"] <= 1.0
     # The setting reaches the agent: confirming a found target costs steps.
     plain = run(eval_cfg("agent=nearest_unvisited", "detector=realistic", "limit=4"))
-    confirmed = run(eval_cfg("agent=nearest_unvisited", "detector=realistic", "limit=4",
-                             "+reperception.confirm_views=2"))
+    confirmed = run(
+        eval_cfg(
+            "agent=nearest_unvisited",
+            "detector=realistic",
+            "limit=4",
+            "+reperception.confirm_views=2",
+        )
+    )
     steps = lambda o: sum(e["steps"] for e in o["episodes"] if e["success"])  # noqa: E731
     assert plain["sr"] > 0 and steps(confirmed) > steps(plain)
     with pytest.raises(ValueError, match="reperception: zone agents only"):
@@ -73,9 +88,22 @@ def test_checkpoints_run_with_the_realistic_detector_and_reperception(tmp_path):
 @pytest.mark.slow
 def test_loat_eval_cli_writes_false_done_rate(tmp_path):
     out = tmp_path / "e.json"
-    p = subprocess.run([sys.executable, "-m", "loat_graph.cli.evaluate", "agent=random",
-                        "detector=realistic", "limit=3", "n_boot=0", "progress=false",
-                        f"output={out}"], capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "loat_graph.cli.evaluate",
+            "agent=random",
+            "detector=realistic",
+            "limit=3",
+            "n_boot=0",
+            "progress=false",
+            f"output={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr
     doc = json.loads(out.read_text())
     assert doc["false_done_rate"] == 1.0  # a random Done is (almost always) a false one
@@ -84,7 +112,8 @@ def test_loat_eval_cli_writes_false_done_rate(tmp_path):
 
 def test_false_done_rate_counts_failed_dones():
     ep = lambda i, success, false_done: EpisodeResult(  # noqa: E731
-        f"e{i}", "FloorPlan1", "kitchen", "Mug", True, 5, success, 10, false_done)
+        f"e{i}", "FloorPlan1", "kitchen", "Mug", True, 5, success, 10, false_done
+    )
     rs = [ep(0, True, False), ep(1, False, True), ep(2, False, False), ep(3, False, True)]
     assert false_done_rate(rs) == 0.5 and false_done_rate([]) is None
     s = summarize(rs, n_boot=0)
@@ -92,22 +121,41 @@ def test_false_done_rate_counts_failed_dones():
 
 
 def _small(tmp_path, algo=None) -> RunConfig:
-    return RunConfig(name="t", out_dir=str(tmp_path / "run"), val_episodes=8, eval_every=10**9,
-                     checkpoint_every=10**9, progress=False,
-                     algo=algo or A3CConfig(backend="single", total_decisions=60))
+    return RunConfig(
+        name="t",
+        out_dir=str(tmp_path / "run"),
+        val_episodes=8,
+        eval_every=10**9,
+        checkpoint_every=10**9,
+        progress=False,
+        algo=algo or A3CConfig(backend="single", total_decisions=60),
+    )
 
 
 def test_train_refuses_noise_with_the_batched_trainer(tmp_path):
     with pytest.raises(ValueError, match="detector noise needs algo=a3c"):
-        trainer.setup(_small(tmp_path, A2CConfig(backend="single")),
-                      DetectorConfig(noise=NoiseModel()))
-    p = subprocess.run([sys.executable, "-m", "loat_graph.cli.train", "experiment=hoz",
-                        "algo=a2c", "detector=realistic", f"out_dir={tmp_path / 'x'}"],
-                       capture_output=True, text=True, timeout=300)
+        trainer.setup(
+            _small(tmp_path, A2CConfig(backend="single")), DetectorConfig(noise=NoiseModel())
+        )
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "loat_graph.cli.train",
+            "experiment=hoz",
+            "algo=a2c",
+            "detector=realistic",
+            f"out_dir={tmp_path / 'x'}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 2
     assert p.stderr.strip().splitlines() == [
         "loat-train: detector noise needs algo=a3c: algo=a2c steps the batched VecZoneEnv, "
-        "which has no detector noise yet"]
+        "which has no detector noise yet"
+    ]
 
 
 @pytest.mark.slow

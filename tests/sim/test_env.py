@@ -12,20 +12,25 @@ CORRIDOR = [(0, z) for z in range(12)]
 
 @pytest.fixture
 def world(tmp_cache):
-    return make_world(make_scene(CORRIDOR, [obj("Mug", 0.0, 2.75, y=1.2, size=0.1)]),
-                      vocab=("Mug",))
+    return make_world(
+        make_scene(CORRIDOR, [obj("Mug", 0.0, 2.75, y=1.2, size=0.1)]), vocab=("Mug",)
+    )
 
 
 def test_reward_done_and_success(world):
     env = GridNavEnv(world, "Mug", Pose(0.0, 0.0, 0, 0))
     obs, info = env.reset()
-    assert not obs["detected"][0] and info["shortest_path"] == 6  # 5 moves to z=1.25 (1.45 m away), then Done
+    assert (
+        not obs["detected"][0] and info["shortest_path"] == 6
+    )  # 5 moves to z=1.25 (1.45 m away), then Done
     for _ in range(5):
         obs, r, term, trunc, _ = env.step(Action.MOVE_AHEAD)
         assert r == STEP_PENALTY and not term and not trunc
     assert obs["detected"][0]
     obs, r, term, trunc, info = env.step(Action.DONE)
-    assert r == SUCCESS_REWARD and term and info == {"success": True, "steps": 6, "shortest_path": 6}
+    assert (
+        r == SUCCESS_REWARD and term and info == {"success": True, "steps": 6, "shortest_path": 6}
+    )
     with pytest.raises(RuntimeError, match="finished"):
         env.step(Action.MOVE_AHEAD)
 
@@ -69,7 +74,9 @@ def test_noisy_detector_misses_and_false_alarms(tmp_cache):
     from loat_graph.sim.visibility import DetectorConfig
 
     scene = make_scene(CORRIDOR, [obj("Mug", 0.0, 2.75, y=1.2, size=0.1), obj("Cup", 0.0, 0.0)])
-    w = make_world(scene, DetectorConfig(miss_prob=0.5, false_positive_prob=0.5), vocab=("Cup", "Mug"))
+    w = make_world(
+        scene, DetectorConfig(miss_prob=0.5, false_positive_prob=0.5), vocab=("Cup", "Mug")
+    )
     env = GridNavEnv(w, "Mug", Pose(0.0, 0.0, 0, 0), seed=0)
     env.reset()
     draws = np.array([env.detector(env.pose_id) for _ in range(400)])

@@ -94,5 +94,7 @@ def test_dense_index_agrees_with_dict_lookups_on_random_grids():
 def test_cells_spanning_a_huge_box_are_refused_with_the_scene_named():
     # Reachable positions written in millimetres instead of cell indices.
     scene = make_scene([(0, 0), (0, 1), (250_000, 250_000)], [], name="Mine1")
-    with pytest.raises(ValueError, match=r"scene Mine1: reachable cells span a box .* cell indices"):
+    with pytest.raises(
+        ValueError, match=r"scene Mine1: reachable cells span a box .* cell indices"
+    ):
         build_pose_graph(scene)

@@ -36,7 +36,9 @@ def test_distances_count_done_and_match_hand_values():
     assert d[g.pose_id(Pose(0.0, 0.0, 0, 0))] == 4  # 3 moves + Done
     assert d[g.pose_id(Pose(0.0, 0.0, 180, 0))] == 8  # 4 rotations + 3 moves + Done
     assert d[g.pose_id(Pose(0.0, 0.0, 0, 30))] == 5  # LookUp too
-    assert distance_to_goals(g.next_pose, goal, count_done=False)[g.pose_id(Pose(0.0, 0.0, 0, 0))] == 3
+    assert (
+        distance_to_goals(g.next_pose, goal, count_done=False)[g.pose_id(Pose(0.0, 0.0, 0, 0))] == 3
+    )
     assert (distance_to_goals(g.next_pose, np.zeros_like(goal)) == UNREACHABLE).all()
 
 

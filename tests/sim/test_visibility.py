@@ -16,8 +16,13 @@ LINE = [(0, z) for z in range(12)]  # a corridor along +z, 0.25 m cells
 
 
 def vis(scene, pose: Pose, cfg: DetectorConfig | None = None):
-    return visibility_at(scene, np.array([[pose.x, pose.z]]), cfg or DetectorConfig(), rotations=[pose.rotation],
-                         horizons=(pose.horizon,))[0, 0, 0]
+    return visibility_at(
+        scene,
+        np.array([[pose.x, pose.z]]),
+        cfg or DetectorConfig(),
+        rotations=[pose.rotation],
+        horizons=(pose.horizon,),
+    )[0, 0, 0]
 
 
 def test_distance_and_field_of_view():
@@ -126,8 +131,12 @@ def test_category_table_is_the_or_over_instances():
     scene = make_scene(LINE, [obj("Mug", 0.0, 1.0), obj("Cup", 0.0, 2.0), obj("Mug", 0.0, 2.5)])
     inst = np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0], [0, 0, 0]], dtype=bool)
     cats = _category_matrix(scene, inst, ("Apple", "Cup", "Mug"))
-    assert cats.tolist() == [[False, False, True], [False, False, True], [False, True, False],
-                             [False, False, False]]
+    assert cats.tolist() == [
+        [False, False, True],
+        [False, False, True],
+        [False, True, False],
+        [False, False, False],
+    ]
 
 
 def test_object_type_outside_the_vocabulary_is_refused(tmp_cache):
