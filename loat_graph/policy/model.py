@@ -162,10 +162,10 @@ class ZonePolicy(nn.Module):
         fused = self.fusion(a_e, a_g, h, obs.context)
         return fused.affinity, fused.gamma
 
-    def _forward(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]):
-        """Shapes: obs over B decisions, K zones, V categories; hidden (B, H) each ->
-        logits (B, K), value (B,), (h, c) (B, H), gamma (B, 1), A_F (B, V)."""
-        h, c = hidden
+    def _encode(self, obs: ZoneBatch, h: Tensor):
+        """Node states before the LSTM. Shapes: obs over B decisions, K zones, V categories;
+        h (B, H) (read only by LOAT's learned fusion) -> x (B, K, H), the LSTM input (B, 3H),
+        the pooled nodes [mean, max] (B, 2H), gamma (B, 1), A_F (B, V)."""
         present = obs.present.float()  # (B, V)
         # A recorded object (f > 0) is present by construction (``ZoneObs.present``).
         membership = (obs.features > 0).float()  # (B, K, V)
@@ -187,17 +187,30 @@ class ZonePolicy(nn.Module):
         x = torch.relu(
             proj[..., :hd] + tn[..., :hd] + proj[..., hd:] * tn[..., hd:] + self.scalars_in(derived)
         )  # (B, K, H)
-        k = x.shape[1]
         for conv in self.gnn:
             x = torch.relu(conv(x, obs.adjacency)) + x  # (B, K, H), residual
         valid = obs.valid[:, :, None]  # (B, K, 1)
         mean = (x * valid).sum(1) / valid.sum(1).clamp_min(1)  # (B, H)
         top = x.masked_fill(~valid, float("-inf")).amax(1)  # (B, H)
         t = torch.relu(self.target_in(t_emb))  # (B, H)
-        h, c = self.lstm(torch.cat([mean, top, t], -1), (h, c))  # (B, H)
+        pooled = torch.cat([mean, top], -1)  # (B, 2H)
+        return x, torch.cat([pooled, t], -1), pooled, gamma, a_f
+
+    def _heads(self, x: Tensor, h: Tensor, pooled: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
+        """Actor and critic. Shapes: x (B, K, H), h (B, H), pooled (B, 2H), valid (B, K) ->
+        logits (B, K) (invalid zones -inf), value (B,)."""
+        k = x.shape[1]
         logits = self.actor(torch.cat([x, h[:, None, :].expand(-1, k, -1)], -1)).squeeze(-1)
-        logits = logits.masked_fill(~obs.valid, float("-inf"))  # (B, K)
-        value = self.critic(torch.cat([h, mean, top], -1)).squeeze(-1)  # (B,)
+        logits = logits.masked_fill(~valid, float("-inf"))  # (B, K)
+        value = self.critic(torch.cat([h, pooled], -1)).squeeze(-1)  # (B,)
+        return logits, value
+
+    def _forward(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]):
+        """Shapes: obs over B decisions, K zones, V categories; hidden (B, H) each ->
+        logits (B, K), value (B,), (h, c) (B, H), gamma (B, 1), A_F (B, V)."""
+        x, lstm_in, pooled, gamma, a_f = self._encode(obs, hidden[0])
+        h, c = self.lstm(lstm_in, hidden)  # (B, H)
+        logits, value = self._heads(x, h, pooled, obs.valid)
         return logits, value, (h, c), gamma, a_f
 
     def act(
@@ -241,27 +254,38 @@ class ZonePolicy(nn.Module):
     ) -> PolicyOutput:
         """Re-run the policy over a sequence of T decisions of B environments.
 
-        The LSTM state is reset inline where an episode starts: ``state * (1 - start)``.
+        The LSTM state is reset inline where an episode starts: ``state * (1 - start)``. Where
+        the node states do not depend on the recurrent state (every affinity mode but LOAT's
+        learned fusion, whose gamma reads the previous LSTM state), the encoder and the heads
+        run once over all T x B decisions and only the LSTM cell steps through time (the same
+        outputs as T calls of ``act``, in fewer, larger operations).
 
         Shapes: obs: T batches of B; actions, episode_start (T, B) -> fields stacked as (T, B, ...).
         """
-        outs = []
         h, c = hidden
-        for t, ob in enumerate(obs):
-            keep = (1.0 - episode_start[t].float())[:, None]
-            h, c = h * keep, c * keep
-            logits, value, (h, c), gamma, a_f = self._forward(ob, (h, c))
-            log_p, entropy = _log_probs_entropy(logits, ob.valid)
-            outs.append(
-                (
-                    actions[t],
-                    log_p.gather(-1, actions[t][:, None]).squeeze(-1),
-                    entropy,
-                    value,
-                    gamma,
-                    a_f,
-                    logits,
-                )
-            )
-        a, lp, ent, val, gam, af, lg = (torch.stack(z) for z in zip(*outs, strict=True))
-        return PolicyOutput(a, lp, ent, val, (h, c), gam, af, lg)
+        if self.affinity_mode == "loat":
+            outs = []
+            for t, ob in enumerate(obs):
+                keep = (1.0 - episode_start[t].float())[:, None]
+                h, c = h * keep, c * keep
+                logits, value, (h, c), gamma, a_f = self._forward(ob, (h, c))
+                outs.append((logits, value, gamma, a_f))
+            lg, val, gam, af = (torch.stack(z) for z in zip(*outs, strict=True))
+            valid = torch.stack([ob.valid for ob in obs])
+        else:
+            n_t, b = len(obs), obs[0].target.shape[0]
+            flat = ZoneBatch.stack(list(obs))  # T * B decisions, time-major
+            x, lstm_in, pooled, gamma, a_f = self._encode(flat, h.new_zeros(n_t * b, h.shape[1]))
+            lstm_in = lstm_in.view(n_t, b, -1)
+            hs = []
+            for t in range(n_t):
+                keep = (1.0 - episode_start[t].float())[:, None]
+                h, c = self.lstm(lstm_in[t], (h * keep, c * keep))
+                hs.append(h)
+            logits, value = self._heads(x, torch.cat(hs), pooled, flat.valid)
+            lg, val = logits.view(n_t, b, -1), value.view(n_t, b)
+            gam, af = gamma.view(n_t, b, -1), a_f.view(n_t, b, -1)
+            valid = flat.valid.view(n_t, b, -1)
+        log_p, ent = _log_probs_entropy(lg, valid)
+        lp = log_p.gather(-1, actions[..., None]).squeeze(-1)
+        return PolicyOutput(actions, lp, ent, val, (h, c), gam, af, lg)

@@ -68,10 +68,12 @@ def test_ga_only_uses_the_relevance_table():
     assert gamma.item() == 1.0
 
 
-def test_batched_sequence_equals_step_by_step_with_resets():
-    """evaluate_actions (resets inline) agrees with act() run step by step, resetting the
-    LSTM by hand where an episode starts (habitat-baselines' RNN test)."""
-    pol = make_policy("loat")
+@pytest.mark.parametrize("mode", ["none", "ea", "ga", "loat"])
+def test_batched_sequence_equals_step_by_step_with_resets(mode):
+    """evaluate_actions (resets inline; the encoder batched over T x B where it does not read
+    the LSTM state) agrees with act() run step by step, resetting the LSTM by hand where an
+    episode starts (habitat-baselines' RNN test)."""
+    pol = make_policy(mode)
     T, B = 5, 3
     obs = [make_batch(B, seed=t) for t in range(T)]
     actions = torch.randint(0, K, (T, B), generator=torch.Generator().manual_seed(1))
@@ -86,6 +88,7 @@ def test_batched_sequence_equals_step_by_step_with_resets():
             logits, value, h, gamma, _ = pol._forward(one, h)
             log_p = torch.log_softmax(logits, -1)[0, actions[t, b]]
             assert torch.allclose(batched.log_prob[t, b], log_p, atol=1e-5)
+            assert torch.allclose(batched.logits[t, b], logits[0], atol=1e-5)
             assert torch.allclose(batched.value[t, b], value[0], atol=1e-5)
             assert torch.allclose(batched.gamma[t, b], gamma[0], atol=1e-6)
 
