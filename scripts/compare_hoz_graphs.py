@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from loat_graph.graph import build_room_priors, build_zone_graph
+from loat_graph.graph import ZoneSettings, build_room_priors, build_zone_graph
 from loat_graph.graph.compare import compare_prior, load_hoz_graphs
 from loat_graph.io import atomic_write_json
 from loat_graph.paths import shared_dir
@@ -62,9 +62,8 @@ def main() -> int:
             graphs, skipped = [], []
             for w in worlds:
                 try:
-                    graphs.append(
-                        build_zone_graph(w, args.zones, "full", method, seed, categories=classes)
-                    )
+                    settings = ZoneSettings(args.zones, "full", method, seed, categories=classes)
+                    graphs.append(build_zone_graph(w.scene, w, settings))
                 except ValueError as exc:  # fewer distinct views over 22 classes than zones
                     skipped.append(
                         {"scene": w.scene.name, "room_type": w.scene.room_type, "reason": str(exc)}

@@ -20,6 +20,10 @@ from loat_graph.policy.checkpoint import (
 )
 
 
+def _scene_and_world(world):
+    return world.scene, world
+
+
 def _one_line_without_advice(msg: str, path: Path) -> None:
     assert "\n" not in msg and str(path) in msg
     assert "weights_only" not in msg and "trusted source" not in msg
@@ -130,10 +134,10 @@ def test_released_checkpoints_still_read():
 
 
 def test_load_pyg_round_trip_and_refusals(tmp_path):
-    from loat_graph.graph import build_zone_graph, load_pyg, save_pyg
+    from loat_graph.graph import ZoneSettings, build_zone_graph, load_pyg, save_pyg
     from tests.graph.conftest import corridor_world
 
-    g = build_zone_graph(corridor_world(), n_zones=2)
+    g = build_zone_graph(*_scene_and_world(corridor_world()), ZoneSettings(n_zones=2))
     obj = load_pyg(save_pyg(g, tmp_path / "g.pt"))
     assert obj["zone"].num_nodes == 2 and obj["hetero"]["object"].names == ["Fridge", "Sink"]
     assert obj["hetero"].vocab == list(g.vocab) and obj["settings"] == g.settings

@@ -54,17 +54,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     worlds = load_worlds(cfg)
     load_s = time.perf_counter() - t0
     graphs, rows, build_s = [], [], 0.0
-    kwargs = {
-        "n_zones": settings.n_zones,
-        "map_prior": settings.map_prior,
-        "method": settings.method,
-        "seed": settings.seed,
-        "categories": settings.categories,
-        "obs_weight": settings.obs_weight,
-    }
     for world in tqdm(worlds, desc="zone graphs", disable=not cfg.progress):
         t = time.perf_counter()
-        graph = build_zone_graph(world, **kwargs)
+        graph = build_zone_graph(world.scene, world, settings)
         dt = time.perf_counter() - t
         build_s += dt
         save_graph(graph, out / "graphs" / f"{graph.scene}.json")

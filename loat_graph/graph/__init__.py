@@ -33,6 +33,8 @@ from loat_graph.graph.zones import (
     build_zone_graph,
     choose_anchors,
     proximity_weights,
+    settings_digest,
+    settings_record,
 )
 
 __all__ = [
@@ -66,6 +68,8 @@ __all__ = [
     "save_graph",
     "save_priors",
     "save_pyg",
+    "settings_digest",
+    "settings_record",
     "to_hetero_data",
     "to_networkx",
     "to_zone_data",

@@ -6,7 +6,7 @@ import time
 from typing import Any
 
 from loat_graph.graph.prior import build_room_priors
-from loat_graph.graph.zones import build_zone_graph
+from loat_graph.graph.zones import ZoneSettings, build_zone_graph
 from loat_graph.scenes import load_scenes
 from loat_graph.sim.world import load_world
 
@@ -36,7 +36,8 @@ def bench_graphs(
         best = float("inf")
         for _ in range(repeat):
             t = time.perf_counter()
-            graphs = [build_zone_graph(w, n_zones, map_prior, method) for w in worlds]
+            settings = ZoneSettings(n_zones=n_zones, map_prior=map_prior, method=method)
+            graphs = [build_zone_graph(w.scene, w, settings) for w in worlds]
             best = min(best, time.perf_counter() - t)
         t = time.perf_counter()
         build_room_priors(graphs)

@@ -7,6 +7,8 @@ Object-to-Zone Graph for Object Navigation"), built here from the visibility tab
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -20,6 +22,7 @@ from loat_graph.graph.observations import (
     map_prior_mask,
     pose_observations,
 )
+from loat_graph.scenes import Scene
 from loat_graph.sim.grid import POSES_PER_CELL
 from loat_graph.sim.world import World
 
@@ -215,29 +218,62 @@ def canonical_order(labels: np.ndarray, xz: np.ndarray, k: int) -> np.ndarray:
     return new[labels]
 
 
-def build_zone_graph(
-    world: World,
-    n_zones: int = 8,
-    map_prior: str = "landmarks",
-    method: str = "position",
-    seed: int = 0,
-    categories: tuple[str, ...] | list[str] | None = None,
-    obs_weight: float = 1.0,
-) -> ZoneGraph:
+def settings_record(settings: ZoneSettings, detector: Any) -> dict[str, Any]:
+    """What a graph's ``settings`` attribute holds besides its scene's digest: the zone settings,
+    the format version and the detector (a :class:`~loat_graph.sim.visibility.DetectorConfig`)."""
+    return {
+        **asdict(settings),
+        "categories": None if settings.categories is None else list(settings.categories),
+        "format_version": FORMAT_VERSION,
+        "detector": asdict(detector),
+    }
+
+
+def settings_digest(settings: ZoneSettings, detector: Any) -> str:
+    """sha256 (16 hex digits) of :func:`settings_record`: equal exactly when two builds of the
+    same scene give the same graph. ``loat-build-graphs`` writes it into ``summary.json``."""
+    doc = json.dumps(settings_record(settings, detector), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
+def build_zone_graph(scene: Scene, world: World, settings: ZoneSettings) -> ZoneGraph:
     """Cluster a scene's poses into zones and compute features, anchors and edges.
 
-    See :class:`ZoneSettings` for the arguments. Raises ``ValueError`` when the scene cannot give
-    ``n_zones`` distinct zones (fewer cells, or for ``hoz`` fewer distinct views, than zones) and
-    for ``method='hoz'`` with ``map_prior='none'`` (nothing to cluster on).
+    Args:
+        scene: the scene record (``world.scene``; the two must agree).
+        world: its simulated world (pose graph, visibility table, detector).
+        settings: how the graph is built (:class:`ZoneSettings`, ``conf/graph``).
+
+    Raises ``TypeError`` for arguments of the wrong type (naming the argument and, for the old
+    ``build_zone_graph(world, n_zones=...)`` form, the new one), ``ValueError`` when ``world``
+    is not ``scene``'s world, when the scene cannot give ``n_zones`` distinct zones (fewer cells,
+    or for ``hoz`` fewer distinct views, than zones) and for ``method='hoz'`` with
+    ``map_prior='none'`` (nothing to cluster on).
     """
-    s = ZoneSettings(
-        n_zones,
-        map_prior,
-        method,
-        seed,
-        None if categories is None else tuple(categories),
-        obs_weight,
-    )
+    if isinstance(scene, World):
+        raise TypeError(
+            "build_zone_graph(scene, world, settings): got a World as scene; call "
+            "build_zone_graph(world.scene, world, ZoneSettings(n_zones=..., ...))"
+        )
+    for name, value, kind in (
+        ("scene", scene, Scene),
+        ("world", world, World),
+        ("settings", settings, ZoneSettings),
+    ):
+        if not isinstance(value, kind):
+            raise TypeError(
+                f"build_zone_graph(scene, world, settings): {name} must be a "
+                f"{kind.__module__}.{kind.__name__}, got {type(value).__name__}"
+                + (" (build one with ZoneSettings(n_zones=...))" if kind is ZoneSettings else "")
+            )
+    if world.scene is not scene and (
+        world.scene.name != scene.name or world.scene.digest() != scene.digest()
+    ):
+        raise ValueError(
+            f"build_zone_graph: world is the world of scene {world.scene.name!r}, not of "
+            f"scene {scene.name!r} (or of another version of it); pass world.scene"
+        )
+    s = settings
     scene, graph, vis = world.scene, world.graph, world.visibility
     vocab, k = tuple(vis.vocab), s.n_zones
     recorded = map_prior_mask(vocab, s.map_prior, scene) & category_mask(vocab, s.categories)
@@ -288,12 +324,11 @@ def build_zone_graph(
     anchors = choose_anchors(obs, pose_zone, features, pose_xz, centroid)
     best = features.argmax(0)
     object_zone = {vocab[c]: int(best[c]) for c in np.flatnonzero(features.max(0) > 0)}
-    settings = {
-        **asdict(s),
-        "categories": None if s.categories is None else list(s.categories),
-        "format_version": FORMAT_VERSION,
+    record = settings_record(s, world.detector)
+    settings = {  # the order of the keys as before settings_record existed
+        **{k: v for k, v in record.items() if k != "detector"},
         "scene_digest": scene.digest(),
-        "detector": asdict(world.detector),
+        "detector": record["detector"],
     }
     return ZoneGraph(
         scene=scene.name,

@@ -47,16 +47,8 @@ class SceneGraphs:
     def graph(self, scene: str) -> ZoneGraph:
         g = self._graphs.get(scene)
         if g is None:
-            s = self.settings
-            g = build_zone_graph(
-                load_world(scene, self.detector),
-                s.n_zones,
-                s.map_prior,
-                s.method,
-                s.seed,
-                s.categories,
-                s.obs_weight,
-            )
+            world = load_world(scene, self.detector)
+            g = build_zone_graph(world.scene, world, self.settings)
             self._graphs[scene] = g
         return g
 

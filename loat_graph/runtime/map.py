@@ -109,10 +109,7 @@ class RuntimeMap:
             )
         except ValueError as exc:
             raise ValueError(f"grid: {exc}") from None
-        s = settings
-        self.graph: ZoneGraph = build_zone_graph(
-            self.world, s.n_zones, s.map_prior, s.method, s.seed, s.categories, s.obs_weight
-        )
+        self.graph: ZoneGraph = build_zone_graph(self.scene, self.world, settings)
         k, v = self.graph.features.shape
         self.prior = (
             np.zeros((k, v), np.float32)

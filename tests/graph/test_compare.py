@@ -1,14 +1,22 @@
 import numpy as np
 from conftest import corridor_world
 
-from loat_graph.graph import build_room_priors, build_zone_graph
+from loat_graph.graph import ZoneSettings, build_room_priors, build_zone_graph
 from loat_graph.graph.compare import HozGraph, compare_prior
 
 
+def _scene_and_world(world):
+    return world.scene, world
+
+
 def test_compare_recovers_a_permuted_copy() -> None:
-    prior = build_room_priors([build_zone_graph(corridor_world(), n_zones=2, map_prior="full")])[
-        "kitchen"
-    ]
+    prior = build_room_priors(
+        [
+            build_zone_graph(
+                *_scene_and_world(corridor_world()), ZoneSettings(n_zones=2, map_prior="full")
+            )
+        ]
+    )["kitchen"]
     hoz = HozGraph(
         "kitchen",
         ("Fridge", "Sink", "Apple"),

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from loat_graph.graph import (
+    ZoneSettings,
     build_zone_graph,
     from_networkx,
     graph_summary,
@@ -49,7 +50,7 @@ def assert_same(a, b) -> None:
 
 
 def test_networkx_hierarchy_counts(world) -> None:
-    g = build_zone_graph(world, n_zones=2)
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2))
     nxg = to_networkx(g)
     # scene, room, 2 zones, 2 objects; scene->room, room->zone x2, zone<->zone x2, zone->object x2
     assert nxg.number_of_nodes() == 6 and nxg.number_of_edges() == 7
@@ -77,7 +78,7 @@ def test_networkx_hierarchy_counts(world) -> None:
 
 
 def test_networkx_and_file_round_trip(world, tmp_path) -> None:
-    g = build_zone_graph(world, n_zones=3, map_prior="full")
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=3, map_prior="full"))
     assert_same(g, from_networkx(to_networkx(g)))
     path = save_graph(g, tmp_path / "corridor.json")
     assert_same(g, load_graph(path))
@@ -87,7 +88,9 @@ def test_networkx_and_file_round_trip(world, tmp_path) -> None:
 
 
 def test_other_versions_are_refused(world, tmp_path) -> None:
-    path = save_graph(build_zone_graph(world, n_zones=2), tmp_path / "g.json")
+    path = save_graph(
+        build_zone_graph(world.scene, world, ZoneSettings(n_zones=2)), tmp_path / "g.json"
+    )
     doc = json.loads(path.read_text())
     doc["graph"]["version"] = 99
     path.write_text(json.dumps(doc))
@@ -102,7 +105,7 @@ def test_other_versions_are_refused(world, tmp_path) -> None:
 
 
 def test_pyg_views_keep_ids(world, tmp_path) -> None:
-    g = build_zone_graph(world, n_zones=2, map_prior="full")
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2, map_prior="full"))
     data = to_zone_data(g)
     assert torch.equal(data.x, torch.from_numpy(g.features.copy()))
     assert data.edge_index.tolist() == [[0, 1], [1, 0]]

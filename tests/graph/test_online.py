@@ -1,11 +1,13 @@
 import numpy as np
 import pytest
 
-from loat_graph.graph import OnlineZoneGraph, build_zone_graph
+from loat_graph.graph import OnlineZoneGraph, ZoneSettings, build_zone_graph
 
 
 def test_update_blends_only_the_agents_zone(world) -> None:
-    g = build_zone_graph(world, n_zones=2)  # landmarks: Apple not recorded
+    g = build_zone_graph(
+        world.scene, world, ZoneSettings(n_zones=2)
+    )  # landmarks: Apple not recorded
     before = g.features.copy()
     online = OnlineZoneGraph(g, alpha=0.5)
     pose = int(g.members(1)[0])
@@ -28,7 +30,7 @@ def test_update_blends_only_the_agents_zone(world) -> None:
 
 
 def test_update_refuses_bad_input(world) -> None:
-    online = OnlineZoneGraph(build_zone_graph(world, n_zones=2))
+    online = OnlineZoneGraph(build_zone_graph(world.scene, world, ZoneSettings(n_zones=2)))
     with pytest.raises(ValueError, match="shape \\(3,\\), expected \\(4,\\)"):
         online.update(0, np.zeros(3, dtype=bool))
     with pytest.raises(ValueError, match="pose id 192 outside"):

@@ -3,6 +3,7 @@ import pytest
 from conftest import corridor_world
 
 from loat_graph.graph import (
+    ZoneSettings,
     build_room_priors,
     build_zone_graph,
     fill_from_prior,
@@ -22,11 +23,13 @@ def worlds():
 
 
 def graphs(worlds, **kw):
-    return [build_zone_graph(w, n_zones=2, **kw) for w in worlds.values()]
+    return [build_zone_graph(w.scene, w, ZoneSettings(n_zones=2, **kw)) for w in worlds.values()]
 
 
 def test_prior_matches_mirrored_zones_and_skips_val(worlds) -> None:
-    corridor = build_zone_graph(worlds["Corridor"], n_zones=2)
+    corridor = build_zone_graph(
+        worlds["Corridor"].scene, worlds["Corridor"], ZoneSettings(n_zones=2)
+    )
     for matching in ("mean", "chain"):
         priors = build_room_priors(graphs(worlds), matching=matching)
         assert list(priors) == ["kitchen"]
@@ -42,18 +45,26 @@ def test_prior_matches_mirrored_zones_and_skips_val(worlds) -> None:
 
 def test_match_and_fill_from_prior(worlds) -> None:
     p = build_room_priors(graphs(worlds))["kitchen"]
-    val = build_zone_graph(worlds["Valroom"], n_zones=2)  # landmarks: no Apple recorded
+    val = build_zone_graph(
+        worlds["Valroom"].scene, worlds["Valroom"], ZoneSettings(n_zones=2)
+    )  # landmarks: no Apple recorded
     assert match_to_prior(val, p).tolist() == [1, 0]
     filled = fill_from_prior(val, p)
     assert np.array_equal(filled[:, 0], np.array([1 / 4, 1 / 12], dtype=np.float32))  # prior
     assert np.array_equal(filled[:, 1:], val.features[:, 1:])  # the scene's own records
-    none = build_zone_graph(worlds["Valroom"], n_zones=2, map_prior="none")
+    none = build_zone_graph(
+        worlds["Valroom"].scene, worlds["Valroom"], ZoneSettings(n_zones=2, map_prior="none")
+    )
     assert match_to_prior(none, p).tolist() == [0, 1]  # documented fallback: zone shares
 
 
 def test_priors_refuse_mixed_settings_and_non_train(worlds, tmp_path) -> None:
     mixed = graphs(worlds)[:1] + [
-        build_zone_graph(worlds["Mirror"], n_zones=2, method="hoz", map_prior="full")
+        build_zone_graph(
+            worlds["Mirror"].scene,
+            worlds["Mirror"],
+            ZoneSettings(n_zones=2, method="hoz", map_prior="full"),
+        )
     ]
     with pytest.raises(ValueError, match="different settings \\['map_prior', 'method'\\]"):
         build_room_priors(mixed)

@@ -7,8 +7,12 @@ from loat_graph.sim.grid import POSES_PER_CELL
 from loat_graph.sim.paths import distance_to_goals
 
 
+def _scene_and_world(world):
+    return world.scene, world
+
+
 def test_corridor_two_zones_exact(world) -> None:
-    g = build_zone_graph(world, n_zones=2)
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2))
     assert (g.scene, g.room_type, g.split, g.n_zones, g.n_poses) == (
         "Corridor",
         "kitchen",
@@ -33,7 +37,7 @@ def test_corridor_two_zones_exact(world) -> None:
 
 
 def test_anchor_is_the_most_typical_member_and_paths_match(world) -> None:
-    g = build_zone_graph(world, n_zones=2)
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2))
     obs = world.visibility.categories & g.recorded
     for k in range(2):
         members = g.members(k)
@@ -51,7 +55,7 @@ def test_anchor_is_the_most_typical_member_and_paths_match(world) -> None:
 
 
 def test_none_prior_anchor_is_nearest_centroid(world) -> None:
-    g = build_zone_graph(world, n_zones=2, map_prior="none")
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2, map_prior="none"))
     assert not g.features.any() and g.object_zone == {}
     # Centroid (0.25, 0.125): cells (0.25, 0) and (0.25, 0.25) tie; lowest pose id wins.
     assert [world.graph.pose(int(p)) for p in g.anchor_pose][0].__dict__ == {
@@ -64,15 +68,21 @@ def test_none_prior_anchor_is_nearest_centroid(world) -> None:
 
 def test_deterministic_for_a_seed(world) -> None:
     for method in ("position", "hoz"):
-        a = build_zone_graph(world, n_zones=3, map_prior="full", method=method, seed=5)
-        b = build_zone_graph(world, n_zones=3, map_prior="full", method=method, seed=5)
+        a = build_zone_graph(
+            world.scene, world, ZoneSettings(n_zones=3, map_prior="full", method=method, seed=5)
+        )
+        b = build_zone_graph(
+            world.scene, world, ZoneSettings(n_zones=3, map_prior="full", method=method, seed=5)
+        )
         assert np.array_equal(a.pose_zone, b.pose_zone)
         assert np.array_equal(a.features, b.features)
         assert (np.bincount(a.pose_zone, minlength=3) > 0).all()
 
 
 def test_hoz_method_clusters_views() -> None:
-    g = build_zone_graph(corridor_world(), n_zones=2, map_prior="full", method="hoz")
+    g = build_zone_graph(
+        *_scene_and_world(corridor_world()), ZoneSettings(n_zones=2, map_prior="full", method="hoz")
+    )
     # Poses that see nothing form one zone; the other sees Fridge or Sink. Both centroids are
     # the corridor's centre, so the tie of the canonical order keeps the clustering's order.
     assert np.bincount(g.pose_zone).tolist() == [64, 128]
@@ -82,13 +92,17 @@ def test_hoz_method_clusters_views() -> None:
 
 def test_bad_input_is_refused(world) -> None:
     with pytest.raises(ValueError, match="12 reachable cells for n_zones=13"):
-        build_zone_graph(world, n_zones=13)
+        build_zone_graph(world.scene, world, ZoneSettings(n_zones=13))
     with pytest.raises(ValueError, match="only 4 distinct recorded views for n_zones=5"):
-        build_zone_graph(world, n_zones=5, map_prior="full", method="hoz")
+        build_zone_graph(
+            world.scene, world, ZoneSettings(n_zones=5, map_prior="full", method="hoz")
+        )
     with pytest.raises(ValueError, match="records nothing; use method='position'"):
-        build_zone_graph(world, n_zones=2, map_prior="none", method="hoz")
+        build_zone_graph(
+            world.scene, world, ZoneSettings(n_zones=2, map_prior="none", method="hoz")
+        )
     with pytest.raises(ValueError, match="unknown object category 'Sofa'"):
-        build_zone_graph(world, categories=["Sofa"])
+        build_zone_graph(world.scene, world, ZoneSettings(categories=["Sofa"]))
     with pytest.raises(ValueError, match="method='kmeans'"):
         ZoneSettings(method="kmeans")
     with pytest.raises(ValueError, match="n_zones=0"):
@@ -96,7 +110,7 @@ def test_bad_input_is_refused(world) -> None:
 
 
 def test_graph_is_read_only(world) -> None:
-    g = build_zone_graph(world, n_zones=2)
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2))
     with pytest.raises(ValueError, match="read-only"):
         g.features[0, 0] = 1.0
 
@@ -105,3 +119,16 @@ def test_proximity_weights_by_hand() -> None:
     pos = np.array([[0.0, 0.0], [0.25, 0.0], [1.0, 0.0]])
     counts = np.array([[2, 0, 0], [0, 1, 1]])  # zone 0: two poses at 0; zone 1: 0.25 and 1.0
     assert np.allclose(proximity_weights(pos, counts), [[1, 0.5], [0.5, 1]])
+
+
+def test_build_zone_graph_refuses_wrong_types_and_mismatched_worlds() -> None:
+    world = corridor_world()
+    with pytest.raises(TypeError, match=r"got a World as scene; call build_zone_graph\(world"):
+        build_zone_graph(world, 2, "landmarks")  # the old seven-argument form
+    with pytest.raises(TypeError, match="settings must be a loat_graph.graph.zones.ZoneSettings"):
+        build_zone_graph(world.scene, world, {"n_zones": 2})
+    with pytest.raises(TypeError, match="world must be a loat_graph.sim.world.World, got Scene"):
+        build_zone_graph(world.scene, world.scene, ZoneSettings(n_zones=2))
+    other = corridor_world(name="Other")
+    with pytest.raises(ValueError, match="not of scene"):
+        build_zone_graph(other.scene, world, ZoneSettings(n_zones=2))

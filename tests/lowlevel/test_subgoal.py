@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from loat_graph.graph import build_zone_graph
+from loat_graph.graph import ZoneSettings, build_zone_graph
 from loat_graph.graph.prior import RoomPrior, build_room_priors, match_to_prior
 from loat_graph.lowlevel.subgoal import ScenePlanner, SubgoalTable, edge_costs, shortest_path
 from loat_graph.scenes import ObjectInstance, Pose, Scene
@@ -105,7 +105,7 @@ def corridor_world():
 
 def test_scene_planner_on_a_corridor():
     world = corridor_world()
-    graph = build_zone_graph(world, n_zones=2, map_prior="full")
+    graph = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2, map_prior="full"))
     prior = build_room_priors([graph])["kitchen"]
     planner = ScenePlanner(graph, prior, SubgoalTable.build(prior))
     assert planner.to_prior.tolist() == match_to_prior(graph, prior).tolist()

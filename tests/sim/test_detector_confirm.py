@@ -4,7 +4,7 @@ grid controller), its step cost, and the online zone graph forgetting contradict
 import numpy as np
 import pytest
 
-from loat_graph.graph import OnlineZoneGraph, build_zone_graph
+from loat_graph.graph import OnlineZoneGraph, ZoneSettings, build_zone_graph
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.zone_env import ZoneNavEnv
 from loat_graph.scenes import Pose
@@ -159,7 +159,7 @@ def corridor_graph(tmp_cache):
     cells = [(x, z) for x in range(6) for z in range(2)]
     scene = make_scene(cells, [obj("Fridge", -0.6, 0.125, size=0.5)])
     world = make_world(scene, vocab=("Apple", "Fridge"), use_cache=False)
-    return world, build_zone_graph(world, n_zones=2)
+    return world, build_zone_graph(world.scene, world, ZoneSettings(n_zones=2))
 
 
 def test_online_graph_forgets_a_report_its_place_contradicts(corridor_graph):
