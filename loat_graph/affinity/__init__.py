@@ -15,9 +15,8 @@ from loat_graph.affinity.fusion import (
     CONTEXT_FEATURES,
     AffinityFusion,
     FusedAffinity,
-    context_features,
 )
-from loat_graph.affinity.generalized import GeneralizedAffinity, generalized_affinity
+from loat_graph.affinity.generalized import generalized_affinity
 from loat_graph.affinity.llm_client import (
     ChatCompletionsClient,
     EndpointError,
@@ -53,7 +52,6 @@ __all__ = [
     "EndpointSettings",
     "ExperientialAffinity",
     "FusedAffinity",
-    "GeneralizedAffinity",
     "MalformedAnswerError",
     "RelevanceSource",
     "RelevanceTable",
@@ -67,7 +65,6 @@ __all__ = [
     "build_embedding_cache",
     "build_messages",
     "category_to_words",
-    "context_features",
     "fill_table",
     "generalized_affinity",
     "load_relevance_table",

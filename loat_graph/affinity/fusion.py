@@ -10,32 +10,11 @@ import torch
 from torch import Tensor, nn
 
 #: Context features, in this order: the step fraction (steps taken / step limit), the share of
-#: the scene's zones visited so far, and the fraction of the object vocabulary seen so far.
+#: the scene's zones visited so far, and the fraction of the object vocabulary seen so far (the
+#: zone policy computes them per decision, ``loat_graph.policy.inputs``).
 CONTEXT_DIM = 3
 CONTEXT_FEATURES = ("step_fraction", "zones_visited_share", "vocabulary_seen_fraction")
 FusionMode = Literal["learned", "ea", "ga"]
-
-
-def context_features(
-    step: Tensor,
-    max_steps: Tensor | float,
-    zones_visited: Tensor,
-    n_zones: Tensor | float,
-    objects_seen: Tensor,
-    n_categories: Tensor | float,
-) -> Tensor:
-    r"""The (B, 3) context input of the fusion: ``[step / max_steps, zones_visited / n_zones,
-    objects_seen / n_categories]``, each clamped to [0, 1].
-
-    Shapes:
-        - **step**, **zones_visited**, **objects_seen**: :math:`(B,)` counts.
-        - **output**: :math:`(B, 3)` float32.
-    """
-    parts = [
-        torch.as_tensor(a, dtype=torch.float32) / torch.as_tensor(b, dtype=torch.float32)
-        for a, b in ((step, max_steps), (zones_visited, n_zones), (objects_seen, n_categories))
-    ]
-    return torch.stack(parts, dim=-1).clamp(0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -58,7 +37,7 @@ class AffinityFusion(nn.Module):
         \qquad A_F = \gamma\, A_G + (1 - \gamma)\, A_E,
 
     where :math:`h` is the policy's recurrent (LSTM) state, :math:`c` the :data:`CONTEXT_DIM`
-    context features (:data:`CONTEXT_FEATURES`, see :func:`context_features`), and each MLP is
+    context features (:data:`CONTEXT_FEATURES`, built by ``loat_graph.policy.inputs``), and each MLP is
     ``Linear -> ReLU -> Linear -> ReLU``. ``mode="ea"`` fixes :math:`\gamma = 0` (E.A. only) and
     ``mode="ga"`` fixes :math:`\gamma = 1` (G.A. only); they have no parameters and ignore the
     state and context. As :math:`A_G` and :math:`A_E` both sum to 1 over the present objects,

@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from loat_graph.affinity.fusion import CONTEXT_DIM, AffinityFusion, context_features
+from loat_graph.affinity.fusion import CONTEXT_DIM, AffinityFusion
 
 A_E = torch.tensor([[0.2, 0.8, 0.0], [0.5, 0.25, 0.25]])
 A_G = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.5, 0.5]])
@@ -61,15 +61,3 @@ def test_errors():
         f(A_E, A_G, torch.zeros(2, 3), torch.zeros(2, 3))
     with pytest.raises(ValueError, match="same shape"):
         f(A_E, A_G[:, :2], torch.zeros(2, 4), torch.zeros(2, 3))
-
-
-def test_context_features():
-    c = context_features(
-        torch.tensor([10, 250]),
-        200,
-        torch.tensor([2, 8]),
-        torch.tensor([8, 8]),
-        torch.tensor([39, 0]),
-        117,
-    )
-    assert torch.allclose(c, torch.tensor([[0.05, 0.25, 1 / 3], [1.0, 1.0, 0.0]]))

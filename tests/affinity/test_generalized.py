@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
-import numpy as np
 import pytest
 import torch
 
-from loat_graph.affinity.generalized import GeneralizedAffinity, generalized_affinity
+from loat_graph.affinity.generalized import generalized_affinity
 
 
 def test_normalised_over_present_relevant_objects():
@@ -32,33 +29,3 @@ def test_unbatched_and_errors():
         generalized_affinity(torch.zeros(2, 3), torch.ones(2, 2, dtype=torch.bool))
     with pytest.raises(ValueError, match="non-negative"):
         generalized_affinity(torch.tensor([-1.0, 1.0]), torch.tensor([True, True]))
-
-
-class PairSource:
-    """S = 1 for the listed (target, object) pairs and on the diagonal."""
-
-    def __init__(self, pairs: set[tuple[str, str]]) -> None:
-        self.pairs = pairs
-
-    def relevance(self, target: str, objects: Sequence[str]) -> np.ndarray:
-        return np.asarray(
-            [float(o == target or (target, o) in self.pairs) for o in objects], dtype=np.float32
-        )
-
-
-def test_module_looks_up_targets():
-    src = PairSource({("Apple", "Fridge"), ("Apple", "Bowl"), ("Pen", "Desk")})
-    objects = ["Fridge", "Bowl", "Desk", "Apple"]
-    ga = GeneralizedAffinity(src, ["Apple", "Pen"], objects)
-    assert torch.equal(ga.relevance, torch.tensor([[1.0, 1.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0]]))
-    target = ga.target_index(["Apple", "Pen", "Apple"])
-    assert target.tolist() == [0, 1, 0]
-    mask = torch.tensor(
-        [[True, True, True, False], [True, True, False, False], [False, False, True, False]]
-    )
-    out = ga(target, mask)
-    # row 2: Pen with no relevant object present -> uniform over Fridge and Bowl
-    expected = torch.tensor([[0.5, 0.5, 0.0, 0.0], [0.5, 0.5, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
-    assert torch.allclose(out, expected)
-    with pytest.raises(ValueError, match="did you mean Apple"):
-        ga.target_index(["Appel"])
