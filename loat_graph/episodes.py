@@ -3,6 +3,9 @@ sampling of training episodes (see docs/episodes.md)."""
 
 from __future__ import annotations
 
+import hashlib
+import json
+import logging
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -11,10 +14,20 @@ from pathlib import Path
 import numpy as np
 
 from loat_graph.io import atomic_write_json, read_json
-from loat_graph.paths import data_dir
-from loat_graph.scenes import ROOM_TYPES, Pose
+from loat_graph.paths import cache_dir, data_dir
+from loat_graph.scenes import (
+    ROOM_TYPES,
+    Pose,
+    default_scene_file,
+    is_data_scene_file,
+    load_scenes,
+    scene_file_digest,
+)
 from loat_graph.sim.env import eligible_pairs, valid_starts
-from loat_graph.sim.world import World
+from loat_graph.sim.world import World, load_world
+from loat_graph.suites import Suite, is_shipped, load_suite, shipped_suite
+
+log = logging.getLogger(__name__)
 
 FORMAT = "loat_graph.episodes"
 VERSION = 1
@@ -125,8 +138,112 @@ def load_episodes(path: str | Path) -> list[EpisodeSpec]:
     return out
 
 
-def suite_episode_file(suite: str, split: str) -> Path:
+def committed_episode_file(suite: str, split: str) -> Path:
+    """Where the data folder keeps a suite's episodes (``data/episodes/{suite}_{split}.json.gz``;
+    ``LOAT_GRAPH_DATA`` moves the folder); the file may not exist."""
     return data_dir() / "episodes" / f"{suite}_{split}.json.gz"
+
+
+#: Episodes generated on first use for a suite with no committed file (the protocol's generator,
+#: as ``scripts/make_episodes.py``): 250 per room type, one seed per split.
+GENERATED_PER_ROOM_TYPE = 250
+GENERATED_SEEDS = {"val": 1001, "test": 2001}
+
+
+def suite_episode_file(suite: str | Suite, split: str) -> Path:
+    """The episode file of a suite's split.
+
+    The committed file when the suite is a shipped one (same name *and* content as its
+    ``conf/suite`` file), the scene file in use is the data folder's own and the file exists;
+    otherwise the episodes are generated with :func:`generate_episodes` on that split's scenes of
+    the scene file in use (``GENERATED_PER_ROOM_TYPE`` per room type, seed
+    ``GENERATED_SEEDS[split]``, exact detector) and cached atomically under
+    ``cache_dir()/episodes/``, keyed by a digest of the suite's content, the scene file's bytes,
+    the split and the generator's settings; a log line says so. A suite given by name is found
+    with :func:`~loat_graph.suites.load_suite` (shipped, registered or a YAML path).
+    """
+    if not isinstance(suite, Suite):
+        name = str(suite)
+        committed = committed_episode_file(name, split)
+        if is_data_scene_file() and committed.exists() and shipped_suite(name) is not None:
+            return committed  # the usual case, without reading the suite file
+        suite = load_suite(name)
+    committed = committed_episode_file(suite.name, split)
+    if is_data_scene_file() and committed.exists() and is_shipped(suite):
+        return committed
+    return generated_episode_file(suite, split)
+
+
+def generated_episode_key(suite: Suite, split: str, scene_file: str | Path | None = None) -> str:
+    """The cache key of :func:`generated_episode_file`: a digest of everything the list depends
+    on (suite content, scene file bytes, split, seed, episodes per room type, format)."""
+    if split not in GENERATED_SEEDS:
+        raise ValueError(
+            f"split {split!r}: episodes are generated for {sorted(GENERATED_SEEDS)} only"
+        )
+    doc = {
+        "suite": suite.content(),
+        "scene_file": scene_file_digest(scene_file),
+        "split": split,
+        "seed": GENERATED_SEEDS[split],
+        "per_room_type": GENERATED_PER_ROOM_TYPE,
+        "format": [FORMAT, VERSION],
+    }
+    blob = json.dumps(doc, sort_keys=True, separators=(",", ":")).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def generated_episode_file(suite: Suite, split: str) -> Path:
+    """The suite's generated episodes for ``split`` on the scene file in use, generated and
+    cached on first use (see :func:`suite_episode_file`)."""
+    key = generated_episode_key(suite, split)
+    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in suite.name)
+    path = cache_dir() / "episodes" / f"{safe}_{split}-{key}.json.gz"
+    if path.exists():
+        try:
+            load_episodes(path)
+            return path
+        except ValueError as exc:  # written atomically, so only a foreign edit gets here
+            log.warning("generated episode file %s is unreadable (%s); regenerating it", path, exc)
+    scene_file = default_scene_file()
+    worlds = [load_world(s.name) for s in load_scenes(split=split)]
+    seed = GENERATED_SEEDS[split]
+    episodes = generate_episodes(
+        worlds,
+        list(suite.targets_for(split)),
+        list(suite.unseen),
+        per_room_type=GENERATED_PER_ROOM_TYPE,
+        seed=seed,
+    )
+    if not episodes:
+        raise ValueError(
+            f"suite {suite.name!r}: no {split} episode can be generated on {scene_file} (no "
+            f"target of {list(suite.targets_for(split))[:5]}... is visible in a {split} scene)"
+        )
+    save_episodes(
+        path,
+        episodes,
+        seed=seed,
+        per_room_type=GENERATED_PER_ROOM_TYPE,
+        suite=suite.name,
+        split=split,
+        suite_content=suite.content(),
+        scene_file=str(scene_file),
+        scene_file_digest=scene_file_digest(scene_file),
+        generated_on_first_use=True,
+    )
+    log.info(
+        "suite %s has no committed %s episodes for %s: generated %d (seed %d, %d per room "
+        "type) into %s",
+        suite.name,
+        split,
+        scene_file,
+        len(episodes),
+        seed,
+        GENERATED_PER_ROOM_TYPE,
+        path,
+    )
+    return path
 
 
 class EpisodeSampler:

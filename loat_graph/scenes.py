@@ -10,6 +10,8 @@ import difflib
 import hashlib
 import re
 from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from math import isfinite
@@ -399,8 +401,84 @@ def _parse_scene(s: dict, grid_size: float, where: str) -> Scene:
     )
 
 
-def default_scene_file() -> Path:
+#: The scene file chosen by a ``scenes=FILE`` setting (:func:`use_scene_file`); None: none chosen.
+_SCENE_FILE: Path | None = None
+#: What ``scenes=`` accepts for "the data folder's own scene file".
+DEFAULT_SCENES = (None, "", "ithor", "default")
+
+
+def data_scene_file() -> Path:
+    """The data folder's scene file: ``$LOAT_GRAPH_DATA/scenes/ithor.json.gz`` when the variable
+    is set, else the package's committed iTHOR file."""
     return data_dir() / "scenes" / "ithor.json.gz"
+
+
+def default_scene_file() -> Path:
+    """The scene file every loader reads when given no path: the one chosen by the ``scenes=``
+    setting of the running command (:func:`use_scene_file`), else :func:`data_scene_file`. The
+    setting wins over ``LOAT_GRAPH_DATA``."""
+    return _SCENE_FILE if _SCENE_FILE is not None else data_scene_file()
+
+
+def is_data_scene_file() -> bool:
+    """True when loaders read the data folder's own scene file (the one its committed episode
+    files were generated from)."""
+    return _SCENE_FILE is None or _same_file(_SCENE_FILE, data_scene_file())
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
+def scene_file_setting(value: str | Path | None, key: str = "scenes") -> Path | None:
+    """The scene file a ``scenes=`` setting names: None for ``ithor``/``default``/null (the data
+    folder's file), else the path, which must exist (``FileNotFoundError`` naming the key)."""
+    if value is None or (isinstance(value, str) and value.strip() in DEFAULT_SCENES):
+        return None
+    path = Path(value).expanduser()
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{key}={value}: no such scene file; use {key}=ithor (the data folder's file, "
+            f"{data_scene_file()}) or the path of a scene file (docs/scenes.md)"
+        )
+    return path
+
+
+@contextmanager
+def use_scene_file(path: str | Path | None) -> Iterator[Path]:
+    """Within the block, loaders given no path read ``path`` (None: the data folder's file).
+
+    The file is read and validated on entry, so a malformed one fails here with one error naming
+    it. Processes forked inside the block inherit the choice. Yields the file in use.
+    """
+    global _SCENE_FILE
+    chosen = None if path is None else Path(path)
+    _load_file(str(chosen if chosen is not None else data_scene_file()))  # validate now
+    before, _SCENE_FILE = _SCENE_FILE, chosen
+    try:
+        yield default_scene_file()
+    finally:
+        _SCENE_FILE = before
+
+
+@lru_cache(maxsize=16)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def scene_file_digest(path: str | Path | None = None) -> str:
+    """sha256 (16 hex digits) of a scene file's bytes (default: :func:`default_scene_file`); keys
+    generated episodes and is recorded by ``loat-build-graphs``."""
+    p = Path(path or default_scene_file())
+    st = p.stat()
+    return _file_digest(str(p.resolve()), st.st_size, st.st_mtime_ns)
 
 
 @lru_cache(maxsize=8)

@@ -2,8 +2,13 @@
 """Generate evaluation episodes deterministically (protocol: Episodes); see docs/episodes.md.
 
     python scripts/make_episodes.py --all                       # the committed suites
-    python scripts/make_episodes.py --targets Mug Apple --scenes FloorPlan22 FloorPlan24 \\
+    python scripts/make_episodes.py --targets Mug Apple --names FloorPlan22 FloorPlan24 \\
         --per-room-type 50 --out my_episodes.json.gz            # a user's own suite
+    python scripts/make_episodes.py --suite my_suite.yaml --split test \\
+        --scenes my_scenes.json.gz --id-prefix mine- --out mine_test.json.gz
+
+--scenes FILE is the scene file (default: the data folder's, $LOAT_GRAPH_DATA/scenes/ithor.json.gz
+or the package's); --names picks scenes of it by name (default: the --split's scenes).
 """
 
 from __future__ import annotations
@@ -12,8 +17,14 @@ import argparse
 import collections
 from pathlib import Path
 
-from loat_graph.episodes import generate_episodes, save_episodes, suite_episode_file
-from loat_graph.scenes import load_scenes
+from loat_graph.episodes import committed_episode_file, generate_episodes, save_episodes
+from loat_graph.scenes import (
+    default_scene_file,
+    is_data_scene_file,
+    load_scenes,
+    scene_file_digest,
+    use_scene_file,
+)
 from loat_graph.sim.world import make_world
 from loat_graph.suites import load_suite
 
@@ -32,10 +43,15 @@ def build(
     per_room: int,
     seed: int,
     out: Path,
+    prefix: str = "",
     **meta: object,
 ) -> None:
     worlds = [make_world(s) for s in scenes]
-    eps = generate_episodes(worlds, targets, unseen, per_room_type=per_room, seed=seed)
+    eps = generate_episodes(
+        worlds, targets, unseen, per_room_type=per_room, seed=seed, prefix=prefix
+    )
+    if prefix:
+        meta["id_prefix"] = prefix
     save_episodes(out, eps, seed=seed, per_room_type=per_room, **meta)
     by_room = collections.Counter(e.room_type for e in eps)
     n_long = sum(e.shortest_path >= 5 for e in eps)
@@ -49,13 +65,45 @@ def main() -> None:
     ap.add_argument("--split", choices=["val", "test", "train"])
     ap.add_argument("--targets", nargs="*", help="categories (instead of a suite)")
     ap.add_argument("--unseen", nargs="*", default=[], help="categories to label unseen")
-    ap.add_argument("--scenes", nargs="*", help="scene names (instead of a split)")
-    ap.add_argument("--scene-file", help="a scene file of your own (default: the iTHOR file)")
+    ap.add_argument(
+        "--scenes",
+        nargs="+",
+        metavar="FILE",
+        help="the scene file (default: the data folder's, i.e. the iTHOR file)",
+    )
+    ap.add_argument("--scene-file", help="the same as --scenes FILE (the older name)")
+    ap.add_argument("--names", nargs="+", help="scene names of the file (instead of a split)")
+    ap.add_argument(
+        "--id-prefix",
+        default="",
+        help="prefix of every episode id (e.g. 'mine-'), so files for two scene sets never clash",
+    )
     ap.add_argument("--per-room-type", type=int, default=250)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
+    scene_file = args.scene_file
+    if args.scenes:
+        if len(args.scenes) != 1 or not Path(args.scenes[0]).is_file():
+            ap.error(
+                f"--scenes takes one scene file now (got {' '.join(args.scenes)}, not a file); "
+                "scene names go to --names"
+            )
+        if scene_file and Path(scene_file) != Path(args.scenes[0]):
+            ap.error("give the scene file once: --scenes FILE or --scene-file FILE")
+        scene_file = args.scenes[0]
+    try:
+        load_scenes(scene_file)  # validated here: a bad file is one line naming it
+    except (FileNotFoundError, ValueError) as exc:
+        ap.exit(2, f"make_episodes.py: {exc}\n")
+    with use_scene_file(scene_file):  # every world is read from it
+        run(ap, args)
+
+
+def run(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     if args.all:
+        if not is_data_scene_file() or args.id_prefix:
+            ap.error("--all rewrites the committed files: no --scenes or --id-prefix with it")
         for (suite_name, split), seed in SEEDS.items():
             suite = load_suite(suite_name)
             build(
@@ -64,7 +112,7 @@ def main() -> None:
                 list(suite.unseen),
                 args.per_room_type,
                 seed,
-                suite_episode_file(suite_name, split),
+                committed_episode_file(suite_name, split),
                 suite=suite_name,
                 split=split,
             )
@@ -80,9 +128,7 @@ def main() -> None:
         )
     else:
         ap.error("give --all, --suite or --targets")
-    scenes = load_scenes(
-        args.scene_file, split=None if args.scenes else args.split, names=args.scenes
-    )
+    scenes = load_scenes(split=None if args.names else args.split, names=args.names)
     if args.out is None:
         ap.error("--out is required for a custom suite")
     build(
@@ -92,6 +138,9 @@ def main() -> None:
         args.per_room_type,
         args.seed,
         args.out,
+        prefix=args.id_prefix,
+        scene_file=str(default_scene_file()),
+        scene_file_digest=scene_file_digest(),
         suite=name,
         split=args.split or "custom",
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -21,34 +22,39 @@ from loat_graph.graph import (
     save_graph,
     save_priors,
     save_pyg,
+    settings_digest,
+    settings_record,
 )
 from loat_graph.io import atomic_write_json
-from loat_graph.scenes import load_scenes, vocabulary
-from loat_graph.sim.world import World, load_world, make_world
+from loat_graph.scenes import (
+    default_scene_file,
+    load_scenes,
+    scene_file_digest,
+    scene_file_setting,
+    use_scene_file,
+)
+from loat_graph.sim.visibility import DetectorConfig
+from loat_graph.sim.world import World, load_world
 
 log = logging.getLogger(__name__)
 
 
 def load_worlds(cfg: DictConfig) -> list[World]:
-    """Worlds of the chosen scenes; ``scenes=ithor`` uses the committed file and its cache."""
-    path = None if cfg.scenes == "ithor" else Path(cfg.scenes)
-    if path is not None and not path.exists():
-        raise FileNotFoundError(
-            f"scenes={cfg.scenes}: no such scene file; use scenes=ithor or "
-            "the path of a scene file (docs/scenes.md)"
-        )
+    """Worlds of the chosen scenes of the scene file in use (``scenes=``)."""
     names = list(cfg.names) if cfg.names else None
-    scenes = load_scenes(path, split=cfg.split, room_type=cfg.room_type, names=names)
-    if path is None:
-        return [load_world(s.name) for s in tqdm(scenes, desc="worlds", disable=not cfg.progress)]
-    vocab = vocabulary(path)
-    return [
-        make_world(s, vocab=vocab) for s in tqdm(scenes, desc="worlds", disable=not cfg.progress)
-    ]
+    scenes = load_scenes(split=cfg.split, room_type=cfg.room_type, names=names)
+    return [load_world(s.name) for s in tqdm(scenes, desc="worlds", disable=not cfg.progress)]
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
+    """Build; ``scenes=ithor`` (or null) is the data folder's scene file, else a path."""
+    with use_scene_file(scene_file_setting(cfg.scenes)):
+        return _run(cfg)
+
+
+def _run(cfg: DictConfig) -> dict[str, Any]:
     settings: ZoneSettings = instantiate(cfg.graph)
+    detector = DetectorConfig()  # the protocol's exact detector, as load_world's default
     out = Path(cfg.out)
     t0 = time.perf_counter()
     worlds = load_worlds(cfg)
@@ -80,6 +86,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         "format": "loat_graph.graph_build",
         "version": FORMAT_VERSION,
         "config": OmegaConf.to_container(cfg, resolve=True),
+        # What loat-train / loat-eval graphs=DIR check before using these graphs:
+        "zone_settings": settings_record(settings, detector),
+        "settings_digest": settings_digest(settings, detector),
+        "scene_file": str(default_scene_file()),
+        "scene_file_digest": scene_file_digest(),
         "n_scenes": len(graphs),
         "build_s": round(build_s, 3),
         "prior_s": round(prior_s, 3),
@@ -99,7 +110,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
 
 @hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="build_graphs")
 def main(cfg: DictConfig) -> None:
-    run(cfg)
+    try:
+        run(cfg)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"loat-build-graphs: {exc}", file=sys.stderr)
+        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -10,10 +10,14 @@ import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from loat_graph.cli.overrides import accepts_suite_files
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
+from loat_graph.policy.graphs import use_graphs
+from loat_graph.scenes import default_scene_file, scene_file_setting, use_scene_file
+from loat_graph.suites import suite_from_config
 from loat_graph.validation import at_least, check_value, one_of
 
 log = logging.getLogger(__name__)
@@ -29,17 +33,15 @@ def build_agent(cfg: DictConfig):  # noqa: ANN201 - any Agent
 
 
 def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN001 - any Agent
-    """``+reperception.confirm_views=2 +reperception.forget_after=2``: re-perception for a zone
-    agent (``loat_graph.sim.detector_confirm.Reperception``; docs/detectors.md)."""
+    """``reperception.confirm_views=2 reperception.forget_after=2`` (conf/eval.yaml's
+    ``reperception``, off by default): re-perception for a zone agent
+    (``loat_graph.sim.detector_confirm.Reperception``; docs/detectors.md). The default (off)
+    is accepted for every agent; anything else only for zone agents."""
     if not settings:
         return
     from loat_graph.policy.agent import ZoneAgent
     from loat_graph.sim.detector_confirm import Reperception
 
-    if not isinstance(agent, ZoneAgent):
-        raise ValueError(
-            f"reperception: zone agents only ({type(agent).__name__} issues its own Done)"
-        )
     values = OmegaConf.to_container(settings, resolve=True)
     unknown = sorted(set(values) - set(Reperception.__dataclass_fields__))
     if unknown:
@@ -47,7 +49,14 @@ def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN
             f"reperception.{unknown[0]}: not a setting (its settings: "
             f"{sorted(Reperception.__dataclass_fields__)})"
         )
-    agent.reperception = Reperception(**values)
+    rp = Reperception(**values)
+    if not isinstance(agent, ZoneAgent):
+        if rp == Reperception():
+            return
+        raise ValueError(
+            f"reperception: zone agents only ({type(agent).__name__} issues its own Done)"
+        )
+    agent.reperception = rp
 
 
 def check_settings(cfg: DictConfig) -> None:
@@ -62,8 +71,19 @@ def check_settings(cfg: DictConfig) -> None:
 
 
 def run(cfg: DictConfig) -> dict:
+    """Evaluate; ``scenes=FILE`` (the scene file every world is read from) and ``graphs=DIR``
+    (zone graphs written by ``loat-build-graphs``) hold for the whole run."""
     check_settings(cfg)
-    path = Path(cfg.episodes) if cfg.episodes else suite_episode_file(cfg.suite.name, cfg.split)
+    scene_file = scene_file_setting(cfg.get("scenes"))
+    with use_scene_file(scene_file), use_graphs(cfg.get("graphs")):
+        return _run(cfg)
+
+
+def _run(cfg: DictConfig) -> dict:
+    if cfg.episodes:
+        path = Path(cfg.episodes)
+    else:  # a shipped suite's committed file, or generated and cached on first use
+        path = suite_episode_file(suite_from_config(cfg.suite), cfg.split)
     if not path.exists():
         raise FileNotFoundError(
             f"episode file {path} not found (suite={cfg.suite.name}, "
@@ -85,6 +105,7 @@ def run(cfg: DictConfig) -> dict:
     out = {
         "method": name,
         "episodes_file": str(path),
+        "scene_file": str(default_scene_file()),
         **summary,
         "config": OmegaConf.to_container(cfg, resolve=True),
         "episodes": results_to_json(results),
@@ -95,6 +116,7 @@ def run(cfg: DictConfig) -> dict:
     return out
 
 
+@accepts_suite_files("loat-eval")  # suite=/path/my_suite.yaml
 @hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="eval")
 def main(cfg: DictConfig) -> None:
     try:

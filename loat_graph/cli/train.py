@@ -11,6 +11,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from loat_graph.a3c.config import LowLevelConfig, RunConfig, algo_config, settings_of
 from loat_graph.a3c.trainer import TrainingStopped, train
+from loat_graph.cli.overrides import accepts_suite_files
+from loat_graph.policy.graphs import use_graphs
+from loat_graph.scenes import scene_file_setting, use_scene_file
+from loat_graph.suites import suite_from_config
 
 
 def _instantiate(node: DictConfig, key: str):  # noqa: ANN202 - the typed settings of a group
@@ -54,11 +58,13 @@ def run_config(cfg: DictConfig) -> RunConfig:
     container = OmegaConf.to_container(cfg, resolve=True)
     plain = {k: container[k] for k in keys}
     lowlevel = LowLevelConfig(**settings_of(LowLevelConfig, container["lowlevel"], "lowlevel."))
+    suite = suite_from_config(cfg.suite)  # shipped, suite=FILE.yaml or on hydra.searchpath
     return RunConfig(
-        suite=cfg.suite.name, policy=policy, algo=algo, graph=zones, lowlevel=lowlevel, **plain
+        suite=suite.name, policy=policy, algo=algo, graph=zones, lowlevel=lowlevel, **plain
     )
 
 
+@accepts_suite_files("loat-train")  # suite=/path/my_suite.yaml
 @hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="train")
 def main(cfg: DictConfig) -> None:
     try:
@@ -68,7 +74,13 @@ def main(cfg: DictConfig) -> None:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)
     try:  # config.json is written once the run has started cleanly (setup and resume done)
-        summary = train(rc, detector=detector)
+        # scenes=FILE: the scene file of every world; graphs=DIR: zone graphs built by
+        # loat-build-graphs with the run's zone settings (checked before anything starts).
+        with (
+            use_scene_file(scene_file_setting(cfg.get("scenes"))),
+            use_graphs(cfg.get("graphs"), rc.graph),
+        ):
+            summary = train(rc, detector=detector)
     except (FileNotFoundError, ValueError) as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)

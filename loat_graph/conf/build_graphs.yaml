@@ -7,7 +7,7 @@ defaults:
   - _self_
   - override hydra/job_logging: stdout   # no <job>.log file in the working directory
 
-scenes: ithor         # ithor (the committed scene file) or the path of a scene file
+scenes: ithor         # ithor (the data folder's scene file) or the path of a scene file; wins over LOAT_GRAPH_DATA
 names: null           # a list of scene names (default: all)
 split: null           # train | val | test (default: all)
 room_type: null

@@ -4,7 +4,7 @@
 #   loat-eval checkpoint=runs/hoz/best.pt suite=small split=test
 defaults:
   - agent: random
-  - suite: hoz22      # committed suite: hoz22 | small (conf/suite/)
+  - suite: hoz22      # hoz22 | small | study (conf/suite/), a YAML file, or a name on hydra.searchpath
   - detector: exact
   - _self_
   - override hydra/job_logging: stdout   # no <job>.log file in the working directory
@@ -12,6 +12,8 @@ defaults:
 split: test           # val | test
 episodes: null        # path to an episode file; overrides suite/split
 checkpoint: null      # a trained policy checkpoint; overrides agent
+scenes: null          # a scene file (null or ithor: the data folder's, docs/scenes.md); wins over LOAT_GRAPH_DATA
+graphs: null          # a loat-build-graphs out= folder to read zone graphs from (docs/graphs.md)
 long_only: false      # evaluate only episodes with shortest path >= 5
 limit: null           # first N episodes (quick looks)
 seed: 0

@@ -9,8 +9,8 @@ defaults:
   - method: zone
   - model: hoz
   - algo: a3c
-  - suite: hoz22
-  - detector: exact   # the training episodes' detector: exact | realistic | harsh (algo=a3c)
+  - suite: hoz22       # conf/suite/, a YAML file (suite=/path/x.yaml), or a name on hydra.searchpath
+  - detector: exact   # training and validation episodes: exact | realistic | harsh (any algo)
   - experiment: null
   - debug: null
   - override hydra/job_logging: stdout   # no <job>.log file in the working directory
@@ -18,6 +18,8 @@ defaults:
 name: ${hydra:runtime.choices.experiment}
 out_dir: runs/${name}
 seed: 0
+scenes: null            # a scene file (null or ithor: the data folder's, docs/scenes.md); wins over LOAT_GRAPH_DATA
+graphs: null            # a loat-build-graphs out= folder built with the `zones` below (docs/graphs.md)
 # How zone graphs are built (loat_graph.graph.ZoneSettings).
 zones:
   _target_: loat_graph.graph.ZoneSettings

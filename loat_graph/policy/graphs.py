@@ -1,13 +1,26 @@
 """Zone graphs and matched room-type priors for the scenes an agent runs in, built once per
-process (priors from training scenes only, cached on disk keyed by a digest of their inputs)."""
+process (priors from training scenes only, cached on disk keyed by a digest of their inputs),
+or read from a ``loat-build-graphs`` folder (``graphs=DIR``, :func:`use_graphs`)."""
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from loat_graph.graph import ZoneGraph, ZoneSettings, build_zone_graph
+from loat_graph.graph import (
+    FORMAT_VERSION,
+    ZoneGraph,
+    ZoneSettings,
+    build_zone_graph,
+    load_graph,
+    settings_digest,
+    settings_record,
+)
 from loat_graph.graph.prior import (
     build_room_priors,
     load_priors,
@@ -15,12 +28,143 @@ from loat_graph.graph.prior import (
     priors_cache_key,
     save_priors,
 )
+from loat_graph.io import read_json
 from loat_graph.paths import cache_dir
-from loat_graph.scenes import load_scenes, vocabulary
+from loat_graph.scenes import (
+    default_scene_file,
+    get_scene,
+    load_scenes,
+    scene_file_digest,
+    vocabulary,
+)
 from loat_graph.sim.visibility import DetectorConfig
 from loat_graph.sim.world import load_world
 
 log = logging.getLogger(__name__)
+
+#: ``summary.json``'s format, written by ``loat-build-graphs``.
+BUILD_FORMAT = "loat_graph.graph_build"
+
+
+@dataclass(frozen=True)
+class PrebuiltGraphs:
+    """A folder written by ``loat-build-graphs`` (``graphs/<scene>.json``, ``summary.json``),
+    checked against the scene file in use when opened (:func:`open_graph_dir`)."""
+
+    root: Path
+    summary: dict
+
+    @property
+    def settings_digest(self) -> str:
+        return str(self.summary["settings_digest"])
+
+    def check_settings(self, settings: ZoneSettings, detector: DetectorConfig) -> None:
+        """Refuse a folder built with other zone-graph settings (or another detector)."""
+        want = settings_record(settings, detector)
+        if settings_digest(settings, detector) == self.settings_digest:
+            return
+        have = self.summary.get("zone_settings") or {}
+        diff = [
+            f"{k}={have.get(k)!r} there, {want[k]!r} here"
+            for k in sorted(want)
+            if have.get(k) != want[k]
+        ]
+        raise ValueError(
+            f"graphs={self.root}: built with other zone-graph settings than this run's "
+            f"({'; '.join(diff) or 'settings digest differs'}); rebuild them with "
+            "loat-build-graphs and the run's settings, or drop graphs="
+        )
+
+    def load(self, scene: str, settings: ZoneSettings, detector: DetectorConfig) -> ZoneGraph:
+        """The graph of ``scene``, refused unless it was built with ``settings`` and
+        ``detector`` from the scene file in use's version of the scene."""
+        self.check_settings(settings, detector)
+        path = self.root / "graphs" / f"{scene}.json"
+        if not path.exists():
+            raise FileNotFoundError(
+                f"graphs={self.root}: no zone graph of scene {scene} ({path}); build it with "
+                f"loat-build-graphs (names=[{scene},...] or all scenes), or drop graphs="
+            )
+        graph = load_graph(path)
+        digest = get_scene(scene).digest()
+        if graph.settings.get("scene_digest") != digest:
+            raise ValueError(
+                f"graphs={self.root}: {path.name} was built from another version of scene "
+                f"{scene} (scene digest {graph.settings.get('scene_digest')}, the scene file "
+                f"in use gives {digest}); rebuild it with loat-build-graphs"
+            )
+        want = settings_record(settings, detector)
+        bad = sorted(k for k in want if graph.settings.get(k) != want[k])
+        if bad:
+            raise ValueError(
+                f"graphs={self.root}: {path.name} was built with other settings ({bad}) than "
+                "its summary.json says; rebuild the folder with loat-build-graphs"
+            )
+        return graph
+
+
+def open_graph_dir(path: str | Path) -> PrebuiltGraphs:
+    """Open a ``loat-build-graphs`` folder; refuses (``ValueError`` naming the folder and the
+    reason) one without a readable ``summary.json`` of this format version, one built before
+    summaries recorded their digests, and one built from another scene file than the one in use
+    (by the sha256 of its bytes)."""
+    root = Path(path).expanduser()
+    summary_path = root / "summary.json"
+    if not summary_path.is_file():
+        raise FileNotFoundError(
+            f"graphs={path}: no {summary_path.name} there; give the out= folder of a "
+            "loat-build-graphs run"
+        )
+    summary = read_json(summary_path)
+    if not isinstance(summary, dict) or summary.get("format") != BUILD_FORMAT:
+        raise ValueError(f"graphs={path}: {summary_path} is not a loat-build-graphs summary")
+    if summary.get("version") != FORMAT_VERSION:
+        raise ValueError(
+            f"graphs={path}: zone graph format version {summary.get('version')!r}, this "
+            f"loat_graph reads {FORMAT_VERSION}; rebuild them with loat-build-graphs"
+        )
+    missing = [
+        k for k in ("settings_digest", "scene_file_digest", "zone_settings") if k not in summary
+    ]
+    if missing:
+        raise ValueError(
+            f"graphs={path}: {summary_path.name} records no {missing} (built by an older "
+            "loat-build-graphs); rebuild them with loat-build-graphs"
+        )
+    here = scene_file_digest()
+    if summary["scene_file_digest"] != here:
+        raise ValueError(
+            f"graphs={path}: built from another scene file ({summary.get('scene_file')}, "
+            f"sha256 {summary['scene_file_digest']}) than this run reads "
+            f"({default_scene_file()}, sha256 {here}); pass the same scenes= to both commands"
+        )
+    return PrebuiltGraphs(root, summary)
+
+
+#: The folder chosen by the running command's ``graphs=DIR`` (:func:`use_graphs`).
+_PREBUILT: PrebuiltGraphs | None = None
+
+
+@contextmanager
+def use_graphs(
+    path: str | Path | None,
+    settings: ZoneSettings | None = None,
+    detector: DetectorConfig | None = None,
+) -> Iterator[PrebuiltGraphs | None]:
+    """Within the block, every :class:`SceneGraphs` reads its zone graphs from ``path`` (a
+    ``loat-build-graphs`` folder; None: build them as usual) instead of building them, and
+    refuses the folder if it was built with other settings than its own. Opened (and, given
+    ``settings``, checked against them) on entry, so a wrong folder fails before the run starts.
+    Processes forked inside the block inherit the choice."""
+    global _PREBUILT
+    prebuilt = None if path in (None, "") else open_graph_dir(path)
+    if prebuilt is not None and settings is not None:
+        prebuilt.check_settings(settings, detector or DetectorConfig())
+    before, _PREBUILT = _PREBUILT, prebuilt
+    try:
+        yield prebuilt
+    finally:
+        _PREBUILT = before
 
 
 class SceneGraphs:
@@ -47,8 +191,11 @@ class SceneGraphs:
     def graph(self, scene: str) -> ZoneGraph:
         g = self._graphs.get(scene)
         if g is None:
-            world = load_world(scene, self.detector)
-            g = build_zone_graph(world.scene, world, self.settings)
+            if _PREBUILT is not None:
+                g = _PREBUILT.load(scene, self.settings, self.detector or DetectorConfig())
+            else:
+                world = load_world(scene, self.detector)
+                g = build_zone_graph(world.scene, world, self.settings)
             self._graphs[scene] = g
         return g
 

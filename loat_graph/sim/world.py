@@ -7,7 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from loat_graph.scenes import Scene, check_category, load_scenes, vocabulary
+from loat_graph.scenes import Scene, check_category, default_scene_file, load_scenes, vocabulary
 from loat_graph.sim.grid import PoseGraph, build_pose_graph
 from loat_graph.sim.paths import distance_to_goals, reversed_graph
 from loat_graph.sim.visibility import DetectorConfig, VisibilityTable, load_visibility
@@ -90,7 +90,13 @@ def make_world(
     return World(scene, graph, load_visibility(scene, graph, vocab, detector, use_cache), detector)
 
 
-@lru_cache(maxsize=256)
 def load_world(name: str, detector: DetectorConfig | None = None) -> World:
-    """The world of a scene of the committed iTHOR file (memoised per process)."""
-    return make_world(load_scenes(names=[name])[0], detector)
+    """The world of a scene of the scene file in use (``default_scene_file()``: the committed
+    iTHOR file unless ``scenes=`` or ``LOAT_GRAPH_DATA`` says otherwise), memoised per process
+    and file."""
+    return _load_world(name, detector, str(default_scene_file()))
+
+
+@lru_cache(maxsize=256)
+def _load_world(name: str, detector: DetectorConfig | None, path: str) -> World:
+    return make_world(load_scenes(path, names=[name])[0], detector)
