@@ -8,6 +8,8 @@ from typing import Any
 from loat_graph.a3c.registry import method_name
 from loat_graph.graph import ZoneSettings
 from loat_graph.policy.build import PolicyConfig
+from loat_graph.sim.detector import NoiseModel
+from loat_graph.sim.visibility import DetectorConfig
 from loat_graph.validation import (
     SettingError,
     at_least,
@@ -223,6 +225,9 @@ class RunConfig:
             them, spread evenly over the lists (None = all).
         checkpoint_every: decisions between checkpoints of the latest state.
         resume: continue from ``out_dir/last.pt`` if it exists.
+        detector: the detector of the training and validation episodes (``conf/detector``:
+            ``exact``, the default, ``realistic``, ``harsh``); a resume with another one is
+            refused. Config files and checkpoints written before the field existed are exact.
     """
 
     name: str = "run"
@@ -245,8 +250,11 @@ class RunConfig:
     log_every_episodes: int = 20
     resume: bool = False
     progress: bool = True
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.detector, DetectorConfig):
+            raise SettingError("detector", f"expected a DetectorConfig, got {self.detector!r}")
         if isinstance(self.val_suites, list):
             object.__setattr__(self, "val_suites", tuple(self.val_suites))
         check_fields(self, "", RUN_RULES)
@@ -269,6 +277,7 @@ class RunConfig:
         if not isinstance(algo, dict):
             raise SettingError("algo", f"expected a mapping of settings, got {algo!r}")
         return RunConfig(
+            detector=detector_config(d.pop("detector", None)),
             policy=PolicyConfig(**settings_of(PolicyConfig, d.pop("policy", {}), "policy.")),
             algo=algo_config(algo),
             graph=ZoneSettings(**graph),
@@ -277,6 +286,19 @@ class RunConfig:
             ),
             **d,
         )
+
+
+def detector_config(d: dict[str, Any] | None) -> DetectorConfig:
+    """A ``DetectorConfig`` from ``asdict``'s form (``config.json``, a checkpoint's config);
+    None (written before the field existed) is the exact detector. A bad key is a
+    ``SettingError`` naming it (``detector.noise.recal``)."""
+    if d is None:
+        return DetectorConfig()
+    d = dict(settings_of(DetectorConfig, d, "detector."))
+    noise = d.pop("noise", None)
+    if noise is not None:
+        noise = NoiseModel(**settings_of(NoiseModel, noise, "detector.noise."))
+    return DetectorConfig(noise=noise, **d)
 
 
 #: Ranges of the run's own settings (types come from the annotations).

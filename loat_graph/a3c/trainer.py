@@ -9,14 +9,14 @@ import logging
 import queue as queue_mod
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
 import torch.multiprocessing as mp
 from tqdm import tqdm
 
-from loat_graph.a3c.config import A2CConfig, RunConfig
+from loat_graph.a3c.config import A2CConfig, RunConfig, detector_config
 from loat_graph.a3c.logger import RunLogger
 from loat_graph.a3c.method import Method, load_method
 from loat_graph.a3c.process import die_with_parent
@@ -50,20 +50,23 @@ class TrainSetup:
     val_episodes: list
 
 
-def setup(cfg: RunConfig, detector: DetectorConfig | None = None) -> TrainSetup:
+def setup(cfg: RunConfig) -> TrainSetup:
     """Everything a run needs, built (and checked) before any worker starts.
 
-    ``detector``: the detector of the training episodes (``conf/detector``, default exact).
-    Validation stays exact; the batched trainers (A2C, PPO) have no detector noise yet.
+    ``cfg.detector`` is the detector of the training episodes and of validation
+    (``conf/detector``, default exact): the zone method's batched validation keys each val
+    episode's noise by ``episode_seed(0, id)``, as ``loat-eval split=val`` does.
     """
-    if detector is not None and detector.noisy and isinstance(cfg.algo, A2CConfig):
+    d = cfg.detector
+    if (d.miss_prob or d.false_positive_prob) and isinstance(cfg.algo, A2CConfig):
         raise ValueError(
-            f"detector noise needs algo=a3c: algo={cfg.algo.name} steps the batched "
-            "VecZoneEnv, which has no detector noise yet"
+            f"detector.miss_prob / detector.false_positive_prob (legacy per-call noise) need "
+            f"algo=a3c: algo={cfg.algo.name} steps the batched VecZoneEnv, which batches the "
+            "noise model (detector=realistic|harsh) only"
         )
     suite = load_suite(cfg.suite)
     method = load_method(cfg)
-    worlds = [load_world(s.name, detector) for s in load_scenes(split="train")]
+    worlds = [load_world(s.name, cfg.detector) for s in load_scenes(split="train")]
     val = [
         e
         for name in (cfg.val_suites or (suite.name,))
@@ -77,6 +80,16 @@ def setup(cfg: RunConfig, detector: DetectorConfig | None = None) -> TrainSetup:
     return TrainSetup(cfg, method, model, worlds, suite.seen, val)
 
 
+def _detector_text(d: DetectorConfig) -> str:
+    """A detector in one line: its noise model's settings (or exact), and what else differs
+    from the protocol's geometry."""
+    other = {
+        k: v for k, v in asdict(d).items() if k != "noise" and v != getattr(DetectorConfig(), k)
+    }
+    text = "the exact detector" if d.noise is None else f"detector noise {asdict(d.noise)}"
+    return text + (f" and {other}" if other else "")
+
+
 def _spread(episodes: list, n: int) -> list:
     """n episodes spread evenly over the list (every room type keeps its share)."""
     if n >= len(episodes):
@@ -86,13 +99,15 @@ def _spread(episodes: list, n: int) -> list:
 
 
 def evaluate_policy(method: Method, model: torch.nn.Module, episodes: list) -> dict:
-    """Greedy evaluation of a copy of ``model`` (validation: the val split only); batched where
-    the method can (``evaluate_batched``, the same outcomes as its agent's)."""
+    """Greedy evaluation of a copy of ``model`` (validation: the val split only, under the
+    run's detector, episode seeds as ``loat-eval``'s with seed 0); batched where the method can
+    (``evaluate_batched``, the same outcomes as its agent's)."""
     batched = getattr(method, "evaluate_batched", None)
     if batched is not None:
         return summarize(batched(copy.deepcopy(model), episodes), n_boot=0)
     agent = method.make_agent(copy.deepcopy(model), deterministic=True)
-    return summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
+    detector = method.cfg.detector
+    return summarize(run_episodes(agent, episodes, detector=detector, progress=False), n_boot=0)
 
 
 class Run:
@@ -136,6 +151,13 @@ class Run:
         if not (self.cfg.resume and path.exists()):
             return False
         doc = read_checkpoint(path)
+        trained = detector_config(doc.get("config", {}).get("detector"))
+        if trained != self.cfg.detector:
+            raise ValueError(
+                f"{path}: detector: the run was trained with {_detector_text(trained)}, this "
+                f"resume asks for {_detector_text(self.cfg.detector)}; resume with the same "
+                "detector= or choose another out_dir"
+            )
         if doc["architecture"] != self.s.method.architecture(self.s.model):
             raise ValueError(
                 f"{path}: checkpoint architecture {doc['architecture']} differs from "
@@ -303,14 +325,14 @@ def prepare_model(s: TrainSetup) -> None:
             p.requires_grad = name.startswith("fusion.")
 
 
-def train(cfg: RunConfig, detector: DetectorConfig | None = None) -> dict:
-    """Train a policy with A3C; returns the run summary (also in summary.json). ``detector``:
-    the training episodes' detector (see :func:`setup`)."""
+def train(cfg: RunConfig) -> dict:
+    """Train a policy with A3C; returns the run summary (also in summary.json). The training
+    episodes' detector is ``cfg.detector`` (see :func:`setup`)."""
     torch.manual_seed(cfg.seed)
     # Batch-1 models: one thread is fastest, and validation in this process must not fight
     # the workers for the cores (with 2 threads it ran 40x slower under training load).
     torch.set_num_threads(1)
-    s = setup(cfg, detector)
+    s = setup(cfg)
     prepare_model(s)
     if isinstance(cfg.algo, A2CConfig):
         return _train_synchronous(s)

@@ -33,17 +33,23 @@ class ZoneMethod:
         if isinstance(self.cfg.algo, A2CConfig) or episodes:
             names = {w.scene.name for w in worlds}
             extra = sorted({ep.scene for ep in episodes} - names)
-            self.tables = ZoneTables([*worlds, *(load_world(n) for n in extra)], self.graphs)
+            det = self.cfg.detector  # the val scenes meet the run's detector too
+            self.tables = ZoneTables([*worlds, *(load_world(n, det) for n in extra)], self.graphs)
 
     def evaluate_batched(
-        self, model: ZonePolicy, episodes: Sequence[EpisodeSpec], n: int = 128
+        self, model: ZonePolicy, episodes: Sequence[EpisodeSpec], n: int = 128, seed: int = 0
     ) -> list[EpisodeResult]:
-        """Greedy outcomes of ``model`` on ``episodes`` with the batched zone env (the same as
-        ``make_agent``'s, episode by episode; ``tests/a3c/test_sync.py``)."""
+        """Greedy outcomes of ``model`` on ``episodes`` with the batched zone env under the
+        run's detector (``cfg.detector``), each episode's noise keyed by ``episode_seed(seed,
+        id)``: the same as ``loat-eval``'s for ``make_agent``'s agent with that detector and
+        seed, episode by episode (``tests/a3c/test_sync.py``, ``tests/eval/
+        test_vec_detector.py``). Validation during training calls it with seed 0, so every
+        validation of a run meets the same noise (paired across checkpoints)."""
         if self.tables is None or self.cfg.look_around:
             agent = self.make_agent(model, deterministic=True)
-            return run_episodes(agent, episodes, progress=False)
-        return evaluate_vec(model, self.tables, episodes, n)
+            det = self.cfg.detector
+            return run_episodes(agent, episodes, seed, det, progress=False)
+        return evaluate_vec(model, self.tables, episodes, n, seed=seed)
 
     def build_model(self) -> ZonePolicy:
         return build_policy(self.cfg.policy)

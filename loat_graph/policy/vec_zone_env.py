@@ -30,6 +30,7 @@ import torch
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.model import ZoneBatch
 from loat_graph.policy.zone_env import anchor_distances
+from loat_graph.sim.detector import DetectionTable, detection_table, noisy_detections
 from loat_graph.sim.env import STEP_PENALTY, SUCCESS_REWARD
 from loat_graph.sim.grid import POSES_PER_CELL, Action
 from loat_graph.sim.paths import distance_to_goals
@@ -102,7 +103,13 @@ class ZoneTables:
         next_pose (P, 5) int64 global; vis (P, V) bool; pose_zone (P,) int64; pose_cell (P,)
         int64 local cell id; anchor_dist (P, K) int16 (to the anchors of the pose's scene);
         zone_cells (S, K, U) int64 local cell ids, -1 padded; features0, prior (S, K, V) float32;
-        proximity (S, K, K) float32.
+        proximity (S, K, K) float32; detections (P, V) uint16 report probabilities of the noise
+        model (:class:`~loat_graph.sim.detector.DetectionTable`), None for the exact detector.
+
+    The detector is the worlds' (``World.detector``): every scene must have the same noise model
+    (``noise``, None for the exact detector). The legacy per-call ``miss_prob`` and
+    ``false_positive_prob`` draw from a per-episode random stream at every call and cannot be
+    batched; they are refused.
     """
 
     def __init__(
@@ -118,6 +125,24 @@ class ZoneTables:
         self.k = k = ks.pop()
         self.vocab = self.worlds[0].vocab
         self.v = len(self.vocab)
+        legacy = [
+            w.scene.name
+            for w in self.worlds
+            if w.detector.miss_prob or w.detector.false_positive_prob
+        ]
+        if legacy:
+            raise ValueError(
+                f"ZoneTables: {legacy[0]} has the legacy detector noise (miss_prob, "
+                "false_positive_prob), which draws per call and cannot be batched; use the "
+                "noise model (detector=realistic or detector.noise=...)"
+            )
+        noises = {w.detector.noise for w in self.worlds}
+        if len(noises) != 1:
+            raise ValueError(
+                "ZoneTables: the scenes' worlds have different detector noise models; load "
+                "them with the same DetectorConfig"
+            )
+        self.noise = noises.pop()
         n_poses = np.array([w.graph.n_poses for w in self.worlds])
         self.n_poses = n_poses
         self.offset = np.concatenate([[0], np.cumsum(n_poses)[:-1]]).astype(np.int64)
@@ -149,6 +174,11 @@ class ZoneTables:
         self.prior = np.stack([p for _, p in gs]).astype(np.float32)
         self.proximity = np.stack([g.proximity for g, _ in gs]).astype(np.float32)
         self.max_steps = np.array([w.max_steps for w in self.worlds])
+        self.detections: DetectionTable | None = None
+        if self.noise is not None:
+            self.detections = DetectionTable.concatenate(
+                [detection_table(w, self.noise) for w in self.worlds]
+            )
         self.cell_dist = None
         if with_cell_dist:
             blocks = [cell_distances(w).reshape(-1) for w in self.worlds]
@@ -175,10 +205,17 @@ class VecZoneEnv:
         n: number of episodes N.
         alpha: HOZ's online update rate (as ``OnlineZoneGraph``).
         step_gamma: discount per low-level action for ``discounted_reward``.
+        seed: seeds the episode seeds that :meth:`reset_one` draws when it is given none (they
+            key the detector noise; unused by the exact detector).
     """
 
     def __init__(
-        self, tables: ZoneTables, n: int, alpha: float = 0.5, step_gamma: float = 0.99
+        self,
+        tables: ZoneTables,
+        n: int,
+        alpha: float = 0.5,
+        step_gamma: float = 0.99,
+        seed: int = 0,
     ) -> None:
         if tables.cell_dist is None:
             raise ValueError("VecZoneEnv needs ZoneTables(with_cell_dist=True) for local searches")
@@ -192,6 +229,9 @@ class VecZoneEnv:
         self.shortest = np.ones(n, np.int64)
         self.done = np.ones(n, bool)
         self.success = np.zeros(n, bool)
+        self.called_done = np.zeros(n, bool)  # Done was issued (a failed one is a false Done)
+        self.ep_seed = np.zeros(n, np.int64)  # keys the detector noise (GridNavEnv's seed)
+        self._rng = np.random.default_rng(seed)
         self.feats = np.zeros((n, k, v), np.float32)
         self.seen = np.zeros((n, v), bool)
         self.visited = np.zeros((n, k), bool)
@@ -206,14 +246,22 @@ class VecZoneEnv:
         start_pose_id: int,
         shortest_path: int,
         max_steps: int | None = None,
+        seed: int | None = None,
     ) -> None:
-        """Start episode ``i``: ``target`` in ``scene`` from local pose ``start_pose_id``."""
+        """Start episode ``i``: ``target`` in ``scene`` from local pose ``start_pose_id``.
+
+        ``seed``: the episode seed that keys the detector noise, as ``GridNavEnv(seed=...)``
+        (``loat-eval`` uses ``episode_seed(seed, episode id)``); None draws one from the env's
+        own stream."""
         t = self.t
+        drawn = int(self._rng.integers(2**31))  # drawn always: the stream does not depend on seed
+        self.ep_seed[i] = drawn if seed is None else int(seed)
         s = t.index[scene]
         ti = t.vocab.index(target)
         self.scene[i], self.target[i] = s, ti
         self.pose[i] = t.offset[s] + start_pose_id
         self.steps[i], self.done[i], self.success[i] = 0, False, False
+        self.called_done[i] = False
         self.max_steps[i] = max_steps or t.max_steps[s]
         self.shortest[i] = shortest_path
         self.feats[i] = t.features0[s]
@@ -222,10 +270,18 @@ class VecZoneEnv:
         self.visited_cells[i] = False
         self._observe(np.array([i]))
 
+    def detect(self, idx: np.ndarray) -> np.ndarray:
+        """(n, V) bool what the detector reports at the current pose of episodes ``idx``: the
+        visibility table, or the noise model's reports keyed by (episode seed, local pose id)."""
+        t, p = self.t, self.pose[idx]
+        if t.detections is None:
+            return t.vis[p]
+        return noisy_detections(t.detections, p - t.offset[self.scene[idx]], self.ep_seed[idx], p)
+
     def _observe(self, idx: np.ndarray) -> np.ndarray:
         """Online update at the current pose of episodes ``idx``; returns their detections."""
         t, p = self.t, self.pose[idx]
-        det = t.vis[p]  # (n, V)
+        det = self.detect(idx)  # (n, V)
         self.visited_cells[idx, t.pose_cell[p]] = True
         z = t.pose_zone[p]
         a = self.alpha
@@ -329,7 +385,7 @@ class VecZoneEnv:
             dj = j[is_done]
             ok = self.t.vis[self.pose[dj], self.target[dj]]
             self.success[dj] = ok
-            self.done[dj] = True
+            self.done[dj] = self.called_done[dj] = True
             r[is_done] = np.where(ok, SUCCESS_REWARD, STEP_PENALTY)
         self.done[moving] |= self.steps[moving] >= self.max_steps[moving]
         reward[j] += r
@@ -367,8 +423,8 @@ class VecZoneEnv:
             return
         t = self.t
         steps0 = self.steps.copy()
-        # GridController's first check: the target in view where the walk starts.
-        det = t.vis[self.pose[idx]]
+        # GridController's first check: the target reported where the walk starts.
+        det = self.detect(idx)
         live = ~self._done_if_seen(idx, det, steps0, reward, disc)
         rot_left = np.where(search, 8, 0)
         arrived = np.zeros(len(idx), bool)
@@ -425,11 +481,14 @@ class VecZoneEnv:
 
 @torch.no_grad()
 def evaluate_vec(
-    policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence, n: int = 128
+    policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence, n: int = 128, seed: int = 0
 ) -> list:
     """Greedy (argmax) outcomes of a zone policy on fixed episodes (``EpisodeSpec``), ``n`` at a
     time: what ``PolicyAgent`` on ``ZoneNavEnv`` gives, episode by episode, in a fraction of
-    the time. Returns ``EpisodeResult`` in the order of ``episodes``."""
+    the time (``run_episodes(agent, episodes, seed, detector)`` with the tables' detector: each
+    episode's noise is keyed by ``episode_seed(seed, episode id)``, as ``loat-eval``'s). Returns
+    ``EpisodeResult`` (``false_done`` included) in the order of ``episodes``."""
+    from loat_graph.eval.evaluate import episode_seed
     from loat_graph.metrics import EpisodeResult
 
     if not episodes:
@@ -455,7 +514,7 @@ def evaluate_vec(
                 f"episode {ep.id}: file says shortest path {ep.shortest_path}, the "
                 f"simulator computes {int(world.distances(ep.target)[pid])}"
             )
-        env.reset_one(s, ep.scene, ep.target, pid, ep.shortest_path)
+        env.reset_one(s, ep.scene, ep.target, pid, ep.shortest_path, seed=episode_seed(seed, ep.id))
         slot[s] = i
 
     for s in range(env.n):
@@ -475,6 +534,7 @@ def evaluate_vec(
                 ep.shortest_path,
                 bool(env.success[s]),
                 int(env.steps[s]),
+                false_done=bool(env.called_done[s] and not env.success[s]),
             )
             slot[s] = -1
             hidden[0][s] = 0.0

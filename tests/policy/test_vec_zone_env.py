@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_module
+from hydra.utils import instantiate
 
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.policy.graphs import SceneGraphs
@@ -12,40 +14,62 @@ from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
 from loat_graph.policy.zone_env import ZoneNavEnv
 from loat_graph.scenes import load_scenes
 from loat_graph.sim.env import GridNavEnv
+from loat_graph.sim.visibility import DetectorConfig
 from loat_graph.sim.world import load_world
 from loat_graph.suites import load_suite
 
 SCENES = ("FloorPlan1", "FloorPlan201", "FloorPlan301", "FloorPlan401", "FloorPlan2")
 
 
+DETECTORS = ("exact", "realistic", "harsh")
+
+
+def detector_config(name: str) -> DetectorConfig:
+    """conf/detector/NAME as loat-eval and loat-train build it."""
+    with initialize_config_module("loat_graph.conf", version_base="1.3"):
+        return instantiate(compose("eval", overrides=[f"detector={name}"]).detector)
+
+
 @pytest.fixture(scope="module")
-def setup():
+def graphs():
+    return SceneGraphs()
+
+
+def _tables(graphs, detector: str):
     names = {s.name for s in load_scenes()}
-    worlds = [load_world(n) for n in SCENES if n in names]
-    graphs = SceneGraphs()
-    return worlds, graphs, ZoneTables(worlds, graphs)
+    cfg = detector_config(detector)
+    worlds = [load_world(n, cfg) for n in SCENES if n in names]
+    return worlds, ZoneTables(worlds, graphs)
 
 
-def test_matches_zone_env_on_random_choices(setup):
-    worlds, graphs, tables = setup
-    n = 24
+@pytest.mark.parametrize("detector", DETECTORS)
+def test_matches_zone_env_on_random_choices(graphs, detector):
+    worlds, tables = _tables(graphs, detector)
+    assert (tables.detections is None) == (detector == "exact")
+    n = 48
     sampler = EpisodeSampler(worlds, load_suite("study").seen, seed=3)
     rng = np.random.default_rng(0)
     vec = VecZoneEnv(tables, n, step_gamma=0.9)
     ref = []
     for i in range(n):
         world, target, start = sampler.sample()
-        env = GridNavEnv(world, target, start)
+        seed = 1000 + i
+        env = GridNavEnv(world, target, start, seed=seed)
         env.reset()
         graph, prior = graphs.get(world.scene.name)
         zenv = ZoneNavEnv(graph, prior)
         obs = zenv.reset(env)
-        vec.reset_one(i, world.scene.name, target, world.graph.pose_id(start), env.shortest_path)
+        vec.reset_one(
+            i, world.scene.name, target, world.graph.pose_id(start), env.shortest_path, seed=seed
+        )
         ref.append([env, zenv, obs])
-    decisions = searches = 0
+    decisions = searches = differing = 0
     for _ in range(40):
         if all(r[2] is None for r in ref):
             break
+        live = np.flatnonzero([r[2] is not None for r in ref])
+        # The noise is there: reports that differ from the visibility table.
+        differing += int((vec.detect(live) != tables.vis[vec.pose[live]]).sum())
         b = vec.batch()
         zones = np.zeros(n, np.int64)
         for i, (_env, zenv, obs) in enumerate(ref):
@@ -79,6 +103,7 @@ def test_matches_zone_env_on_random_choices(setup):
             assert out.steps[i] == res.steps == env.steps - steps0
             assert out.reward[i] == pytest.approx(res.reward)
             assert out.done[i] == res.done and out.success[i] == env.success
+            assert vec.called_done[i] == env.called_done
             assert vec.pose[i] - tables.offset[vec.scene[i]] == env.pose_id
             r_j = np.full(res.steps, -0.01)
             if res.success:
@@ -87,6 +112,9 @@ def test_matches_zone_env_on_random_choices(setup):
                 (0.9 ** np.arange(res.steps) * r_j).sum()
             )
     assert decisions > 100 and searches > 10
+    assert (differing > 0) == (detector != "exact")
+    false_dones = sum(r[0].called_done and not r[0].success for r in ref)
+    assert (false_dones > 0) == (detector != "exact"), false_dones  # Dones on false reports
 
 
 def test_cell_distance_cache_is_checked_and_rebuilt(tmp_path, monkeypatch, caplog):

@@ -62,8 +62,8 @@ def test_checkpoints_run_with_the_realistic_detector_and_reperception(tmp_path):
         eval_cfg(
             f"checkpoint={ck}",
             "detector=realistic",
-            "+reperception.confirm_views=2",
-            "+reperception.forget_after=2",
+            "reperception.confirm_views=2",
+            "reperception.forget_after=2",
         )
     )
     assert out["n"] == 2 and 0.0 <= out["false_done_rate"] <= 1.0
@@ -74,13 +74,13 @@ def test_checkpoints_run_with_the_realistic_detector_and_reperception(tmp_path):
             "agent=nearest_unvisited",
             "detector=realistic",
             "limit=4",
-            "+reperception.confirm_views=2",
+            "reperception.confirm_views=2",
         )
     )
     steps = lambda o: sum(e["steps"] for e in o["episodes"] if e["success"])  # noqa: E731
     assert plain["sr"] > 0 and steps(confirmed) > steps(plain)
     with pytest.raises(ValueError, match="reperception: zone agents only"):
-        run(eval_cfg("agent=random", "+reperception.confirm_views=2"))
+        run(eval_cfg("agent=random", "reperception.confirm_views=2"))
     with pytest.raises(ValueError, match="reperception.views"):
         run(eval_cfg("agent=nearest_unvisited", "+reperception.views=2"))
 
@@ -120,7 +120,7 @@ def test_false_done_rate_counts_failed_dones():
     assert s["false_done_rate"] == 0.5 and s["per_room"]["kitchen"]["false_done_rate"] == 0.5
 
 
-def _small(tmp_path, algo=None) -> RunConfig:
+def _small(tmp_path, algo=None, detector=None) -> RunConfig:
     return RunConfig(
         name="t",
         out_dir=str(tmp_path / "run"),
@@ -129,14 +129,17 @@ def _small(tmp_path, algo=None) -> RunConfig:
         checkpoint_every=10**9,
         progress=False,
         algo=algo or A3CConfig(backend="single", total_decisions=60),
+        detector=detector or DetectorConfig(),
     )
 
 
-def test_train_refuses_noise_with_the_batched_trainer(tmp_path):
-    with pytest.raises(ValueError, match="detector noise needs algo=a3c"):
-        trainer.setup(
-            _small(tmp_path, A2CConfig(backend="single")), DetectorConfig(noise=NoiseModel())
-        )
+def test_batched_trainer_takes_the_noise_model_and_refuses_legacy_noise(tmp_path):
+    noisy = DetectorConfig(noise=NoiseModel())
+    s = trainer.setup(_small(tmp_path, A2CConfig(backend="single"), noisy))
+    assert s.method.tables.detections is not None  # training and val scenes meet the noise
+    assert all(w.detector == noisy for w in s.method.tables.worlds)
+    with pytest.raises(ValueError, match="legacy per-call noise"):
+        trainer.setup(_small(tmp_path, A2CConfig(backend="single"), DetectorConfig(miss_prob=0.1)))
     p = subprocess.run(
         [
             sys.executable,
@@ -144,7 +147,8 @@ def test_train_refuses_noise_with_the_batched_trainer(tmp_path):
             "loat_graph.cli.train",
             "experiment=hoz",
             "algo=a2c",
-            "detector=realistic",
+            "detector=exact",
+            "detector.miss_prob=0.1",
             f"out_dir={tmp_path / 'x'}",
         ],
         capture_output=True,
@@ -152,18 +156,24 @@ def test_train_refuses_noise_with_the_batched_trainer(tmp_path):
         timeout=300,
     )
     assert p.returncode == 2
-    assert p.stderr.strip().splitlines() == [
-        "loat-train: detector noise needs algo=a3c: algo=a2c steps the batched VecZoneEnv, "
-        "which has no detector noise yet"
-    ]
+    assert (
+        p.stderr.strip()
+        .splitlines()[-1]
+        .startswith(
+            "loat-train: detector.miss_prob / detector.false_positive_prob (legacy per-call noise) "
+            "need algo=a3c"
+        )
+    )
 
 
 @pytest.mark.slow
 def test_a3c_trains_on_noisy_episodes(tmp_path):
     noisy = DetectorConfig(noise=NoiseModel(clutter_rate=0.05))
-    assert all(w.detector.noise is not None for w in trainer.setup(_small(tmp_path), noisy).worlds)
+    assert all(
+        w.detector.noise is not None for w in trainer.setup(_small(tmp_path, None, noisy)).worlds
+    )
     trainer.train(_small(tmp_path / "exact"))
-    trainer.train(_small(tmp_path / "noisy"), detector=noisy)
+    trainer.train(_small(tmp_path / "noisy", None, noisy))
     a = read_checkpoint(tmp_path / "exact" / "run" / "last.pt")["model"]
     b = read_checkpoint(tmp_path / "noisy" / "run" / "last.pt")["model"]
     assert not all(torch.equal(a[k], b[k]) for k in a)  # the noise reached the episodes
