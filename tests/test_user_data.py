@@ -137,6 +137,7 @@ def test_a_suite_file_on_the_command_line_composes_like_a_shipped_one(tmp_path) 
         rewrite_overrides([f"suite={tmp_path / 'bad.yaml'}"])
 
 
+@pytest.mark.slow
 def test_loat_eval_on_a_user_suite_file_and_on_hydra_searchpath(tmp_path, cache) -> None:
     (tmp_path / "mine.yaml").write_text(SUITE_YAML)
     (tmp_path / "conf" / "suite").mkdir(parents=True)
@@ -155,6 +156,7 @@ def test_loat_eval_on_a_user_suite_file_and_on_hydra_searchpath(tmp_path, cache)
     assert row in on_path.stdout
 
 
+@pytest.mark.slow
 def test_the_trainer_finds_a_user_suite_and_its_generated_val_episodes(tmp_path, cache) -> None:
     from loat_graph.a3c.trainer import setup
     from loat_graph.cli.train import run_config
@@ -178,6 +180,7 @@ def test_the_trainer_finds_a_user_suite_and_its_generated_val_episodes(tmp_path,
 BAD_SCENES = {"format": "loat_graph.scenes", "version": 1, "grid_size": 0.25, "scenes": [{}]}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "module,args",
     [
@@ -211,6 +214,7 @@ def test_scenes_setting_wins_over_loat_graph_data(tmp_path, monkeypatch, my_scen
     assert default_scene_file() == data / "scenes" / "ithor.json.gz"
 
 
+@pytest.mark.slow
 def test_make_episodes_scene_file_and_id_prefix(tmp_path, cache, my_scenes) -> None:
     (tmp_path / "mine.yaml").write_text(SUITE_YAML)
     out = tmp_path / "mine_test.json.gz"
@@ -274,6 +278,7 @@ def test_graphs_dir_is_read_and_refused_with_the_reason(tmp_path, cache, my_scen
         open_graph_dir(out)
 
 
+@pytest.mark.slow
 def test_loat_eval_with_scenes_and_graphs(tmp_path, cache, my_scenes) -> None:
     (tmp_path / "mine.yaml").write_text(SUITE_YAML)
     build_graphs(tmp_path / "graphs", my_scenes)
