@@ -25,7 +25,7 @@ from loat_graph.scenes import (
 )
 from loat_graph.sim.env import eligible_pairs, valid_starts
 from loat_graph.sim.world import World, load_world
-from loat_graph.suites import Suite, is_shipped, load_suite, shipped_suite
+from loat_graph.suites import Suite, is_shipped, load_suite
 
 log = logging.getLogger(__name__)
 
@@ -163,11 +163,7 @@ def suite_episode_file(suite: str | Suite, split: str) -> Path:
     with :func:`~loat_graph.suites.load_suite` (shipped, registered or a YAML path).
     """
     if not isinstance(suite, Suite):
-        name = str(suite)
-        committed = committed_episode_file(name, split)
-        if is_data_scene_file() and committed.exists() and shipped_suite(name) is not None:
-            return committed  # the usual case, without reading the suite file
-        suite = load_suite(name)
+        suite = load_suite(suite)  # a suite registered under a shipped name is the user's
     committed = committed_episode_file(suite.name, split)
     if is_data_scene_file() and committed.exists() and is_shipped(suite):
         return committed

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_module
 
+from loat_graph import suites
 from loat_graph.cli.overrides import rewrite_overrides
 from loat_graph.episodes import (
     GENERATED_PER_ROOM_TYPE,
@@ -35,7 +36,7 @@ from loat_graph.scenes import (
     use_scene_file,
 )
 from loat_graph.sim.world import load_world
-from loat_graph.suites import Suite, load_suite
+from loat_graph.suites import Suite, load_suite, register_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE_YAML = "name: mine\ntargets: [Toaster, Fridge, Bed]\nunseen: [Bed]\n"
@@ -108,13 +109,20 @@ def test_generated_episodes_are_the_protocols_and_cached(cache, caplog) -> None:
     assert {e.target for e in val} <= {"Toaster", "Fridge"}
 
 
-def test_committed_files_only_for_shipped_suites_on_the_data_scene_file(cache, my_scenes) -> None:
+def test_committed_files_only_for_shipped_suites_on_the_data_scene_file(
+    cache, my_scenes, monkeypatch
+) -> None:
     small = committed_episode_file("small", "test")
     assert suite_episode_file("small", "test") == small
     assert suite_episode_file(load_suite("small"), "test") == small
-    # a user's suite that reuses a shipped name gets episodes of its own targets
+    # a user's suite that reuses a shipped name gets episodes of its own targets, also when it
+    # is registered (as the CLIs do) and looked up by name (as the trainer does)
     impostor = suite_episode_file(Suite("small", ("Toaster",)), "test")
     assert impostor != small and {e.target for e in load_episodes(impostor)} == {"Toaster"}
+    monkeypatch.setattr(suites, "_REGISTERED", {})
+    register_suite(Suite("small", ("Toaster",)))
+    assert suite_episode_file("small", "test") == impostor
+    monkeypatch.setattr(suites, "_REGISTERED", {})
     # another scene file: generated on its scenes, even for a shipped suite
     with use_scene_file(my_scenes):
         path = suite_episode_file("hoz22", "test")
