@@ -21,7 +21,10 @@ REPO_ROOT = PACKAGE_ROOT.parent
 
 
 def data_dir() -> Path:
-    """Shipped data (scenes, episodes, relevance table, checkpoints); ``LOAT_GRAPH_DATA`` overrides."""
+    """Shipped data (scenes, episodes, relevance table, checkpoints); ``LOAT_GRAPH_DATA`` overrides.
+
+    The scene file alone can also be chosen per command (``scenes=FILE``); that setting wins over
+    this folder's ``scenes/ithor.json.gz`` (:func:`loat_graph.scenes.default_scene_file`)."""
     return Path(os.environ.get("LOAT_GRAPH_DATA", PACKAGE_ROOT / "data"))
 
 
