@@ -29,41 +29,22 @@ from loat_graph.eval.evaluate import episode_seed
 from loat_graph.graph import ZoneGraph, ZoneSettings
 from loat_graph.io import atomic_write_json
 from loat_graph.policy.zone_env import anchor_distances
-from loat_graph.sim.controller import greedy_action
+from loat_graph.sim.controller import GridController, Rehearsal
 from loat_graph.sim.env import GridNavEnv
-from loat_graph.sim.grid import N_HEADINGS, Action
 from loat_graph.sim.world import World, load_world
-
-
-def _walk_sees(world: World, dist: np.ndarray, start: int, goal: np.ndarray) -> tuple[bool, int]:
-    """Whether the greedy walk from ``start`` down ``dist`` (then a full turn) passes a goal pose;
-    also the pose it ends at."""
-    nxt = world.graph.next_pose
-    p = start
-    if goal[p]:
-        return True, p
-    while dist[p] > 0:
-        p = int(nxt[p, greedy_action(nxt, dist, p)])
-        if goal[p]:
-            return True, p
-    q = p
-    for _ in range(N_HEADINGS):
-        q = int(nxt[q, Action.ROTATE_RIGHT])
-        if goal[q]:
-            return True, p
-    return False, p
 
 
 def anchor_walks_see(graph: ZoneGraph, world: World, start: int, goal: np.ndarray) -> bool:
     """True when some walk start -> anchor or anchor -> anchor (each ending in a full turn)
-    passes a pose of ``goal`` (P,) bool."""
+    passes a pose of ``goal`` (P,) bool: the grid controller's walks
+    (``GridController(look_around=True).go_to``), rehearsed with no step limit."""
     dist = anchor_distances(graph, world)  # (K, P)
-    for k in range(graph.n_zones):
-        if _walk_sees(world, dist[k], start, goal)[0]:
-            return True
-    for i in graph.anchor_pose:
+    walker = GridController(look_around=True)
+    for p in (start, *graph.anchor_pose):
         for k in range(graph.n_zones):
-            if _walk_sees(world, dist[k], int(i), goal)[0]:
+            sim = Rehearsal(world, goal, int(p))
+            walker.go_to(sim, None, dist=dist[k])
+            if sim.success:
                 return True
     return False
 

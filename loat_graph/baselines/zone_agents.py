@@ -32,7 +32,7 @@ from loat_graph.scenes import vocabulary
 
 def searchable(zenv: ZoneNavEnv) -> np.ndarray:
     """(K,) bool zones with a cell not reached yet in the episode (a local search finds news)."""
-    return np.array([not zenv.visited_cells[c].all() for c in zenv.zone_cells])
+    return ~zenv.rules.exhausted(zenv.visited_cells)
 
 
 def search_cost(obs: ZoneObs) -> np.ndarray:

@@ -6,20 +6,26 @@ anchor of (or has reached before) starts a *local search*: the controller walks 
 cell of that zone not yet visited in the episode and turns a full circle there. This reaches
 targets that no anchor walk sees (the protocol's "zone-level agents" note). A decision's reward
 is the sum of its step rewards; SR and SPL count low-level actions, as for every agent.
+
+The rules live once, in :class:`ZoneRules` (which zones may be chosen, what a decision does);
+``ZoneNavEnv`` applies them to the episode, and the oracle's lookahead
+(:mod:`loat_graph.baselines.lookahead`) applies them to copies of its state on a
+:class:`~loat_graph.sim.controller.Rehearsal` of the episode.
 """
 
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from loat_graph.graph import OnlineZoneGraph, ZoneGraph
-from loat_graph.sim.controller import GridController
+from loat_graph.sim.controller import GridController, WalkResult
 from loat_graph.sim.detector_confirm import ConfirmingController, ConfirmState, Reperception
 from loat_graph.sim.env import GridNavEnv
-from loat_graph.sim.grid import POSES_PER_CELL, Action
+from loat_graph.sim.grid import POSES_PER_CELL
 from loat_graph.sim.paths import distance_to_goals
 from loat_graph.sim.world import World
 
@@ -40,6 +46,89 @@ def anchor_distances(graph: ZoneGraph, world: World) -> np.ndarray:
         )
         _ANCHOR_DIST[graph] = dist
     return dist
+
+
+def zone_cells(graph: ZoneGraph) -> tuple[np.ndarray, ...]:
+    """The cell ids of each zone (sorted)."""
+    return tuple(np.unique(graph.members(z) // POSES_PER_CELL) for z in range(graph.n_zones))
+
+
+def cell_poses(cells: np.ndarray, n_poses: int) -> np.ndarray:
+    """(P,) bool the poses of ``cells`` (cell ids)."""
+    goal = np.zeros(n_poses, dtype=bool)
+    goal.reshape(-1, POSES_PER_CELL)[cells] = True
+    return goal
+
+
+@dataclass(frozen=True, eq=False)
+class ZoneRules:
+    """The zone environment's rules over one scene (its tables are never mutated).
+
+    The episode's state they read is the pose, ``visited`` (K,) bool (zones chosen before) and
+    ``visited_cells`` (N,) bool (cells reached in the episode); pass copies to look ahead.
+
+    Attributes:
+        graph: the scene's offline zone graph.
+        anchor_dist: (K, P) actions from every pose to each zone's anchor (:func:`anchor_distances`).
+        zone_cells: the cell ids of each zone.
+    """
+
+    graph: ZoneGraph
+    anchor_dist: np.ndarray
+    zone_cells: tuple[np.ndarray, ...]
+
+    @staticmethod
+    def of(graph: ZoneGraph, world: World) -> ZoneRules:
+        return ZoneRules(graph, anchor_distances(graph, world), zone_cells(graph))
+
+    def exhausted(self, visited_cells: np.ndarray) -> np.ndarray:
+        """(K,) bool zones with no cell left to reach (a local search finds nothing new)."""
+        return np.array([visited_cells[c].all() for c in self.zone_cells])
+
+    def valid(self, pose_id: int, visited_cells: np.ndarray) -> np.ndarray:
+        """(K,) bool zones that may be chosen at ``pose_id``: every zone but an exhausted one whose
+        anchor the agent stands at (all of them when that leaves none)."""
+        valid = ~(self.exhausted(visited_cells) & (self.anchor_dist[:, pose_id] == 0))
+        return valid if valid.any() else np.ones_like(valid)
+
+    def decide(
+        self,
+        env: GridNavEnv,
+        zone: int,
+        visited: np.ndarray,
+        visited_cells: np.ndarray,
+        controller: GridController,
+        search: GridController,
+        on_pose: Callable[[int, np.ndarray], object] | None = None,
+    ) -> WalkResult:
+        """One decision's low-level actions on ``env``: at ``zone``'s anchor, or inside ``zone``
+        when it was chosen before, ``search`` walks to the nearest of its unreached cells (and
+        turns around there), or, with none left, ``controller`` turns right once; elsewhere
+        ``controller`` walks to the anchor. Updates ``visited`` and ``visited_cells`` in place
+        (every pose reached marks its cell); ``on_pose(pose_id, detected)`` sees each pose."""
+        if not 0 <= zone < self.graph.n_zones:
+            raise ValueError(f"zone {zone} out of range for {self.graph.n_zones} zones")
+
+        def reach(pose_id: int, detected: np.ndarray) -> None:
+            visited_cells[pose_id // POSES_PER_CELL] = True
+            if on_pose is not None:
+                on_pose(pose_id, detected)
+
+        pose = env.pose_id
+        if self.anchor_dist[zone, pose] == 0 or (
+            visited[zone] and self.graph.zone_of(pose) == zone
+        ):
+            cells = self.zone_cells[zone]
+            unreached = cells[~visited_cells[cells]]
+            if len(unreached):
+                goal = cell_poses(unreached, self.graph.n_poses)
+                res = search.go_to(env, goal, on_pose=reach)
+            else:
+                res = controller.turn(env, on_pose=reach)
+        else:
+            res = controller.go_to(env, None, on_pose=reach, dist=self.anchor_dist[zone])
+        visited[zone] = True
+        return res
 
 
 @dataclass(frozen=True)
@@ -108,17 +197,14 @@ class ZoneNavEnv:
         k, v = graph.features.shape
         self.prior = np.zeros((k, v), np.float32) if prior_features is None else prior_features
         self.confirm: ConfirmState | None = None
-        self._turner: ConfirmingController | None = None
         if self.reperception.confirms:
             self.confirm = ConfirmState(self.reperception)
-            self._turner = ConfirmingController(self.confirm, look_around)
-            self.controller: GridController = self._turner
+            self.controller: GridController = ConfirmingController(self.confirm, look_around)
             self.search: GridController = ConfirmingController(self.confirm, look_around=True)
         else:
             self.controller = GridController(look_around=look_around)
             self.search = GridController(look_around=True)
-        k = graph.n_zones
-        self.zone_cells = [np.unique(graph.members(z) // POSES_PER_CELL) for z in range(k)]
+        self.zone_cells = zone_cells(graph)
 
     def reset(self, env: GridNavEnv) -> ZoneObs:
         if env.world.scene.name != self.graph.scene:
@@ -129,15 +215,15 @@ class ZoneNavEnv:
         self.online.reset()
         if self.confirm is not None:
             self.confirm.reset()
-        n_cells = len(self.graph.cells)
-        self.visited_cells = np.zeros(n_cells, dtype=bool)
+        self.rules = ZoneRules(self.graph, anchor_distances(self.graph, env.world), self.zone_cells)
+        self._dist = self.rules.anchor_dist  # (K, P)
+        self.visited_cells = np.zeros(len(self.graph.cells), dtype=bool)
         self.visited = np.zeros(self.graph.n_zones, dtype=bool)
-        self._dist = anchor_distances(self.graph, env.world)  # (K, P)
+        self.visited_cells[env.pose_id // POSES_PER_CELL] = True
         self._observe(env.pose_id, env.detector(env.pose_id))
         return self.observation()
 
     def _observe(self, pose_id: int, detected: np.ndarray) -> int:
-        self.visited_cells[pose_id // POSES_PER_CELL] = True
         if self.online.forget_after:
             return self.online.update(
                 pose_id, detected, self.env.detector.positions(pose_id, detected)
@@ -149,9 +235,6 @@ class ZoneNavEnv:
         pid = env.pose_id
         zone = g.zone_of(pid)
         dist = self._dist[:, pid].astype(np.float32)
-        valid = ~(self._exhausted() & (dist == 0))
-        if not valid.any():
-            valid[:] = True
         feats = self.online.features
         return ZoneObs(
             features=feats,
@@ -160,43 +243,20 @@ class ZoneNavEnv:
             visited=self.visited.copy(),
             anchor_dist=dist / 100.0,
             prior_target=self.prior[:, env.target_idx].astype(np.float32),
-            valid=valid,
+            valid=self.rules.valid(pid, self.visited_cells),
             target=env.target_idx,
             step_fraction=env.steps / env.max_steps,
             seen_fraction=float(self.online.seen.mean()),
         )
 
-    def _exhausted(self) -> np.ndarray:
-        return np.array([self.visited_cells[c].all() for c in self.zone_cells])
-
     def step(self, zone: int) -> tuple[ZoneObs | None, DecisionResult]:
-        """Walk to ``zone`` (or search it); returns the next observation (None when done)."""
+        """Walk to ``zone`` (or search it, :meth:`ZoneRules.decide`); returns the next observation
+        (None when done)."""
         env = self.env
-        if not 0 <= zone < self.graph.n_zones:
-            raise ValueError(f"zone {zone} out of range for {self.graph.n_zones} zones")
         steps0 = env.steps
-        reward = 0.0
-        at_anchor = self._dist[zone][env.pose_id] == 0
-        if at_anchor or (self.visited[zone] and self.graph.zone_of(env.pose_id) == zone):
-            unvisited = self.zone_cells[zone][~self.visited_cells[self.zone_cells[zone]]]
-            goal = np.zeros(self.graph.n_poses, dtype=bool)
-            for c in unvisited:
-                goal[c * POSES_PER_CELL : (c + 1) * POSES_PER_CELL] = True
-            walker, dist = (self.search if goal.any() else None), None
-        else:
-            goal, walker, dist = None, self.controller, self._dist[zone]
-        if walker is not None:
-            res = walker.go_to(env, goal, on_pose=self._observe, dist=dist)
-            reward += res.reward
-        if env.steps == steps0 and not env.done:  # nothing left to do there: still costs a step
-            if self._turner is not None:  # the same turn, with re-perception's checks
-                reward += self._turner.turn(env, on_pose=self._observe).reward
-            else:
-                reward += env.step_raw(Action.ROTATE_RIGHT).reward
-                self._observe(env.pose_id, env.detector(env.pose_id))
-                if env.detector(env.pose_id)[env.target_idx] and not env.done:
-                    reward += env.step_raw(Action.DONE).reward
-        self.visited[zone] = True
+        res = self.rules.decide(
+            env, zone, self.visited, self.visited_cells, self.controller, self.search, self._observe
+        )
         done = env.done
-        result = DecisionResult(reward, env.steps - steps0, done, env.success)
+        result = DecisionResult(res.reward, env.steps - steps0, done, env.success)
         return (None if done else self.observation()), result

@@ -1,16 +1,25 @@
 """The grid controller: walks the shortest action sequence to goal poses, can look around in
-place, and issues Done the moment its detector sees the target."""
+place, and issues Done the moment its detector sees the target.
+
+The walk is written once, in :meth:`GridController.go_to`. What a walk *would* do is found by
+walking a :class:`Rehearsal`: a ``GridNavEnv`` at a given pose and step count that steps as the
+episode does (``GridNavEnv.step_raw``: step accounting, step limit, Done) but sees the target
+exactly at the poses of a goal mask, and leaves the real episode untouched (the oracle zone
+agent's lookahead, the solvability report).
+"""
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from loat_graph.sim.env import GridNavEnv
-from loat_graph.sim.grid import Action
+from loat_graph.sim.env import GridNavEnv, StepResult
+from loat_graph.sim.grid import N_HEADINGS, Action
 from loat_graph.sim.paths import distance_to_goals
+from loat_graph.sim.world import World
 
 MOVES = (
     Action.MOVE_AHEAD,
@@ -89,11 +98,20 @@ class GridController:
             plan.step(greedy_action(env.next_pose, dist, env.pose_id))
         arrived = not plan.finished
         if arrived and self.look_around:
-            for _ in range(8):
+            for _ in range(N_HEADINGS):
                 if plan.finished:
                     break
                 plan.step(Action.ROTATE_RIGHT)
         return plan.result(arrived)
+
+    def turn(
+        self, env: GridNavEnv, on_pose: Callable[[int, np.ndarray], object] | None = None
+    ) -> WalkResult:
+        """One RotateRight with the walk's checks at the pose it reaches (the zone environment's
+        "nothing left to do here" step). The pose it starts from is not checked again."""
+        walk = _Walk(env, self.stop_on_target, on_pose, check_start=False)
+        walk.step(Action.ROTATE_RIGHT)
+        return walk.result(True)
 
     def make_walk(
         self, env: GridNavEnv, on_pose: Callable[[int, np.ndarray], object] | None = None
@@ -110,11 +128,15 @@ class _Walk:
         env: GridNavEnv,
         stop_on_target: bool,
         on_pose: Callable[[int, np.ndarray], object] | None = None,
+        check_start: bool = True,
     ) -> None:
         self.env, self.stop, self.on_pose = env, stop_on_target, on_pose
         self.steps, self.reward, self.finished, self.success = 0, 0.0, False, False
-        self.seen = env.detector(env.pose_id).copy()
-        self._check()
+        if check_start:
+            self.seen = env.detector(env.pose_id).copy()
+            self._check()
+        else:
+            self.seen = np.zeros(len(env.world.vocab), dtype=bool)
 
     def _check(self) -> None:
         if (
@@ -142,3 +164,64 @@ class _Walk:
 
     def result(self, arrived: bool) -> WalkResult:
         return WalkResult(self.steps, self.reward, self.finished, self.success, arrived, self.seen)
+
+
+class GoalSight:
+    """A detector that reports the target exactly at the poses of ``goal`` (P,) bool and nothing
+    else: the true visibility when ``goal`` is the target's goal mask."""
+
+    def __init__(self, goal: np.ndarray, target_idx: int, n_categories: int) -> None:
+        self.goal = goal
+        self._rows = np.zeros((2, n_categories), dtype=bool)
+        self._rows[1, target_idx] = True
+        self._rows.setflags(write=False)
+
+    def __call__(self, pose_id: int) -> np.ndarray:
+        return self._rows[int(self.goal[pose_id])]
+
+
+class Rehearsal(GridNavEnv):
+    """A stand-in episode to walk controllers on: at ``pose_id`` after ``steps`` actions, it
+    steps as a ``GridNavEnv`` does (its ``step_raw``: the step penalty, the step limit, Done
+    succeeding at a ``goal`` pose) and its detector is :class:`GoalSight` of ``goal``. The poses
+    it passes are recorded in ``poses`` (one per action, Done not included).
+
+    Args:
+        world: the scene's World.
+        goal: (P,) bool poses from which the target is seen (and Done succeeds).
+        pose_id: where the rehearsal starts.
+        steps: actions already taken in the episode.
+        max_steps: the step limit (None: no limit).
+        target_idx: vocabulary index of the target (what the detector reports at a goal pose).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        goal: np.ndarray,
+        pose_id: int,
+        steps: int = 0,
+        max_steps: int | None = None,
+        target_idx: int = 0,
+    ) -> None:
+        # No GridNavEnv.__init__: nothing of a task to set up, only what step_raw and the
+        # controllers read.
+        self.world, self.next_pose = world, world.graph.next_pose
+        self.goal, self.target_idx = goal, int(target_idx)
+        self.detector = GoalSight(goal, self.target_idx, len(world.vocab))
+        self.max_steps = sys.maxsize if max_steps is None else int(max_steps)
+        self.pose_id, self.steps = int(pose_id), int(steps)
+        self.done = self.success = self.called_done = False
+        self.poses: list[int] = []
+
+    @staticmethod
+    def of(env: GridNavEnv, goal: np.ndarray, pose_id: int, steps: int) -> Rehearsal:
+        """A rehearsal of ``env``'s episode (its world, target and step limit) from
+        (``pose_id``, ``steps``)."""
+        return Rehearsal(env.world, goal, pose_id, steps, env.max_steps, env.target_idx)
+
+    def step_raw(self, action: int) -> StepResult:
+        res = super().step_raw(action)
+        if action != Action.DONE:
+            self.poses.append(res.pose_id)
+        return res
