@@ -77,7 +77,8 @@ def bench_graphs(args: argparse.Namespace) -> dict:
 
 
 def bench_train(args: argparse.Namespace) -> dict:
-    """Training decisions/s of the zone policy (A2C, PPO, A3C), and peak memory."""
+    """Training decisions/s of the zone policy (A2C, PPO, A3C), actions/s of the low-level
+    baselines (lowlevel_a2c, ...), and peak memory."""
     from loat_graph.bench.training import bench_train as run
 
     return run(
@@ -86,6 +87,7 @@ def bench_train(args: argparse.Namespace) -> dict:
         workers=args.workers,
         affinity=args.affinity,
         n_envs=args.envs,
+        lowlevel_envs=args.lowlevel_envs,
     )
 
 
@@ -95,11 +97,15 @@ def _add_train_args(p: argparse.ArgumentParser) -> None:
         "--algos",
         nargs="+",
         default=["a2c", "ppo", "a3c"],
-        choices=["a2c", "ppo", "a3c"],
-        help="the first gives decisions_per_s",
+        choices=["a2c", "ppo", "a3c", "lowlevel_a2c", "lowlevel_ppo", "lowlevel_a3c"],
+        help="the first zone algorithm gives decisions_per_s; lowlevel_<algo> trains SAVN's "
+        "low-level policy (actions_per_s_lowlevel_<algo>)",
     )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--envs", type=int, default=256, help="episodes per A2C/PPO worker")
+    p.add_argument(
+        "--lowlevel-envs", type=int, default=128, help="episodes per low-level A2C/PPO worker"
+    )
     p.add_argument("--affinity", default="none", choices=["none", "ea", "ga", "loat"])
 
 

@@ -4,8 +4,10 @@ evaluate on test, and write docs/results.md and docs/results.json.
 
 Zone policies (HOZ, E.A., G.A., LOAT) get the same algorithm and hyper-parameters (``--algo``,
 chosen on val: docs/training.md) and the same budget in decisions (``--decisions``; LOAT's two
-stages share it 3/4 and 1/4); the low-level A3C baselines get a wall-clock budget
-(``--lowlevel-minutes``), reported in actions next to their rows.
+stages share it 3/4 and 1/4); the low-level baselines (SAVN, HOZ's low-level design) get a
+budget in actions (``--lowlevel-actions``) with the batched trainer (``--lowlevel-algo``, PPO
+by default: A2C collapses, docs/training.md), validated every ``--lowlevel-eval-every`` actions; ``--lowlevel-minutes``
+optionally caps their wall time as well. Their budget is reported next to their rows.
 
     scripts/study.sh                       # the whole study (see docs/results.md for its time)
     python scripts/study.py --decisions 2000000 --seeds 0 1 2
@@ -45,7 +47,9 @@ LEARNED = {
     "hoz_ga": [("hoz_ga", 1.0)],
     "loat": [("loat_stage1", 0.75), ("loat_stage2", 0.25)],
 }
-LOW_LEVEL = ("savn", "hoz_lowlevel")  # their experiment files set eval_every in actions
+LOW_LEVEL = ("savn", "hoz_lowlevel")  # budget and eval_every in actions (--lowlevel-*)
+#: Default actions per low-level run and seed (PPO: about 4 minutes on this 2-core machine).
+LOWLEVEL_ACTIONS = 1_000_000
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {
     "random": True,
@@ -82,11 +86,17 @@ def train_method(method: str, seed: int, args: argparse.Namespace, root: Path) -
             if previous is not None:
                 run_args.append(f"init_checkpoint={previous / 'best.pt'}")
             if method in LOW_LEVEL:
-                budget = f"{args.lowlevel_minutes * share:.2f} min"
+                actions = int(args.lowlevel_actions * share)
+                budget = f"{actions:,} actions, algo={args.lowlevel_algo}"
                 run_args += [
-                    f"algo.max_minutes={args.lowlevel_minutes * share}",
-                    "algo.total_decisions=1000000000",
+                    f"algo={args.lowlevel_algo}",
+                    f"algo.total_decisions={actions}",
+                    f"eval_every={args.lowlevel_eval_every}",
+                    f"checkpoint_every={args.lowlevel_eval_every}",
                 ]
+                if args.lowlevel_minutes is not None:
+                    budget += f", at most {args.lowlevel_minutes * share:.2f} min"
+                    run_args.append(f"algo.max_minutes={args.lowlevel_minutes * share}")
             else:
                 budget = f"{int(args.decisions * share):,} decisions"
                 run_args += [
@@ -179,10 +189,25 @@ def main() -> None:
     ap.add_argument("--eval-every", type=int, default=200_000, help="decisions between validations")
     ap.add_argument("--val-episodes", type=int, default=1000)
     ap.add_argument(
+        "--lowlevel-actions",
+        type=int,
+        default=LOWLEVEL_ACTIONS,
+        help="training actions per low-level baseline and seed",
+    )
+    ap.add_argument(
+        "--lowlevel-algo", default="ppo", help="algorithm of the low-level baselines (conf/algo)"
+    )
+    ap.add_argument(
+        "--lowlevel-eval-every",
+        type=int,
+        default=1_000_000,
+        help="actions between validations of the low-level baselines",
+    )
+    ap.add_argument(
         "--lowlevel-minutes",
         type=float,
-        default=4.0,
-        help="wall-clock budget per low-level baseline and seed",
+        default=None,
+        help="also stop a low-level run after this wall time (default: the action budget only)",
     )
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
@@ -273,6 +298,8 @@ def main() -> None:
         "command": command,
         "decisions_per_run": args.decisions,
         "algo": args.algo,
+        "lowlevel_actions": args.lowlevel_actions,
+        "lowlevel_algo": args.lowlevel_algo,
         "lowlevel_minutes": args.lowlevel_minutes,
         "val_episodes": args.val_episodes,
         "seeds": args.seeds,

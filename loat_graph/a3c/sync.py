@@ -1,12 +1,20 @@
-"""Synchronous, batched training of the zone policy: A2C and PPO over ``VecZoneEnv`` rollouts.
+"""Synchronous, batched training: A2C and PPO over the rollouts of a batched environment.
 
-One loop, read top to bottom as cleanrl writes it: **rollout** (T decisions of N episodes in
-lockstep, one batched policy forward per decision, under ``no_grad``), **returns** (semi-MDP
-GAE: a decision that took k low-level actions is discounted by gamma ** k), **loss** (A2C's
-actor-critic loss averaged over the batch, or PPO's clipped surrogate over minibatches of whole
-episode streams, re-running the recurrent policy from the rollout's first hidden state),
-**step** (gradients averaged over the W worker processes with ``torch.distributed`` (gloo on
-the loopback), clipped, Adam) and **log** (rank 0 only: counters, validation, checkpoints).
+One loop, read top to bottom as cleanrl writes it: **rollout** (T steps of N episodes in
+lockstep, one batched policy forward per step, under ``no_grad``), **returns** (semi-MDP
+GAE: a zone decision that took k low-level actions is discounted by gamma ** k, a low-level
+action by gamma), **loss** (A2C's actor-critic loss averaged over the batch, or PPO's clipped
+surrogate over minibatches of whole episode streams, re-running the recurrent policy from the
+rollout's first hidden state), **step** (gradients averaged over the W worker processes with
+``torch.distributed`` (gloo on the loopback), clipped, Adam) and **log** (rank 0 only:
+counters, validation, checkpoints).
+
+The loop is the same for every method; a method gives it a :class:`SyncTask` (its batched
+environment and the policy's batch of inputs: :class:`ZoneTask` over ``VecZoneEnv`` for the
+zone policy, ``loat_graph.lowlevel.vec.LowLevelTask`` over ``BatchGridNav`` for the low-level
+baselines, from ``method.make_sync_task``) and a model with ``initial_hidden``, ``act``,
+``get_value`` and ``evaluate_actions`` of the same signatures (``ZonePolicy``,
+``LowLevelPolicy``).
 
 Every process steps its own N episodes; all start from the same weights and apply the same
 averaged gradients, so their models stay equal without sending weights. Worker processes die
@@ -19,21 +27,46 @@ import math
 import os
 import socket
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import timedelta
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
+from torch import nn
 
 from loat_graph.a3c.config import A2CConfig, PPOConfig, RunConfig
 from loat_graph.a3c.process import die_with_parent
 from loat_graph.a3c.returns import gae, policy_value_loss, ppo_loss
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.metrics import spl
-from loat_graph.policy.model import ZoneBatch, ZonePolicy
 from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
+
+
+@dataclass
+class Transition:
+    """What one step of N episodes gave (numpy, (N,) each)."""
+
+    reward: np.ndarray  # float: the step's reward (a zone decision's discounted inside it)
+    discount: np.ndarray  # float: the discount to the next step (gamma ** actions taken)
+    done: np.ndarray  # bool: the episode ended (its slot already holds a new episode)
+    finished: list[dict]  # the ended episodes: success, steps, spl (scene, target)
+
+
+class SyncTask(Protocol):
+    """N episodes of one method stepped in lockstep; finished slots get new training episodes
+    at once."""
+
+    n: int
+
+    def observe(self) -> Any:
+        """The policy's batch of inputs (a dataclass of (N, ...) tensors) for the N episodes."""
+        ...
+
+    def step(self, actions: np.ndarray) -> Transition: ...
 
 
 class NonFiniteTraining(RuntimeError):
@@ -64,11 +97,49 @@ class TrainingEpisodes:
             env.reset_one(i, scene, target, start, int(dist[start]))
 
 
+class ZoneTask:
+    """The zone policy's task: N ``VecZoneEnv`` episodes, one zone decision per step."""
+
+    def __init__(
+        self, tables: ZoneTables, sampler: EpisodeSampler, n: int, gamma: float, seed: int
+    ) -> None:
+        self.gamma, self.n = gamma, n
+        self.env = VecZoneEnv(tables, n, step_gamma=gamma, seed=seed)
+        self.episodes = TrainingEpisodes(sampler, seed)
+        self.episodes.fill(self.env, np.arange(n))
+
+    def observe(self):  # noqa: ANN201 - a ZoneBatch
+        return self.env.batch()
+
+    def step(self, actions: np.ndarray) -> Transition:
+        env = self.env
+        res = env.step(actions)
+        ended = np.flatnonzero(res.done)
+        finished = [
+            {
+                "success": bool(env.success[i]),
+                "steps": int(env.steps[i]),
+                "spl": spl(bool(env.success[i]), int(env.shortest[i]), int(env.steps[i])),
+            }
+            for i in ended.tolist()
+        ]
+        if len(ended):
+            self.episodes.fill(env, ended)
+        discount = self.gamma ** res.steps.astype(np.float64)
+        return Transition(res.discounted_reward, discount, res.done.copy(), finished)
+
+
+def rows(batch: Any, idx: torch.Tensor) -> Any:
+    """The rows ``idx`` of a batch dataclass of tensors (fields that are None stay None)."""
+    fields = (getattr(batch, f) for f in batch.__dataclass_fields__)
+    return type(batch)(*(None if v is None else v[idx] for v in fields))
+
+
 @dataclass
 class Rollout:
-    """T decisions of N episodes (time-major)."""
+    """T steps of N episodes (time-major)."""
 
-    obs: list[ZoneBatch]  # T batches of N
+    obs: list[Any]  # T batches of N
     actions: torch.Tensor  # (T, N) long
     log_probs: torch.Tensor  # (T, N)
     values: torch.Tensor  # (T, N)
@@ -78,7 +149,7 @@ class Rollout:
     starts: torch.Tensor  # (T, N) bool: an episode starts at t (LSTM state reset before it)
     hidden0: tuple[torch.Tensor, torch.Tensor]  # (N, H) each
     bootstrap: torch.Tensor  # (N,) value after the last decision
-    gamma: float  # mean fusion weight over the rollout
+    gamma: float  # mean fusion weight over the rollout (0 for a model without fusion)
     episodes: list[dict]
 
 
@@ -88,10 +159,9 @@ class SyncTrainer:
     def __init__(
         self,
         cfg: RunConfig,
-        model: ZonePolicy,
+        model: nn.Module,
         optimizer: torch.optim.Optimizer,
-        tables: ZoneTables,
-        sampler: EpisodeSampler,
+        make_task: Callable[[int], SyncTask],
         rank: int = 0,
         world_size: int = 1,
     ) -> None:
@@ -101,49 +171,38 @@ class SyncTrainer:
         self.rank, self.world_size = rank, world_size
         self.params = [p for p in model.parameters() if p.requires_grad]
         seed = zlib.crc32(f"{cfg.seed}-{rank}".encode())
-        self.episodes = TrainingEpisodes(sampler, seed)
+        self.task = make_task(seed)
         self.torch_gen = torch.Generator().manual_seed(seed)
-        self.env = VecZoneEnv(tables, a.envs_per_worker, step_gamma=a.gamma)
-        self.episodes.fill(self.env, np.arange(self.env.n))
-        self.hidden = model.initial_hidden(self.env.n)
-        self.start = torch.ones(self.env.n, dtype=torch.bool)
+        self.hidden = model.initial_hidden(self.task.n)
+        self.start = torch.ones(self.task.n, dtype=torch.bool)
 
     # -- rollout ---------------------------------------------------------------------------
     @torch.no_grad()
     def rollout(self) -> Rollout:
-        a, env = self.a, self.env
+        a, task = self.a, self.task
         obs, acts, logps, vals, rews, discs, dones, starts, gammas = ([] for _ in range(9))
         finished: list[dict] = []
         hidden0 = self.hidden
         for _ in range(a.rollout):
-            batch = env.batch()
+            batch = task.observe()
             out = self.model.act(batch, self.hidden, generator=self.torch_gen)
-            res = env.step(out.action.numpy())
-            done = torch.from_numpy(res.done.copy())
+            tr = task.step(out.action.numpy())
+            done = torch.from_numpy(tr.done)
             obs.append(batch)
             acts.append(out.action)
             logps.append(out.log_prob)
             vals.append(out.value)
-            rews.append(torch.from_numpy(res.discounted_reward).float())
-            discs.append(torch.from_numpy(a.gamma ** res.steps.astype(np.float64)).float())
+            rews.append(torch.from_numpy(tr.reward).float())
+            discs.append(torch.from_numpy(tr.discount).float())
             dones.append(done)
             starts.append(self.start)
-            gammas.append(float(out.gamma.mean()))
+            fusion = getattr(out, "gamma", None)  # LOAT's fusion weight; the low-level has none
+            gammas.append(0.0 if fusion is None else float(fusion.mean()))
             keep = (~done).float()[:, None]
             self.hidden = (out.hidden[0] * keep, out.hidden[1] * keep)
             self.start = done
-            ended = np.flatnonzero(res.done)
-            for i in ended.tolist():
-                finished.append(
-                    {
-                        "success": bool(env.success[i]),
-                        "steps": int(env.steps[i]),
-                        "spl": spl(bool(env.success[i]), int(env.shortest[i]), int(env.steps[i])),
-                    }
-                )
-            if len(ended):
-                self.episodes.fill(env, ended)
-        bootstrap = self.model.get_value(env.batch(), self.hidden)
+            finished.extend(tr.finished)
+        bootstrap = self.model.get_value(task.observe(), self.hidden)
         return Rollout(
             obs,
             torch.stack(acts),
@@ -164,7 +223,7 @@ class SyncTrainer:
         a = self.a
         adv = gae(ro.rewards, ro.values, ro.bootstrap, ro.discounts, a.tau, ro.dones)  # (T, N)
         returns = adv + ro.values
-        n = self.env.n
+        n = self.task.n
         if isinstance(a, PPOConfig):
             epochs, groups = a.epochs, a.minibatches
         else:
@@ -173,10 +232,7 @@ class SyncTrainer:
         for _ in range(epochs):
             perm = torch.randperm(n, generator=self.torch_gen) if groups > 1 else torch.arange(n)
             for mb in torch.tensor_split(perm, groups):
-                obs = [
-                    ZoneBatch(*(getattr(b, f)[mb] for f in ZoneBatch.__dataclass_fields__))
-                    for b in ro.obs
-                ]
+                obs = [rows(b, mb) for b in ro.obs]
                 h0 = (ro.hidden0[0][mb], ro.hidden0[1][mb])
                 out = self.model.evaluate_actions(obs, ro.actions[:, mb], h0, ro.starts[:, mb])
                 if isinstance(a, PPOConfig):
@@ -254,10 +310,9 @@ def _worker(
     world_size: int,
     port: int,
     cfg: RunConfig,
-    model: ZonePolicy,
+    model: nn.Module,
     optimizer: torch.optim.Optimizer,
-    tables: ZoneTables,
-    sampler: EpisodeSampler,
+    make_task: Callable[[int], SyncTask],
 ) -> None:
     die_with_parent()
     torch.set_num_threads(1)
@@ -268,7 +323,7 @@ def _worker(
         world_size=world_size,
         timeout=timedelta(seconds=900),
     )
-    trainer = SyncTrainer(cfg, model, optimizer, tables, sampler, rank, world_size)
+    trainer = SyncTrainer(cfg, model, optimizer, make_task, rank, world_size)
     try:
         while not trainer.should_stop(False):
             trainer.update(trainer.rollout())
@@ -280,13 +335,13 @@ def _worker(
 
 def train_sync(
     cfg: RunConfig,
-    model: ZonePolicy,
+    model: nn.Module,
     optimizer: torch.optim.Optimizer,
-    tables: ZoneTables,
-    sampler: EpisodeSampler,
+    make_task: Callable[[int], SyncTask],
     run,
 ) -> None:  # noqa: ANN001 - _Run
-    """Run A2C/PPO until ``run.done()``; ``run`` (rank 0) logs, validates and checkpoints."""
+    """Run A2C/PPO until ``run.done()``; ``run`` (rank 0) logs, validates and checkpoints.
+    ``make_task(seed)`` builds a rank's batched environment (in that rank's process)."""
     from loat_graph.a3c.worker import RolloutStats
 
     a = cfg.algo
@@ -299,7 +354,7 @@ def train_sync(
             p = ctx.Process(
                 target=_worker,
                 daemon=True,
-                args=(r, world_size, port, cfg, model, optimizer, tables, sampler),
+                args=(r, world_size, port, cfg, model, optimizer, make_task),
             )
             p.start()
             procs.append(p)
@@ -311,11 +366,11 @@ def train_sync(
             timeout=timedelta(seconds=900),
         )
     try:
-        trainer = SyncTrainer(cfg, model, optimizer, tables, sampler, 0, world_size)
+        trainer = SyncTrainer(cfg, model, optimizer, make_task, 0, world_size)
         while not trainer.should_stop(run.done()):
             ro = trainer.rollout()  # 1. rollout
             losses = trainer.update(ro)  # 2-4. returns, loss, step
-            decisions = a.rollout * trainer.env.n * world_size  # 5. log
+            decisions = a.rollout * trainer.task.n * world_size  # 5. log
             run.on_stats(
                 RolloutStats(
                     decisions,

@@ -4,6 +4,7 @@ backend, and watches the run (progress bar, logs, validation, checkpoints, resum
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import logging
 import queue as queue_mod
@@ -353,14 +354,16 @@ def train(cfg: RunConfig) -> dict:
 
 
 def _train_synchronous(s: TrainSetup) -> dict:
-    """A2C / PPO (``loat_graph.a3c.sync``): the zone method only."""
+    """A2C / PPO (``loat_graph.a3c.sync``) over the method's batched environment
+    (``method.make_sync_task``: the zone method's ``VecZoneEnv``, the low-level baselines'
+    ``BatchGridNav``)."""
     from loat_graph.a3c.sync import NonFiniteTraining, train_sync
 
-    tables = getattr(s.method, "tables", None)
-    if tables is None:
+    make_task = getattr(s.method, "make_sync_task", None)
+    if make_task is None:
         raise ValueError(
-            f"algo={s.cfg.algo.name} trains the zone method only; method="
-            f"{s.cfg.method} trains with algo=a3c"
+            f"algo={s.cfg.algo.name} needs a batched environment, which method="
+            f"{s.cfg.method} does not have; train it with algo=a3c"
         )
     optimizer = torch.optim.Adam(_trainable(s.model), lr=s.cfg.algo.lr, eps=1e-5)
     run = Run(s, optimizer)
@@ -368,7 +371,7 @@ def _train_synchronous(s: TrainSetup) -> dict:
     run.start()
     sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(s.cfg, 0))
     try:
-        train_sync(s.cfg, s.model, optimizer, tables, sampler, run)
+        train_sync(s.cfg, s.model, optimizer, functools.partial(make_task, sampler), run)
     except NonFiniteTraining as exc:
         raise TrainingStopped(
             f"{exc} at decision {run.counters['decisions']}; last good "

@@ -51,6 +51,13 @@ class ZoneMethod:
             return run_episodes(agent, episodes, seed, det, progress=False)
         return evaluate_vec(model, self.tables, episodes, n, seed=seed)
 
+    def make_sync_task(self, sampler: EpisodeSampler, seed: int):  # noqa: ANN201 - a ZoneTask
+        """The batched environment of the synchronous trainers (``loat_graph.a3c.sync``)."""
+        from loat_graph.a3c.sync import ZoneTask
+
+        a = self.cfg.algo
+        return ZoneTask(self.tables, sampler, a.envs_per_worker, a.gamma, seed)
+
     def build_model(self) -> ZonePolicy:
         return build_policy(self.cfg.policy)
 

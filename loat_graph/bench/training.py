@@ -1,5 +1,7 @@
 """Speed and size of the zone policy: training decisions/s of A2C, PPO and A3C, inference
-latency per decision, parameter counts, peak memory of each run (``bench.py train|policy``)."""
+latency per decision, parameter counts, peak memory of each run (``bench.py train|policy``);
+and training actions/s of the low-level baselines (``lowlevel_a2c``, ``lowlevel_ppo``,
+``lowlevel_a3c``: SAVN's policy, one action per step, on ``BatchGridNav``)."""
 
 from __future__ import annotations
 
@@ -18,10 +20,12 @@ import json, sys
 from loat_graph.a3c.config import ALGOS, RunConfig
 from loat_graph.a3c.trainer import train
 from loat_graph.policy.build import PolicyConfig
-out, algo, workers, seconds, affinity, n_envs = sys.argv[1:7]
+out, algo, workers, seconds, affinity, n_envs, method, rollout = sys.argv[1:9]
 extra = {} if algo == "a3c" else {"envs_per_worker": int(n_envs)}
+if int(rollout):
+    extra["rollout"] = int(rollout)
 cfg = RunConfig(name="bench", out_dir=out, suite="study", val_suites=("small",), val_episodes=8,
-                eval_every=10**12, checkpoint_every=10**12, progress=False,
+                eval_every=10**12, checkpoint_every=10**12, progress=False, method=method,
                 policy=PolicyConfig(affinity=affinity),
                 algo=ALGOS[algo](backend="local", workers=int(workers), total_decisions=10**9,
                                  max_minutes=float(seconds) / 60, **extra))
@@ -47,10 +51,23 @@ def _tree_pss(pid: int) -> float:
     return total
 
 
+#: Prefix of the low-level baselines' entries in ``algos`` (``lowlevel_a2c``: SAVN with A2C).
+LOWLEVEL = "lowlevel_"
+#: Actions per update and episode of the low-level runs (``conf/experiment/savn.yaml``).
+LOWLEVEL_ROLLOUT = 20
+
+
 def train_run(
-    algo: str, workers: int, seconds: float, affinity: str = "none", n_envs: int = 256
+    algo: str,
+    workers: int,
+    seconds: float,
+    affinity: str = "none",
+    n_envs: int = 256,
+    method: str = "zone",
+    rollout: int = 0,
 ) -> dict:
-    """One training run in a fresh process; decisions/s exclude set-up and validation."""
+    """One training run in a fresh process; decisions/s exclude set-up and validation.
+    ``rollout``: steps per update (0: the algorithm's default)."""
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.Popen(
             [
@@ -63,6 +80,8 @@ def train_run(
                 str(seconds),
                 affinity,
                 str(n_envs),
+                method,
+                str(rollout),
             ],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -93,9 +112,12 @@ def bench_train(
     workers: int = 2,
     affinity: str = "none",
     n_envs: int = 256,
+    lowlevel_envs: int = 128,
 ) -> dict:
     """Training decisions/s of each algorithm with ``workers`` processes (A2C/PPO: ``n_envs``
-    episodes each). ``decisions_per_s`` is the first algorithm's (the default, A2C)."""
+    episodes each). ``decisions_per_s`` is the first zone algorithm's (the default, A2C).
+    ``lowlevel_<algo>`` entries train SAVN's low-level policy instead (``lowlevel_envs``
+    episodes per worker, rollouts of ``LOWLEVEL_ROLLOUT`` actions): ``actions_per_s_<entry>``."""
     out: dict = {
         "train_seconds_budget": seconds,
         "affinity": affinity,
@@ -103,6 +125,22 @@ def bench_train(
         "envs_per_worker": n_envs,
     }
     for algo in algos:
+        if algo.startswith(LOWLEVEL):
+            base = algo.removeprefix(LOWLEVEL)
+            r = train_run(
+                base, workers, seconds, "none", lowlevel_envs, "lowlevel", LOWLEVEL_ROLLOUT
+            )
+            out["lowlevel_envs_per_worker"] = lowlevel_envs
+            out[f"actions_per_s_{algo}"] = r["decisions_per_s"]
+            out[f"actions_{algo}"] = r["decisions"]
+            out[f"peak_memory_mb_{algo}"] = r["peak_memory_mb"]
+            out[f"minutes_for_5m_actions_{algo}"] = 5e6 / r["decisions_per_s"] / 60
+            print(
+                f"{algo}: {r['decisions_per_s']:.0f} actions/s with {workers} worker(s), peak "
+                f"memory {r['peak_memory_mb']:.0f} MB",
+                flush=True,
+            )
+            continue
         r = train_run(algo, workers, seconds, affinity, n_envs)
         out[f"decisions_per_s_{algo}"] = r["decisions_per_s"]
         out[f"decisions_{algo}"] = r["decisions"]
@@ -113,7 +151,9 @@ def bench_train(
             f"memory {r['peak_memory_mb']:.0f} MB",
             flush=True,
         )
-    out["decisions_per_s"] = out[f"decisions_per_s_{algos[0]}"]
+    zone = [a for a in algos if not a.startswith(LOWLEVEL)]
+    if zone:
+        out["decisions_per_s"] = out[f"decisions_per_s_{zone[0]}"]
     return out
 
 

@@ -49,12 +49,13 @@ class StepOutput:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """What ``evaluate_actions`` returns for T steps of one episode."""
+    """What ``evaluate_sequence`` returns for T steps of one episode ((T,) each, hidden (1, H))
+    and ``evaluate_actions`` for T steps of B environments ((T, B) each, hidden (B, H))."""
 
-    log_prob: Tensor  # (T,)
-    entropy: Tensor  # (T,)
-    value: Tensor  # (T,)
-    hidden: tuple[Tensor, Tensor]  # LSTM (h, c) after the last step, each (1, H)
+    log_prob: Tensor  # (T,) or (T, B)
+    entropy: Tensor
+    value: Tensor
+    hidden: tuple[Tensor, Tensor]  # LSTM (h, c) after the last step
 
 
 def _stack(items: list[Tensor | None]) -> Tensor | None:
@@ -203,7 +204,7 @@ class LowLevelPolicy(nn.Module):
     def get_value(self, x: LowLevelInput, hidden: tuple[Tensor, Tensor]) -> Tensor:
         return self(x, hidden)[1]
 
-    def evaluate_actions(
+    def evaluate_sequence(
         self, xs: LowLevelInput, hidden: tuple[Tensor, Tensor], actions: Tensor
     ) -> Evaluation:
         """Log-probabilities, entropies and values of T consecutive steps of one episode from
@@ -217,3 +218,32 @@ class LowLevelPolicy(nn.Module):
         logits, value = self._heads(out[:, 0])
         log_p, entropy = _log_probs_entropy(logits)
         return Evaluation(log_p.gather(1, actions[:, None])[:, 0], entropy, value, (h[0], c[0]))
+
+    def evaluate_actions(
+        self,
+        obs: list[LowLevelInput],
+        actions: Tensor,
+        hidden: tuple[Tensor, Tensor],
+        episode_start: Tensor,
+    ) -> Evaluation:
+        """Re-run the policy over T steps of B environments (the synchronous trainer's loss; the
+        signature of ``ZonePolicy.evaluate_actions``): the input layer and the heads run once
+        over all T x B steps, the LSTM cell steps through time, its state reset inline where an
+        episode starts (``state * (1 - start)``). The same numbers as T calls of ``act``.
+
+        Shapes: obs: T inputs of batch B; actions, episode_start (T, B); hidden (B, H) each ->
+        log_prob, entropy, value (T, B); hidden after the last step (B, H) each.
+        """
+        n_t, b = actions.shape
+        z = self.encode(stack_inputs(obs)).view(n_t, b, -1)  # (T, B, embed), time-major
+        h, c = hidden
+        weights = self.lstm.all_weights[0]
+        hs = []
+        for t in range(n_t):
+            keep = (1.0 - episode_start[t].to(h.dtype))[:, None]
+            h, c = torch.lstm_cell(z[t], (h * keep, c * keep), *weights)
+            hs.append(h)
+        logits, value = self._heads(torch.cat(hs))  # (T * B, 6), (T * B,)
+        log_p, entropy = _log_probs_entropy(logits)
+        lp = log_p.gather(1, actions.reshape(-1, 1))[:, 0]
+        return Evaluation(lp.view(n_t, b), entropy.view(n_t, b), value.view(n_t, b), (h, c))

@@ -57,7 +57,7 @@ class LowLevelWorker(A3CWorker):
         finished: list[dict] = []
         bootstrap = torch.zeros(())
         # Act without autograd, then back-propagate through one sequence pass over the rollout
-        # (evaluate_actions): a quarter of the cost of a graph built step by step.
+        # (evaluate_sequence): a quarter of the cost of a graph built step by step.
         with torch.no_grad():
             for _ in range(a.rollout):
                 x = self.inputs(self.obs)
@@ -83,7 +83,7 @@ class LowLevelWorker(A3CWorker):
                     break
             if self.obs is not None:
                 bootstrap = self.model.get_value(self.inputs(self.obs), self.hidden)[0]
-        ev = self.model.evaluate_actions(stack_inputs(inputs), start_hidden, torch.tensor(actions))
+        ev = self.model.evaluate_sequence(stack_inputs(inputs), start_hidden, torch.tensor(actions))
         log_probs, values, entropies = ev.log_prob, ev.value, ev.entropy
         loss = a3c_loss(
             log_probs,

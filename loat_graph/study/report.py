@@ -123,6 +123,17 @@ def _diffs(diffs: dict) -> str:
     return "\n".join(rows)
 
 
+def _lowlevel_budget(doc: dict) -> str:
+    """The low-level baselines' budget: actions with the batched trainer (``--lowlevel-actions``)
+    or, in results written before it, A3C minutes."""
+    if doc.get("lowlevel_actions") is None:
+        return f"{doc.get('lowlevel_minutes')} minutes of A3C"
+    text = f"{doc['lowlevel_actions']:,} actions of `algo={doc.get('lowlevel_algo')}`"
+    if doc.get("lowlevel_minutes") is not None:
+        text += f" (at most {doc['lowlevel_minutes']} minutes)"
+    return text
+
+
 def _budget(doc: dict) -> str:
     rows = [
         "| method | seed | stage | decisions (zone) / actions (low-level) | train s | best val SPL |",
@@ -256,7 +267,7 @@ Written by `{doc["command"]}` (through `scripts/study.sh`) in {doc["study_second
 on this project's 2-core CPU machine. Every zone policy (HOZ, E.A., G.A., LOAT) was trained with
 seeds {", ".join(map(str, doc["seeds"]))}, `algo={doc.get("algo")}` with the same hyper-parameters and
 the same budget of **{doc.get("decisions_per_run", 0):,} decisions per seed** (LOAT's two stages share
-it, 3/4 and 1/4); the low-level baselines (A3C) got {doc.get("lowlevel_minutes")} minutes per seed, their
+it, 3/4 and 1/4); the low-level baselines got {_lowlevel_budget(doc)} per seed, their
 budget in actions in the table "Budget actually used". All trained on the train scenes with the
 `study` targets (HOZ's 22 classes and the seen classes of `small`; the 12 unseen classes of
 `small` are never trained on). Checkpoints were selected on the val episodes of `hoz22` and

@@ -1,6 +1,6 @@
 """A2C and PPO on the batched zone environment: the batched evaluation equals the agent's, runs
 end to end in one process and with two processes (torch.distributed), and bad settings fail
-before any worker starts."""
+before any worker starts. (The low-level baselines' runs: tests/lowlevel/test_vec.py.)"""
 
 from __future__ import annotations
 
@@ -91,17 +91,3 @@ def test_two_processes_keep_equal_weights(tmp_path):
 def test_bad_algo_settings_name_the_key(bad, key):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         algo_config(bad)
-
-
-def test_lowlevel_method_refuses_a2c(tmp_path):
-    cfg = RunConfig(
-        name="t",
-        out_dir=str(tmp_path),
-        suite="small",
-        val_suites=("small",),
-        val_episodes=4,
-        method="lowlevel",
-        algo=A2CConfig(backend="single", workers=1),
-    )
-    with pytest.raises(ValueError, match="algo=a3c"):
-        trainer.train(cfg)

@@ -19,3 +19,4 @@ def test_experiment_composes(experiment, subgoal):
     assert method_class(rc.method) is LowLevelMethod
     assert rc.lowlevel.subgoal is subgoal and rc.lowlevel.hidden == 128
     assert rc.algo.rollout == 20 and rc.use_prior
+    assert rc.algo.name == "ppo" and rc.algo.lr == 3e-4  # the batched trainer by default

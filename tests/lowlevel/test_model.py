@@ -89,7 +89,7 @@ def test_sequence_pass_matches_step_by_step(subgoal):
         logp.append(out.log_prob[0])
         ent.append(out.entropy[0])
         val.append(out.value[0])
-    ev = model.evaluate_actions(stack_inputs(steps), h0, torch.tensor(acts))
+    ev = model.evaluate_sequence(stack_inputs(steps), h0, torch.tensor(acts))
     assert ev.log_prob.shape == ev.value.shape == ev.entropy.shape == (7,)
     assert torch.allclose(ev.log_prob, torch.stack(logp), atol=1e-5)
     assert torch.allclose(ev.entropy, torch.stack(ent), atol=1e-5)
@@ -101,7 +101,7 @@ def test_sequence_pass_matches_step_by_step(subgoal):
 def test_gradients_reach_every_parameter():
     model = policy(subgoal=True)
     steps = [inputs(1, True, seed=t) for t in range(3)]
-    ev = model.evaluate_actions(
+    ev = model.evaluate_sequence(
         stack_inputs(steps), model.initial_hidden(1), torch.tensor([0, 5, NO_ACTION - 1])
     )
     (ev.log_prob.sum() + ev.value.sum()).backward()

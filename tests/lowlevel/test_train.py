@@ -1,5 +1,6 @@
-"""End to end: ``loat-train experiment=hoz_lowlevel debug=tiny`` in a subprocess, then its
-checkpoint through ``load_agent`` on val episodes (as ``loat-eval checkpoint=...`` does)."""
+"""End to end: ``loat-train experiment=hoz_lowlevel debug=tiny`` in a subprocess (the
+experiment's PPO over BatchGridNav, and SAVN's A3C), then its checkpoint through
+``load_agent`` on test episodes (as ``loat-eval checkpoint=...`` does)."""
 
 import json
 import subprocess
@@ -15,8 +16,10 @@ from loat_graph.policy.checkpoint import read_checkpoint
 
 
 @pytest.mark.slow
-def test_tiny_train_then_evaluate_checkpoint(tmp_path):
+@pytest.mark.parametrize("algo", ["ppo", "a3c"])
+def test_tiny_train_then_evaluate_checkpoint(tmp_path, algo):
     out = tmp_path / "run"
+    extra = ["algo.envs_per_worker=8"] if algo == "ppo" else ["algo=a3c"]
     p = subprocess.run(
         [
             sys.executable,
@@ -29,6 +32,7 @@ def test_tiny_train_then_evaluate_checkpoint(tmp_path):
             "val_episodes=8",
             "progress=false",
             f"out_dir={out}",
+            *extra,
         ],
         capture_output=True,
         text=True,
@@ -38,7 +42,7 @@ def test_tiny_train_then_evaluate_checkpoint(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["decisions"] >= 400 and summary["history"]
     doc = read_checkpoint(out / "best.pt")
-    assert doc["method"] == "lowlevel"
+    assert doc["method"] == "lowlevel" and doc["config"]["algo"]["name"] == algo
     assert doc["architecture"] == {"hidden": 128, "subgoal": True, "embed": 192}
     agent = load_agent(out / "best.pt")
     assert isinstance(agent, LowLevelAgent) and agent.planners is not None

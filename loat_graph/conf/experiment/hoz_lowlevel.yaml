@@ -1,17 +1,17 @@
 # @package _global_
 # HOZ's own low-level design (Zhang et al. 2021): SAVN's inputs plus the sub-goal zone, the next
 # zone on the Dijkstra path in the room-type prior graph from the agent's zone to the target's
-# most likely zone, recomputed every step.
+# most likely zone, recomputed every step. Trained as conf/experiment/savn.yaml (PPO over
+# BatchGridNav, the sub-goal inputs batched; algo=a2c or algo=a3c as there).
 defaults:
   - override /method: lowlevel
-  - override /algo: a3c        # the low-level worker is asynchronous A3C
+  - override /algo: ppo
 lowlevel:
   subgoal: true
   hidden: 128
 use_prior: true
 algo:
-  rollout: 20
-  lr: 1.0e-4
-  total_decisions: 5000000
-eval_every: 50000
-checkpoint_every: 20000
+  rollout: 20              # low-level actions per update and episode
+  total_decisions: 1000000 # low-level actions
+eval_every: 250000         # actions between validation runs
+checkpoint_every: 250000
