@@ -200,7 +200,7 @@ def main() -> None:
     ap.add_argument(
         "--lowlevel-eval-every",
         type=int,
-        default=1_000_000,
+        default=250_000,
         help="actions between validations of the low-level baselines",
     )
     ap.add_argument(
