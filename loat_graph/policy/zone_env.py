@@ -114,21 +114,35 @@ class ZoneRules:
             if on_pose is not None:
                 on_pose(pose_id, detected)
 
-        pose = env.pose_id
-        if self.anchor_dist[zone, pose] == 0 or (
-            visited[zone] and self.graph.zone_of(pose) == zone
-        ):
-            cells = self.zone_cells[zone]
-            unreached = cells[~visited_cells[cells]]
-            if len(unreached):
-                goal = cell_poses(unreached, self.graph.n_poses)
-                res = search.go_to(env, goal, on_pose=reach)
-            else:
-                res = controller.turn(env, on_pose=reach)
+        kind, goal = self.plan(zone, env.pose_id, visited, visited_cells)
+        if kind == "search":
+            res = search.go_to(env, goal, on_pose=reach)
+        elif kind == "turn":
+            res = controller.turn(env, on_pose=reach)
         else:
             res = controller.go_to(env, None, on_pose=reach, dist=self.anchor_dist[zone])
         visited[zone] = True
         return res
+
+    def plan(
+        self, zone: int, pose_id: int, visited: np.ndarray, visited_cells: np.ndarray
+    ) -> tuple[str, np.ndarray | None]:
+        """What choosing ``zone`` at ``pose_id`` does, without doing it: ``("anchor", None)``
+        (walk to the zone's anchor), ``("search", goal)`` (at its anchor, or inside a zone chosen
+        before: walk to the nearest of ``goal``, the (P,) bool poses of its unreached cells) or
+        ``("turn", None)`` (no cell of it left: turn right once). The runtime's
+        ``Navigator`` follows the same plan step by step."""
+        if not 0 <= zone < self.graph.n_zones:
+            raise ValueError(f"zone {zone} out of range for {self.graph.n_zones} zones")
+        if self.anchor_dist[zone, pose_id] == 0 or (
+            visited[zone] and self.graph.zone_of(pose_id) == zone
+        ):
+            cells = self.zone_cells[zone]
+            unreached = cells[~visited_cells[cells]]
+            if len(unreached):
+                return "search", cell_poses(unreached, self.graph.n_poses)
+            return "turn", None
+        return "anchor", None
 
 
 @dataclass(frozen=True)

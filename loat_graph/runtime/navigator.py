@@ -24,7 +24,7 @@ import torch
 from loat_graph.graph import OnlineZoneGraph
 from loat_graph.policy.agent import PolicyAgent
 from loat_graph.policy.inputs import zone_batch
-from loat_graph.policy.zone_env import ZoneObs
+from loat_graph.policy.zone_env import ZoneObs, ZoneRules, zone_cells
 from loat_graph.runtime.inputs import (
     CategoryResolver,
     Detection,
@@ -213,7 +213,7 @@ class Navigator:
         g = self.map.graph
         self._next = self.map.world.graph.next_pose
         self._reverse = self.map.world.reverse
-        self._zone_cells = [np.unique(g.members(z) // POSES_PER_CELL) for z in range(g.n_zones)]
+        self._rules = ZoneRules(g, self.map.anchor_dist, zone_cells(g))  # the env's rules
         self._target: int | None = None
 
     # -- episode ------------------------------------------------------------------------------
@@ -406,10 +406,7 @@ class Navigator:
             raise RuntimeError("Navigator: call update(pose, detections) before next_goal()")
         g, pid = self.map.graph, self._pose
         dist = self.map.anchor_dist[:, pid].astype(np.float32)
-        exhausted = np.array([self._visited_cells[c].all() for c in self._zone_cells])
-        valid = ~(exhausted & (dist == 0))
-        if not valid.any():
-            valid[:] = True
+        valid = self._rules.valid(pid, self._visited_cells)
         feats = self.online.features
         return ZoneObs(
             features=feats,
@@ -442,18 +439,14 @@ class Navigator:
         zone = int(out.action[0])
         self._decisions.append(zone)
         self._decided_at.append(self._poses_seen - 1)
-        if self.map.anchor_dist[zone, pid] == 0 or (self._visited[zone] and g.zone_of(pid) == zone):
-            cells = self._zone_cells[zone][~self._visited_cells[self._zone_cells[zone]]]
-            goal = np.zeros(g.n_poses, dtype=bool)
-            for c in cells:
-                goal[c * POSES_PER_CELL : (c + 1) * POSES_PER_CELL] = True
-            if goal.any():
-                dist = distance_to_goals(self._next, goal, count_done=False, reverse=self._reverse)
-                self._walk = _Walk(zone, "search", dist, self._walk_end(dist, pid), spin=True)
-            else:
-                self._walk = _Walk(
-                    zone, "turn", None, int(self._next[pid, Action.ROTATE_RIGHT]), spin=False
-                )
+        kind, goal = self._rules.plan(zone, pid, self._visited, self._visited_cells)
+        if kind == "search":
+            dist = distance_to_goals(self._next, goal, count_done=False, reverse=self._reverse)
+            self._walk = _Walk(zone, "search", dist, self._walk_end(dist, pid), spin=True)
+        elif kind == "turn":
+            self._walk = _Walk(
+                zone, "turn", None, int(self._next[pid, Action.ROTATE_RIGHT]), spin=False
+            )
         else:
             dist = self.map.anchor_dist[zone]
             self._walk = _Walk(
