@@ -13,7 +13,9 @@ optionally caps their wall time as well. Their budget is reported next to their 
     python scripts/study.py --decisions 2000000 --seeds 0 1 2
     python scripts/study.py --report-only  # re-aggregate finished runs
 
-Runs that finished (summary.json present) are not trained again, so a stopped study resumes.
+Runs that finished (summary.json present) are not trained again, and a run that was stopped
+continues from its last.pt (resume=true), so a stopped study resumes losing at most one
+checkpoint interval.
 """
 
 from __future__ import annotations
@@ -81,6 +83,7 @@ def train_method(method: str, seed: int, args: argparse.Namespace, root: Path) -
                 "val_suites=[hoz22,small]",
                 f"val_episodes={args.val_episodes}",
                 "progress=false",
+                "resume=true",  # a stopped study continues its runs from last.pt
                 f"name={method}",
             ]
             if previous is not None:
