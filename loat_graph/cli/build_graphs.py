@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -13,6 +12,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from loat_graph.cli.exits import run_or_exit
 from loat_graph.graph import (
     FORMAT_VERSION,
     ZoneSettings,
@@ -110,11 +110,7 @@ def _run(cfg: DictConfig) -> dict[str, Any]:
 
 @hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="build_graphs")
 def main(cfg: DictConfig) -> None:
-    try:
-        run(cfg)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"loat-build-graphs: {exc}", file=sys.stderr)
-        sys.exit(2)
+    run_or_exit("loat-build-graphs", run, cfg)
 
 
 if __name__ == "__main__":

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 
 import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from loat_graph.cli.exits import run_or_exit
 from loat_graph.cli.overrides import accepts_suite_files
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
@@ -119,11 +119,7 @@ def _run(cfg: DictConfig) -> dict:
 @accepts_suite_files("loat-eval")  # suite=/path/my_suite.yaml
 @hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="eval")
 def main(cfg: DictConfig) -> None:
-    try:
-        run(cfg)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"loat-eval: {exc}", file=sys.stderr)
-        sys.exit(2)
+    run_or_exit("loat-eval", run, cfg)
 
 
 if __name__ == "__main__":
