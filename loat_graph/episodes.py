@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from loat_graph.io import atomic_write_json, read_json
+from loat_graph.io import atomic_write_json, check_format, read_json
 from loat_graph.paths import cache_dir, data_dir
 from loat_graph.scenes import (
     ROOM_TYPES,
@@ -96,13 +96,13 @@ def save_episodes(path: str | Path, episodes: Sequence[EpisodeSpec], **meta: obj
 def load_episodes(path: str | Path) -> list[EpisodeSpec]:
     """Read an episode file; errors name the file, the episode and the key."""
     path = Path(path)
-    doc = read_json(path)
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a loat_graph episode file (format must be {FORMAT!r})")
-    if doc.get("version") != VERSION:
-        raise ValueError(
-            f"{path}: episode format version {doc.get('version')!r}, expected {VERSION}"
-        )
+    doc = check_format(
+        read_json(path),
+        FORMAT,
+        VERSION,
+        foreign=f"{path}: not a loat_graph episode file (format must be {FORMAT!r})",
+        other_version=lambda v: f"{path}: episode format version {v!r}, expected {VERSION}",
+    )
     if not isinstance(doc.get("episodes"), list):
         raise ValueError(f"{path}: key 'episodes' must be a list of episodes")
     out = []

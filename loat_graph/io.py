@@ -1,4 +1,5 @@
-"""Atomic file writes: a reader never sees a half-written file, a crash never corrupts an old one."""
+"""Atomic file writes: a reader never sees a half-written file, a crash never corrupts an old one.
+And the reading side: JSON, plain-tensor torch files, and the format check of a document."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import logging
 import os
 import re
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -131,3 +133,31 @@ def read_json(path: str | Path) -> Any:
         return json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, OSError, EOFError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+
+
+def read_torch(path: Path, unreadable: Callable[[Exception], str]) -> Any:
+    """``torch.load`` of ``path`` onto the CPU with ``weights_only=True`` (a file naming code, or
+    any class, is refused, never run), torch's warnings about the pickle protocols of foreign
+    files muted. A file torch cannot read is a ``ValueError`` whose message is
+    ``unreadable(exc)``."""
+    import torch
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for a truncated or foreign file
+        raise ValueError(unreadable(exc)) from None
+
+
+def check_format(
+    doc: Any, fmt: str, version: object, foreign: str, other_version: Callable[[Any], str]
+) -> dict:
+    """``doc`` when it is a dict whose ``format`` is ``fmt`` and ``version`` is ``version``;
+    else a ``ValueError``: ``foreign`` (not a dict, or another format), or
+    ``other_version(the version found)``."""
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        raise ValueError(foreign)
+    if doc.get("version") != version:
+        raise ValueError(other_version(doc.get("version")))
+    return doc

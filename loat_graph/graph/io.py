@@ -5,7 +5,6 @@ Both carry the format version and the settings that built them; other versions a
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +13,7 @@ import torch
 
 from loat_graph.graph.hierarchy import from_networkx, to_hetero_data, to_networkx, to_zone_data
 from loat_graph.graph.zones import FORMAT, FORMAT_VERSION, ZoneGraph
-from loat_graph.io import atomic_write, atomic_write_json, read_json
+from loat_graph.io import atomic_write, atomic_write_json, read_json, read_torch
 
 
 def save_graph(graph: ZoneGraph, path: str | Path) -> Path:
@@ -69,17 +68,15 @@ def load_pyg(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
-    try:
-        with warnings.catch_warnings():  # torch warns about pickle protocols of foreign files
-            warnings.simplefilter("ignore")
-            obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for a truncated or foreign file
-        why = "empty file" if path.stat().st_size == 0 else type(exc).__name__
-        raise ValueError(
-            f"{path}: not a readable PyG zone graph file ({why}); this loat_graph "
-            "reads only plain-tensor files written by save_pyg; rebuild it with "
+    obj = read_torch(
+        path,
+        lambda exc: (
+            f"{path}: not a readable PyG zone graph file "
+            f"({'empty file' if path.stat().st_size == 0 else type(exc).__name__}); this "
+            "loat_graph reads only plain-tensor files written by save_pyg; rebuild it with "
             "loat-build-graphs"
-        ) from None
+        ),
+    )
     if (
         not isinstance(obj, dict)
         or obj.get("format") != FORMAT

@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import pickle
 import re
-import warnings
 from pathlib import Path
 from typing import Any
 
 import torch
 
 import loat_graph
-from loat_graph.io import atomic_write
+from loat_graph.io import atomic_write, check_format, read_torch
 
 FORMAT = "loat_graph.checkpoint"
 VERSION = 1
@@ -93,22 +92,21 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} not found")
-    try:
-        with warnings.catch_warnings():  # torch warns about pickle protocols of foreign files
-            warnings.simplefilter("ignore")
-            doc = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for a truncated or foreign file
-        raise ValueError(
-            f"{path}: not a readable loat_graph checkpoint ({_load_failure(path, exc)})"
-        ) from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a loat_graph checkpoint (format {FORMAT!r} expected)")
-    if doc.get("version") != VERSION:
-        raise ValueError(
-            f"{path}: checkpoint format version {doc.get('version')} is not "
-            f"supported by loat_graph {loat_graph.__version__} (needs {VERSION}); "
-            "retrain or use the package version that wrote it"
-        )
+    doc = read_torch(
+        path,
+        lambda exc: f"{path}: not a readable loat_graph checkpoint ({_load_failure(path, exc)})",
+    )
+    doc = check_format(
+        doc,
+        FORMAT,
+        VERSION,
+        foreign=f"{path}: not a loat_graph checkpoint (format {FORMAT!r} expected)",
+        other_version=lambda v: (
+            f"{path}: checkpoint format version {v} is not supported by loat_graph "
+            f"{loat_graph.__version__} (needs {VERSION}); retrain or use the package version "
+            "that wrote it"
+        ),
+    )
     for key, kind in _REQUIRED.items():
         if key not in doc:
             raise ValueError(

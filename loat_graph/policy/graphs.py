@@ -28,7 +28,7 @@ from loat_graph.graph.prior import (
     priors_cache_key,
     save_priors,
 )
-from loat_graph.io import read_json
+from loat_graph.io import check_format, read_json
 from loat_graph.paths import cache_dir
 from loat_graph.scenes import (
     default_scene_file,
@@ -115,14 +115,16 @@ def open_graph_dir(path: str | Path) -> PrebuiltGraphs:
             f"graphs={path}: no {summary_path.name} there; give the out= folder of a "
             "loat-build-graphs run"
         )
-    summary = read_json(summary_path)
-    if not isinstance(summary, dict) or summary.get("format") != BUILD_FORMAT:
-        raise ValueError(f"graphs={path}: {summary_path} is not a loat-build-graphs summary")
-    if summary.get("version") != FORMAT_VERSION:
-        raise ValueError(
-            f"graphs={path}: zone graph format version {summary.get('version')!r}, this "
-            f"loat_graph reads {FORMAT_VERSION}; rebuild them with loat-build-graphs"
-        )
+    summary = check_format(
+        read_json(summary_path),
+        BUILD_FORMAT,
+        FORMAT_VERSION,
+        foreign=f"graphs={path}: {summary_path} is not a loat-build-graphs summary",
+        other_version=lambda v: (
+            f"graphs={path}: zone graph format version {v!r}, this loat_graph reads "
+            f"{FORMAT_VERSION}; rebuild them with loat-build-graphs"
+        ),
+    )
     missing = [
         k for k in ("settings_digest", "scene_file_digest", "zone_settings") if k not in summary
     ]
