@@ -10,7 +10,7 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -69,22 +69,60 @@ def _finite(value: Any, what: str) -> float:
     return v
 
 
+@dataclass(frozen=True)
+class _Form:
+    """How a record may be given as a plain sequence, for :func:`_record` and its messages.
+
+    Attributes:
+        lengths: the accepted numbers of values.  fields: the values, as messages name them.
+        short: the sequence in "expected a <record> or <short>" (default: ``fields``).
+        say_count: whether a wrong length's message gives the number of values.
+    """
+
+    lengths: range
+    fields: str
+    short: str | None = None
+    say_count: bool = False
+
+
+_FORMS: dict[type, _Form] = {
+    RobotPose: _Form(range(3, 5), "(x, z, yaw[, horizon])", say_count=True),
+    Detection: _Form(range(3, 5), "(category, x, z[, confidence])", "(category, x, z, confidence)"),
+    Landmark: _Form(
+        range(3, 8), "(category, x, z[, y, size_x, size_y, size_z])", "(category, x, z, ...)"
+    ),
+}
+
+R = TypeVar("R", RobotPose, Detection, Landmark)
+
+
+def _record(value: Any, cls: type[R], what: str) -> R:
+    """``value`` itself when it is a ``cls``, else ``cls(*value)`` from a sequence of the
+    lengths of its :data:`_FORMS` entry; a record with a category must have a non-empty string.
+    Messages name the input (``what``: ``pose``, ``detection 2``)."""
+    if not isinstance(value, cls):
+        form = _FORMS[cls]
+        expected = f"{what} {value!r}: expected a {cls.__name__} or {form.short or form.fields}"
+        if isinstance(value, (str, bytes)):
+            raise ValueError(expected)
+        try:
+            values = list(value)
+        except TypeError:
+            raise ValueError(expected) from None
+        if len(values) not in form.lengths:
+            got = f", got {len(values)} values" if form.say_count else ""
+            raise ValueError(f"{what} {value!r}: expected {form.fields}{got}")
+        value = cls(*values)
+    if isinstance(value, Detection | Landmark) and not (
+        isinstance(value.category, str) and value.category
+    ):
+        raise ValueError(f"{what}: category {value.category!r} is not a non-empty string")
+    return value
+
+
 def as_pose(pose: RobotPose | Sequence[float]) -> RobotPose:
     """A checked :class:`RobotPose` from a record or an (x, z, yaw[, horizon]) sequence."""
-    if not isinstance(pose, RobotPose):
-        if isinstance(pose, (str, bytes)):
-            raise ValueError(f"pose {pose!r}: expected a RobotPose or (x, z, yaw[, horizon])")
-        try:
-            values = list(pose)
-        except TypeError:
-            raise ValueError(
-                f"pose {pose!r}: expected a RobotPose or (x, z, yaw[, horizon])"
-            ) from None
-        if len(values) not in (3, 4):
-            raise ValueError(
-                f"pose {pose!r}: expected (x, z, yaw[, horizon]), got {len(values)} values"
-            )
-        pose = RobotPose(*values)
+    pose = _record(pose, RobotPose, "pose")
     return RobotPose(
         *(_finite(getattr(pose, k), f"pose.{k} of {pose}") for k in ("x", "z", "yaw", "horizon"))
     )
@@ -92,22 +130,7 @@ def as_pose(pose: RobotPose | Sequence[float]) -> RobotPose:
 
 def as_detection(d: Detection | Sequence[Any], i: int) -> Detection:
     """A checked :class:`Detection` (``i``: its index in the update, for the message)."""
-    if not isinstance(d, Detection):
-        if isinstance(d, (str, bytes)):
-            raise ValueError(
-                f"detection {i} {d!r}: expected a Detection or (category, x, z, confidence)"
-            )
-        try:
-            values = list(d)
-        except TypeError:
-            raise ValueError(
-                f"detection {i} {d!r}: expected a Detection or (category, x, z, confidence)"
-            ) from None
-        if len(values) not in (3, 4):
-            raise ValueError(f"detection {i} {d!r}: expected (category, x, z[, confidence])")
-        d = Detection(*values)
-    if not isinstance(d.category, str) or not d.category:
-        raise ValueError(f"detection {i}: category {d.category!r} is not a non-empty string")
+    d = _record(d, Detection, f"detection {i}")
     conf = _finite(d.confidence, f"detection {i} ({d.category}) confidence")
     if not 0.0 <= conf <= 1.0:
         raise ValueError(f"detection {i} ({d.category}): confidence {conf} outside [0, 1]")
@@ -121,22 +144,7 @@ def as_detection(d: Detection | Sequence[Any], i: int) -> Detection:
 
 def as_landmark(m: Landmark | Sequence[Any], i: int) -> Landmark:
     """A checked :class:`Landmark` from a record or (category, x, z[, y, sx, sy, sz])."""
-    if not isinstance(m, Landmark):
-        if isinstance(m, (str, bytes)):
-            raise ValueError(f"landmark {i} {m!r}: expected a Landmark or (category, x, z, ...)")
-        try:
-            values = list(m)
-        except TypeError:
-            raise ValueError(
-                f"landmark {i} {m!r}: expected a Landmark or (category, x, z, ...)"
-            ) from None
-        if not 3 <= len(values) <= 7:
-            raise ValueError(
-                f"landmark {i} {m!r}: expected (category, x, z[, y, size_x, size_y, size_z])"
-            )
-        m = Landmark(*values)
-    if not isinstance(m.category, str) or not m.category:
-        raise ValueError(f"landmark {i}: category {m.category!r} is not a non-empty string")
+    m = _record(m, Landmark, f"landmark {i}")
     nums = [
         _finite(getattr(m, k), f"landmark {i} ({m.category}) {k}")
         for k in ("x", "z", "y", "size_x", "size_y", "size_z")
