@@ -109,19 +109,27 @@ class GridController:
     ) -> WalkResult:
         """One RotateRight with the walk's checks at the pose it reaches (the zone environment's
         "nothing left to do here" step). The pose it starts from is not checked again."""
-        walk = _Walk(env, self.stop_on_target, on_pose, check_start=False)
+        walk = Walk(env, self.stop_on_target, on_pose, check_start=False)
         walk.step(Action.ROTATE_RIGHT)
         return walk.result(True)
 
     def make_walk(
         self, env: GridNavEnv, on_pose: Callable[[int, np.ndarray], object] | None = None
-    ) -> _Walk:
+    ) -> Walk:
         """The bookkeeping of one walk (subclasses change how a pose is checked)."""
-        return _Walk(env, self.stop_on_target, on_pose)
+        return Walk(env, self.stop_on_target, on_pose)
 
 
-class _Walk:
-    """Bookkeeping of one walk: checks the detector at every pose it reaches."""
+class Walk:
+    """Bookkeeping of one walk: steps, reward, the categories seen, and the detector's check at
+    every pose it reaches. Subclasses change the check (:meth:`check`).
+
+    Args:
+        env: the episode walked on.
+        stop_on_target: issue Done when the detector reports the target.
+        on_pose: called with (pose id, detected) at every pose the walk reaches.
+        check_start: check the pose the walk starts from too (else ``seen`` starts empty).
+    """
 
     def __init__(
         self,
@@ -133,34 +141,45 @@ class _Walk:
         self.env, self.stop, self.on_pose = env, stop_on_target, on_pose
         self.steps, self.reward, self.finished, self.success = 0, 0.0, False, False
         if check_start:
-            self.seen = env.detector(env.pose_id).copy()
-            self._check()
+            detected = env.detector(env.pose_id)
+            self.seen = detected.copy()
+            self.check(detected)
         else:
             self.seen = np.zeros(len(env.world.vocab), dtype=bool)
 
-    def _check(self) -> None:
+    def check(self, detected: np.ndarray) -> None:
+        """At a pose the walk reached (``detected``: what it saw there): Done when the detector
+        reports the target. The detector is asked again: the legacy per-call noise draws anew
+        (as every released result did)."""
         if (
             self.stop
             and not self.finished
             and self.env.detector(self.env.pose_id)[self.env.target_idx]
         ):
-            self._apply(Action.DONE)
+            self.apply(Action.DONE)
 
-    def _apply(self, action: int) -> None:
+    def apply(self, action: int) -> None:
+        """Take ``action`` and count it (no check)."""
         res = self.env.step_raw(action)
         self.steps += 1
         self.reward += res.reward
         self.finished = res.terminated or res.truncated
         self.success = res.success
 
+    def look(self) -> np.ndarray:
+        """What the detector reports at the current pose, added to ``seen`` and given to
+        ``on_pose``."""
+        detected = self.env.detector(self.env.pose_id)
+        self.seen |= detected
+        if self.on_pose is not None:
+            self.on_pose(self.env.pose_id, detected)
+        return detected
+
     def step(self, action: int) -> None:
-        self._apply(action)
+        """Take ``action``, then, unless the episode ended, look and check."""
+        self.apply(action)
         if not self.finished:
-            detected = self.env.detector(self.env.pose_id)
-            self.seen |= detected
-            if self.on_pose is not None:
-                self.on_pose(self.env.pose_id, detected)
-            self._check()
+            self.check(self.look())
 
     def result(self, arrived: bool) -> WalkResult:
         return WalkResult(self.steps, self.reward, self.finished, self.success, arrived, self.seen)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from loat_graph.sim.controller import GridController, WalkResult
+from loat_graph.sim.controller import GridController, Walk, WalkResult
 from loat_graph.sim.detector import pose_view
 from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.grid import HORIZONS, Action
@@ -158,7 +158,7 @@ class ConfirmingController(GridController):
         return walk.result(True)
 
 
-class _ConfirmingWalk:
+class _ConfirmingWalk(Walk):
     """One walk: the controller's bookkeeping, with the re-perception rule at every pose."""
 
     def __init__(
@@ -167,33 +167,16 @@ class _ConfirmingWalk:
         state: ConfirmState,
         on_pose: Callable[[int, np.ndarray], object] | None,
     ) -> None:
-        self.env, self.state, self.on_pose = env, state, on_pose
-        self.steps, self.reward, self.finished, self.success = 0, 0.0, False, False
-        detected = env.detector(env.pose_id)
-        self.seen = detected.copy()
-        self._check(detected)
+        self.state = state  # before Walk.__init__, which checks the start pose
+        super().__init__(env, True, on_pose)
 
-    def _apply(self, action: int) -> None:
-        res = self.env.step_raw(action)
-        self.steps += 1
-        self.reward += res.reward
-        self.finished = res.terminated or res.truncated
-        self.success = res.success
-
-    def _look(self) -> np.ndarray:
-        detected = self.env.detector(self.env.pose_id)
-        self.seen |= detected
-        if self.on_pose is not None:
-            self.on_pose(self.env.pose_id, detected)
-        return detected
-
-    def _check(self, detected: np.ndarray) -> None:
+    def check(self, detected: np.ndarray) -> None:
         env = self.env
         if self.finished:
             return
         reported = bool(detected[env.target_idx])
         if self.state.observe(env.pose_id, reported):
-            self._apply(Action.DONE)
+            self.apply(Action.DONE)
             return
         if not reported or not self.state.start_probe(env.pose_id):
             return
@@ -201,17 +184,9 @@ class _ConfirmingWalk:
         px, pz = env.detector.positions(env.pose_id, detected)[env.target_idx]
         side = report_side(x, z, heading, px, pz)
         for k in range(self.state.rule.probes):
-            self._apply(probe_action(env.pose_id, k, side))
+            self.apply(probe_action(env.pose_id, k, side))
             if self.finished:
                 return
-            if self.state.observe(env.pose_id, bool(self._look()[env.target_idx])):
-                self._apply(Action.DONE)
+            if self.state.observe(env.pose_id, bool(self.look()[env.target_idx])):
+                self.apply(Action.DONE)
                 return
-
-    def step(self, action: int) -> None:
-        self._apply(action)
-        if not self.finished:
-            self._check(self._look())
-
-    def result(self, arrived: bool) -> WalkResult:
-        return WalkResult(self.steps, self.reward, self.finished, self.success, arrived, self.seen)
