@@ -16,8 +16,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from loat_graph.episodes import EpisodeSpec  # noqa: E402
 from loat_graph.graph import ZoneGraph  # noqa: E402
-from loat_graph.graph.plot import cell_zone  # noqa: E402
-from loat_graph.io import atomic_write  # noqa: E402
+from loat_graph.graph.plot import draw_anchor, save_png, zone_map  # noqa: E402
 from loat_graph.policy.agent import ZoneAgent  # noqa: E402
 from loat_graph.sim.env import GridNavEnv  # noqa: E402
 from loat_graph.sim.grid import POSES_PER_CELL  # noqa: E402
@@ -70,32 +69,13 @@ def record_episode(
     )
 
 
-def _save(fig: Figure, path: str | Path | None, dpi: int) -> Figure:
-    if path is not None:
-        atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=dpi))
-        plt.close(fig)
-    return fig
-
-
 def plot_episode(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 90) -> Figure:
     """The episode on the floor grid: cells coloured by zone, anchors (stars, zone ids), the
     chosen subgoals in order (numbered at their anchors), the low-level path (start: circle,
     end: square), and the target's instances (red crosses) with the poses seeing it (red dots).
     Saved as PNG when ``path`` is given."""
     g, world = rec.graph, rec.world
-    cmap = plt.get_cmap("tab10" if g.n_zones <= 10 else "tab20")
-    colours = [cmap(k % cmap.N) for k in range(g.n_zones)]
-    xz = g.cells * g.grid_size  # (N, 2)
-    fig, ax = plt.subplots(figsize=(5.6, 5.6), dpi=dpi)
-    ax.scatter(
-        xz[:, 0],
-        xz[:, 1],
-        c=[colours[z] for z in cell_zone(g)],
-        marker="s",
-        s=34,
-        alpha=0.35,
-        linewidths=0,
-    )
+    fig, ax, colours, xz = zone_map(g, dpi, cell_s=34, cell_alpha=0.35)  # xz: (N, 2)
     goal_cells = np.unique(np.flatnonzero(world.goal_mask(rec.episode.target)) // POSES_PER_CELL)
     ax.scatter(
         xz[goal_cells, 0],
@@ -108,15 +88,7 @@ def plot_episode(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 
     )
     anchors = xz[np.asarray(g.anchor_pose) // POSES_PER_CELL]
     for k in range(g.n_zones):
-        ax.scatter(
-            *anchors[k],
-            marker="*",
-            s=150,
-            color=colours[k],
-            edgecolors="k",
-            linewidths=0.7,
-            zorder=4,
-        )
+        draw_anchor(ax, *anchors[k], colours[k], s=150, linewidths=0.7)
         ax.annotate(
             str(k),
             anchors[k],
@@ -172,7 +144,7 @@ def plot_episode(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 
     ax.set_aspect("equal")
     ax.tick_params(labelsize=6)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)
 
 
 def plot_affinities(
@@ -214,7 +186,7 @@ def plot_affinities(
     )
     ax.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)
 
 
 def plot_gamma(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 90) -> Figure:
@@ -246,4 +218,4 @@ def plot_gamma(rec: EpisodeRecord, path: str | Path | None = None, dpi: int = 90
         fontsize=8,
     )
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)

@@ -9,9 +9,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from loat_graph.graph.zones import ZoneGraph  # noqa: E402
+from loat_graph.io import atomic_write  # noqa: E402
 from loat_graph.scenes import Scene  # noqa: E402
 from loat_graph.sim.grid import HEADING_STEPS, POSES_PER_CELL  # noqa: E402
 
@@ -23,19 +25,49 @@ def cell_zone(graph: ZoneGraph) -> np.ndarray:
     return counts.argmax(1)
 
 
+def zone_map(
+    graph: ZoneGraph, dpi: int, cell_s: float, cell_alpha: float
+) -> tuple[Figure, Axes, list, np.ndarray]:
+    """The base of the pictures on the floor grid: a square figure whose cells are coloured by
+    zone (:func:`cell_zone`, markers of size ``cell_s`` and opacity ``cell_alpha``). Returns the
+    figure, its axes, the zones' colours and the cells' (N, 2) positions in metres."""
+    cmap = plt.get_cmap("tab10" if graph.n_zones <= 10 else "tab20")
+    colours = [cmap(k % cmap.N) for k in range(graph.n_zones)]
+    xz = graph.cells * graph.grid_size
+    fig, ax = plt.subplots(figsize=(5.6, 5.6), dpi=dpi)
+    ax.scatter(
+        xz[:, 0],
+        xz[:, 1],
+        c=[colours[z] for z in cell_zone(graph)],
+        marker="s",
+        s=cell_s,
+        alpha=cell_alpha,
+        linewidths=0,
+    )
+    return fig, ax, colours, xz
+
+
+def draw_anchor(ax: Axes, x: float, z: float, colour: object, s: float, linewidths: float) -> None:
+    """A zone's anchor: a star in the zone's colour, edged in black."""
+    ax.scatter(
+        [x], [z], marker="*", s=s, color=colour, edgecolors="k", linewidths=linewidths, zorder=4
+    )
+
+
+def save_png(fig: Figure, path: str | Path | None, dpi: int) -> Figure:
+    """``fig``, written as PNG to ``path`` (atomically) and closed when ``path`` is given."""
+    if path is not None:
+        atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=dpi))
+        plt.close(fig)
+    return fig
+
+
 def plot_zone_graph(
     graph: ZoneGraph, scene: Scene | None = None, path: str | Path | None = None, dpi: int = 80
 ) -> Figure:
     """Draw ``graph``; with ``scene``, label each recorded category at its instances' mean
     position in the colour of the zone it is attached to. Saved as PNG when ``path`` is given."""
-    cmap = plt.get_cmap("tab10" if graph.n_zones <= 10 else "tab20")
-    colours = [cmap(k % cmap.N) for k in range(graph.n_zones)]
-    xz = graph.cells * graph.grid_size
-    fig, ax = plt.subplots(figsize=(5.6, 5.6), dpi=dpi)
-    zc = cell_zone(graph)
-    ax.scatter(
-        xz[:, 0], xz[:, 1], c=[colours[z] for z in zc], marker="s", s=38, alpha=0.45, linewidths=0
-    )
+    fig, ax, colours, xz = zone_map(graph, dpi, cell_s=38, cell_alpha=0.45)
     for i in range(graph.n_zones):
         for j in range(i + 1, graph.n_zones):
             w = graph.proximity[i, j]
@@ -46,16 +78,7 @@ def plot_zone_graph(
         pid = int(graph.anchor_pose[k])
         cell, rest = divmod(pid, POSES_PER_CELL)
         (ax_, az_), (dx, dz) = xz[cell], HEADING_STEPS[rest // 2] * 0.18
-        ax.scatter(
-            [ax_],
-            [az_],
-            marker="*",
-            s=160,
-            color=colours[k],
-            edgecolors="k",
-            linewidths=0.8,
-            zorder=4,
-        )
+        draw_anchor(ax, ax_, az_, colours[k], s=160, linewidths=0.8)
         ax.annotate(
             "",
             (ax_ + dx, az_ + dz),
@@ -103,9 +126,4 @@ def plot_zone_graph(
     ax.set_ylabel("z (m)", fontsize=7)
     ax.tick_params(labelsize=6)
     fig.tight_layout()
-    if path is not None:
-        from loat_graph.io import atomic_write
-
-        atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=dpi))
-        plt.close(fig)
-    return fig
+    return save_png(fig, path, dpi)
