@@ -55,58 +55,54 @@ def _cell(b: dict, key: str) -> str:
     )
 
 
+def _table(columns: list[str], rows: list[list[object]]) -> str:
+    """A Markdown table: the header, its rule, a line per row (cells as given)."""
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(map(str, row)) + " |" for row in rows]
+    return "\n".join(lines)
+
+
 def _methods(summary: dict) -> list[str]:
     return [m for m in ORDER if m in summary] + sorted(set(summary) - set(ORDER))
 
 
+def _n_sr_spl(b: dict) -> list[object]:
+    return [b["n"], _cell(b, "sr"), _cell(b, "spl")]
+
+
 def _suite_table(summary: dict, suite: str) -> str:
     rows = [
-        "| method | n | SR | SPL | n (L>=5) | SR (L>=5) | SPL (L>=5) |",
-        "|---|---|---|---|---|---|---|",
+        [
+            LABELS.get(m, m),
+            *_n_sr_spl(summary[m][suite]["all"]),
+            *_n_sr_spl(summary[m][suite]["long"]),
+        ]
+        for m in _methods(summary)
     ]
-    for m in _methods(summary):
-        s = summary[m][suite]
-        rows.append(
-            f"| {LABELS.get(m, m)} | {s['all']['n']} | {_cell(s['all'], 'sr')} | "
-            f"{_cell(s['all'], 'spl')} | {s['long']['n']} | {_cell(s['long'], 'sr')} | "
-            f"{_cell(s['long'], 'spl')} |"
-        )
-    return "\n".join(rows)
+    return _table(["method", "n", "SR", "SPL", "n (L>=5)", "SR (L>=5)", "SPL (L>=5)"], rows)
 
 
 def _headline(summary: dict) -> str:
+    cols = [(key, group) for key in ("spl", "sr") for group in ("seen", "unseen")]
     rows = [
-        "| method | SPL seen (L>=5) | SPL unseen (L>=5) | SR seen (L>=5) | SR unseen (L>=5) |",
-        "|---|---|---|---|---|",
+        [LABELS.get(m, m)]
+        + [_cell(summary[m]["small"]["per_seen"][group]["long"], key) for key, group in cols]
+        for m in _methods(summary)
     ]
-    for m in _methods(summary):
-        ps = summary[m]["small"]["per_seen"]
-        rows.append(
-            f"| {LABELS.get(m, m)} | {_cell(ps['seen']['long'], 'spl')} | "
-            f"{_cell(ps['unseen']['long'], 'spl')} | {_cell(ps['seen']['long'], 'sr')} | "
-            f"{_cell(ps['unseen']['long'], 'sr')} |"
-        )
-    return "\n".join(rows)
+    return _table(["method"] + [f"{key.upper()} {group} (L>=5)" for key, group in cols], rows)
 
 
 def _rooms(summary: dict, suite: str) -> str:
     rooms = sorted(next(iter(summary.values()))[suite]["per_room"])
-    rows = [
-        "| method | " + " | ".join(f"{r} SPL (L>=5)" for r in rooms) + " |",
-        "|---|" + "---|" * len(rooms),
-    ]
+    rows = []
     for m in _methods(summary):
         pr = summary[m][suite]["per_room"]
-        rows.append(
-            f"| {LABELS.get(m, m)} | "
-            + " | ".join(_cell(pr[r]["long"], "spl") for r in rooms)
-            + " |"
-        )
-    return "\n".join(rows)
+        rows.append([LABELS.get(m, m)] + [_cell(pr[r]["long"], "spl") for r in rooms])
+    return _table(["method"] + [f"{r} SPL (L>=5)" for r in rooms], rows)
 
 
 def _diffs(diffs: dict) -> str:
-    rows = ["| difference | suite | subset | n | SR | SPL |", "|---|---|---|---|---|---|"]
+    rows = []
     for name, by_suite in diffs.items():
         for suite, blocks in by_suite.items():
             for subset, b in blocks.items():
@@ -117,10 +113,8 @@ def _diffs(diffs: dict) -> str:
                     f"{100 * b['spl']:+.1f} [{100 * b['spl_ci'][0]:+.1f}, "
                     f"{100 * b['spl_ci'][1]:+.1f}]"
                 )
-                rows.append(
-                    f"| {name.replace('-', ' − ')} | {suite} | {subset} | {b['n']} | {sr} | {spl} |"
-                )
-    return "\n".join(rows)
+                rows.append([name.replace("-", " − "), suite, subset, b["n"], sr, spl])
+    return _table(["difference", "suite", "subset", "n", "SR", "SPL"], rows)
 
 
 def _lowlevel_budget(doc: dict) -> str:
@@ -136,32 +130,34 @@ def _lowlevel_budget(doc: dict) -> str:
 
 def _budget(doc: dict) -> str:
     rows = [
-        "| method | seed | stage | decisions (zone) / actions (low-level) | train s | best val SPL |",
-        "|---|---|---|---|---|---|",
+        [LABELS.get(m, m), seed, st["experiment"], f"{st['decisions']:,}"]
+        + [f"{st['train_seconds']:.0f}", f"{100 * st['best_val_spl']:.1f}"]
+        for m, seeds in doc["budget"].items()
+        for seed, stages in zip(doc["seeds"], seeds, strict=True)
+        for st in stages
     ]
-    for m, seeds in doc["budget"].items():
-        for seed, stages in zip(doc["seeds"], seeds, strict=True):
-            for st in stages:
-                ts = st["train_seconds"]
-                rows.append(
-                    f"| {LABELS.get(m, m)} | {seed} | {st['experiment']} | {st['decisions']:,} | "
-                    f"{ts:.0f} | {100 * st['best_val_spl']:.1f} |"
-                )
-    return "\n".join(rows)
+    return _table(
+        [
+            "method",
+            "seed",
+            "stage",
+            "decisions (zone) / actions (low-level)",
+            "train s",
+            "best val SPL",
+        ],
+        rows,
+    )
 
 
 def _released(doc: dict) -> str:
     rows = [
-        "| method | seed | file | size | hoz22 test SPL (L>=5) | small test SPL (L>=5) |",
-        "|---|---|---|---|---|---|",
+        [LABELS.get(m, m), r["seed"], f"`{r['file']}`", f"{r['bytes'] / 1e6:.2f} MB"]
+        + [f"{100 * r['test'][suite]['long']['spl']:.2f}" for suite in ("hoz22", "small")]
+        for m, r in doc["released"].items()
     ]
-    for m, r in doc["released"].items():
-        t = r["test"]
-        rows.append(
-            f"| {LABELS.get(m, m)} | {r['seed']} | `{r['file']}` | {r['bytes'] / 1e6:.2f} MB | "
-            f"{100 * t['hoz22']['long']['spl']:.2f} | {100 * t['small']['long']['spl']:.2f} |"
-        )
-    return "\n".join(rows)
+    return _table(
+        ["method", "seed", "file", "size", "hoz22 test SPL (L>=5)", "small test SPL (L>=5)"], rows
+    )
 
 
 def plot_curves(doc: dict, path: Path) -> None:
@@ -231,19 +227,13 @@ def _references(doc: dict) -> str:
     refs = doc.get("val_references")
     if not refs:
         return "(not measured: run `scripts/val_references.py --out docs/val_references.json`)"
-    rows = ["| agent | val SR | val SPL | val SPL (L>=5) |", "|---|---|---|---|"]
-    for aff, seeds in refs.get("untrained", {}).items():
-        for seed, r in seeds.items():
-            rows.append(
-                f"| untrained policy, affinity {aff}, seed {seed} | {100 * r['sr']:.1f} | "
-                f"{100 * r['spl']:.1f} | {100 * r['spl_long']:.1f} |"
-            )
-    for name, r in refs.get("rules", {}).items():
-        rows.append(
-            f"| {LABELS.get(name, name)} | {100 * r['sr']:.1f} | {100 * r['spl']:.1f} | "
-            f"{100 * r['spl_long']:.1f} |"
-        )
-    return "\n".join(rows)
+    agents = [
+        (f"untrained policy, affinity {aff}, seed {seed}", r)
+        for aff, seeds in refs.get("untrained", {}).items()
+        for seed, r in seeds.items()
+    ] + [(LABELS.get(name, name), r) for name, r in refs.get("rules", {}).items()]
+    rows = [[a] + [f"{100 * r[k]:.1f}" for k in ("sr", "spl", "spl_long")] for a, r in agents]
+    return _table(["agent", "val SR", "val SPL", "val SPL (L>=5)"], rows)
 
 
 def _robustness(docs: Path) -> str:
