@@ -125,22 +125,28 @@ def _watched(base: type[http.client.HTTPConnection], deadline: _Deadline) -> Cal
     return Watched
 
 
-class _HTTPHandler(urllib.request.HTTPHandler):
+class _Watching:
+    """What the HTTP and HTTPS handlers share: every connection they open is watched by the
+    deadline (:func:`_watched`)."""
+
     def __init__(self, deadline: _Deadline) -> None:
         super().__init__()
         self._deadline = deadline
 
+    def _open_watched(
+        self, connection: type[http.client.HTTPConnection], req: urllib.request.Request
+    ) -> http.client.HTTPResponse:
+        return self.do_open(_watched(connection, self._deadline), req)  # type: ignore[attr-defined]
+
+
+class _HTTPHandler(_Watching, urllib.request.HTTPHandler):
     def http_open(self, req: urllib.request.Request) -> http.client.HTTPResponse:
-        return self.do_open(_watched(http.client.HTTPConnection, self._deadline), req)
+        return self._open_watched(http.client.HTTPConnection, req)
 
 
-class _HTTPSHandler(urllib.request.HTTPSHandler):
-    def __init__(self, deadline: _Deadline) -> None:
-        super().__init__()
-        self._deadline = deadline
-
+class _HTTPSHandler(_Watching, urllib.request.HTTPSHandler):
     def https_open(self, req: urllib.request.Request) -> http.client.HTTPResponse:
-        return self.do_open(_watched(http.client.HTTPSConnection, self._deadline), req)
+        return self._open_watched(http.client.HTTPSConnection, req)
 
 
 class _SameOriginRedirects(urllib.request.HTTPRedirectHandler):
