@@ -24,7 +24,7 @@ EDGE_COSTS = ("inverse_proximity", "one_minus_proximity", "path_length")
 #: hops left / (K - 1), prior frequency of the target in the sub-goal zone, sin and cos of the
 #: bearing of the sub-goal zone's anchor relative to the agent's heading, its distance / 5 m.
 N_SUBGOAL_SCALARS = 8
-_DIST_SCALE_M = 5.0
+DIST_SCALE_M = 5.0  #: the sub-goal distance feature is metres / this (also used by lowlevel.vec)
 
 
 def edge_costs(prior: RoomPrior, kind: str = "inverse_proximity") -> np.ndarray:
@@ -160,7 +160,7 @@ class ScenePlanner:
             self.features[nxt, target],
             math.sin(rel) if dist > 0 else 0.0,
             math.cos(rel) if dist > 0 else 0.0,
-            dist / _DIST_SCALE_M,
+            dist / DIST_SCALE_M,
         )
         return self.rows[nxt], out
 

@@ -19,7 +19,7 @@ import torch
 from loat_graph.a3c.sync import Transition
 from loat_graph.episodes import EpisodeSampler, EpisodeSpec
 from loat_graph.lowlevel.model import NO_ACTION, LowLevelInput, LowLevelPolicy
-from loat_graph.lowlevel.subgoal import _DIST_SCALE_M, N_SUBGOAL_SCALARS, SubgoalPlanners
+from loat_graph.lowlevel.subgoal import DIST_SCALE_M, N_SUBGOAL_SCALARS, SubgoalPlanners
 from loat_graph.metrics import EpisodeResult, spl
 from loat_graph.sim.grid import N_HEADINGS, POSES_PER_CELL
 from loat_graph.sim.vec_env import BatchGridNav
@@ -98,7 +98,7 @@ class BatchSubgoals:
                 self.features[r, z, target],
                 np.where(moved, np.sin(rel), 0.0),
                 np.where(moved, np.cos(rel), 0.0),
-                dist / _DIST_SCALE_M,
+                dist / DIST_SCALE_M,
             ],
             -1,
         )
