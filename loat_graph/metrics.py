@@ -35,6 +35,38 @@ class EpisodeResult:
     def spl(self) -> float:
         return spl(self.success, self.shortest_path, self.steps)
 
+    @staticmethod
+    def of(
+        episode,  # noqa: ANN001 - an EpisodeSpec (loat_graph.episodes imports this module)
+        success: bool,
+        steps: int,
+        false_done: bool = False,
+    ) -> EpisodeResult:
+        """The outcome of ``episode`` (an ``EpisodeSpec``: its id, scene, room type, target,
+        seen flag and shortest path) with the agent's ``success`` and ``steps``."""
+        return EpisodeResult(
+            episode.id,
+            episode.scene,
+            episode.room_type,
+            episode.target,
+            episode.seen,
+            episode.shortest_path,
+            bool(success),
+            int(steps),
+            false_done=bool(false_done),
+        )
+
+
+def training_record(env) -> dict:  # noqa: ANN001 - a GridNavEnv at the end of an episode
+    """What a training worker logs of a finished episode of ``env``."""
+    return {
+        "success": env.success,
+        "steps": env.steps,
+        "spl": spl(env.success, env.shortest_path, env.steps),
+        "scene": env.world.scene.name,
+        "target": env.target,
+    }
+
 
 def spl(success: bool, shortest_path: int, steps: int) -> float:
     """Success weighted by path length for one episode: S * L / max(L, P)."""

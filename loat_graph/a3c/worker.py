@@ -15,7 +15,7 @@ import torch
 from loat_graph.a3c.config import RunConfig
 from loat_graph.a3c.returns import a3c_loss
 from loat_graph.episodes import EpisodeSampler
-from loat_graph.metrics import spl
+from loat_graph.metrics import training_record
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.inputs import zone_batch
 from loat_graph.policy.model import ZoneBatch, ZonePolicy
@@ -95,15 +95,7 @@ class A3CWorker:
                 step_dones.append(res.done)
                 if res.done:
                     env = ep.env
-                    finished.append(
-                        {
-                            "success": env.success,
-                            "steps": env.steps,
-                            "spl": spl(env.success, env.shortest_path, env.steps),
-                            "scene": env.world.scene.name,
-                            "target": env.target,
-                        }
-                    )
+                    finished.append(training_record(env))
                     self.episodes[i] = self._new_episode()
             done = torch.tensor(step_dones)
             keep = (~done).float()[:, None]

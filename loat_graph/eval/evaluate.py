@@ -42,16 +42,8 @@ def run_episodes(
             )
         agent.run_episode(env, s)
         results.append(
-            EpisodeResult(
-                ep.id,
-                ep.scene,
-                ep.room_type,
-                ep.target,
-                ep.seen,
-                ep.shortest_path,
-                env.success,
-                env.steps,
-                false_done=env.called_done and not env.success,
+            EpisodeResult.of(
+                ep, env.success, env.steps, false_done=env.called_done and not env.success
             )
         )
     return results

@@ -254,16 +254,8 @@ def _evaluate_vec(
             if j >= 0:
                 ep = episodes[j]
                 success = bool(env.last_success[i])
-                results[j] = EpisodeResult(
-                    ep.id,
-                    ep.scene,
-                    ep.room_type,
-                    ep.target,
-                    ep.seen,
-                    ep.shortest_path,
-                    success,
-                    int(env.last_steps[i]),
-                    false_done=bool(terminated[i]) and not success,
+                results[j] = EpisodeResult.of(
+                    ep, success, env.last_steps[i], false_done=bool(terminated[i]) and not success
                 )
             start(i)
         detected = env.observe()

@@ -17,7 +17,7 @@ from loat_graph.episodes import EpisodeSampler
 from loat_graph.lowlevel.inputs import EpisodeInputs
 from loat_graph.lowlevel.model import LowLevelPolicy, stack_inputs
 from loat_graph.lowlevel.subgoal import SubgoalPlanners
-from loat_graph.metrics import spl
+from loat_graph.metrics import training_record
 from loat_graph.sim.env import GridNavEnv
 
 
@@ -70,15 +70,7 @@ class LowLevelWorker(A3CWorker):
                 actions.append(action)
                 rewards.append(reward)
                 if terminated or truncated:
-                    finished.append(
-                        {
-                            "success": env.success,
-                            "steps": env.steps,
-                            "spl": spl(env.success, env.shortest_path, env.steps),
-                            "scene": env.world.scene.name,
-                            "target": env.target,
-                        }
-                    )
+                    finished.append(training_record(env))
                     self.obs = None
                     break
             if self.obs is not None:
