@@ -11,7 +11,8 @@ hoz, hoz_ea, hoz_ga, loat in ``loat_graph/data/checkpoints/``), ``oracle`` (orac
 ``lowlevel`` (the released savn and hoz_lowlevel checkpoints, not in ``all``) and ``all`` (the
 default: rules, learned, oracle).
 
-Results are **merged** into ``--json`` (default ``docs/robustness.json``): the rows of the methods
+Results are **merged** into ``--json`` (default ``docs/robustness.json.gz``, every episode's
+outcome of every row, gzipped when the name ends in ``.gz``): the rows of the methods
 evaluated now replace their old rows, the others are kept, and the table and the paired
 differences (``--pair A,B``, remembered in the JSON; ``loat,hoz`` always) are rebuilt from all
 rows. A JSON of other settings (suite, split, seed, bootstrap, limit) is refused unless
@@ -31,7 +32,6 @@ outcomes as ``loat-eval``'s agent, episode by episode, ``tests/eval/test_vec_det
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import sys
 import time
@@ -176,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="paired difference A - B under each detector (repeatable; loat,hoz always)",
     )
     p.add_argument("--doc", type=Path, default=Path("docs/robustness.md"))
-    p.add_argument("--json", type=Path, default=Path("docs/robustness.json"))
+    p.add_argument("--json", type=Path, default=Path("docs/robustness.json.gz"))
     p.add_argument("--fresh", action="store_true", help="do not merge with the existing JSON")
     p.add_argument("--no-batched", action="store_true", help="learned rows episode by episode")
     p.add_argument("--jobs", type=int, default=1, help="evaluations run at a time (default 1)")
@@ -311,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from loat_graph.cli.evaluate import build_agent
     from loat_graph.episodes import load_episodes, suite_episode_file
-    from loat_graph.io import atomic_write_json
+    from loat_graph.io import atomic_write_json, read_json
     from loat_graph.sim.detector_confirm import Reperception
 
     t_start = time.time()
@@ -329,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         names = [m[0] for m in methods]
         old = {"rows": [], "pair_specs": [], "runs": []}
         if args.json.exists() and not args.fresh:
-            old = json.loads(args.json.read_text())
+            old = read_json(args.json)
             theirs = old.get("settings")
             if theirs != settings_now:
                 raise ValueError(
@@ -411,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
         "baselines (savn, hoz_lowlevel) are not in the table unless a run below names them.",
         "",
         "Written by (`.venv/bin/python` on this project's 2-core machine, shared with other "
-        "jobs; each run merges its rows into `docs/robustness.json`):",
+        "jobs; each run merges its rows into `docs/robustness.json.gz`):",
         "",
         *[f"- `{r['command']}` ({r['seconds']} s)" for r in runs],
         "",
@@ -440,6 +440,7 @@ def main(argv: list[str] | None = None) -> int:
             "rows": rows,
             "pairs": diffs,
         },
+        indent=None,
     )
     print(f"wrote {args.json} ({seconds:.0f} s)")
     return 0
