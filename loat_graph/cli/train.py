@@ -58,9 +58,16 @@ def run_config(cfg: DictConfig) -> RunConfig:
     container = OmegaConf.to_container(cfg, resolve=True)
     plain = {k: container[k] for k in keys}
     lowlevel = LowLevelConfig(**settings_of(LowLevelConfig, container["lowlevel"], "lowlevel."))
+    detector = _instantiate(cfg.detector, "detector")  # conf/detector: exact by default
     suite = suite_from_config(cfg.suite)  # shipped, suite=FILE.yaml or on hydra.searchpath
     return RunConfig(
-        suite=suite.name, policy=policy, algo=algo, graph=zones, lowlevel=lowlevel, **plain
+        suite=suite.name,
+        policy=policy,
+        algo=algo,
+        graph=zones,
+        lowlevel=lowlevel,
+        detector=detector,
+        **plain,
     )
 
 
@@ -69,7 +76,6 @@ def run_config(cfg: DictConfig) -> RunConfig:
 def main(cfg: DictConfig) -> None:
     try:
         rc = run_config(cfg)
-        detector = _instantiate(cfg.detector, "detector")  # conf/detector: exact by default
     except ValueError as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)
@@ -80,7 +86,7 @@ def main(cfg: DictConfig) -> None:
             use_scene_file(scene_file_setting(cfg.get("scenes"))),
             use_graphs(cfg.get("graphs"), rc.graph),
         ):
-            summary = train(rc, detector=detector)
+            summary = train(rc)
     except (FileNotFoundError, ValueError) as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)
