@@ -48,3 +48,34 @@ def test_every_top_level_config_composes():
     for top in tops:
         with initialize_config_dir(str(CONF), version_base="1.3"):
             compose(top)
+
+
+def test_train_yaml_declares_exactly_the_run_settings_with_their_defaults():
+    """conf/train.yaml's plain keys are RunConfig's plain fields (the CLI reads that list), and
+    each literal value is the field's default: a setting is declared by its dataclass field, and
+    the YAML line that documents it cannot drift (names, out_dir are interpolations)."""
+    from dataclasses import fields
+
+    import yaml
+
+    from loat_graph.a3c.config import GROUP_FIELDS, RunConfig, plain_fields
+
+    doc = yaml.safe_load((CONF / "train.yaml").read_text())
+    cli_only = {"defaults", "hydra", "scenes", "graphs"}  # read by the CLI, not by RunConfig
+    groups = set(GROUP_FIELDS.values())
+    declared = {k for k in doc if k not in cli_only and k not in groups}
+    # ``method`` is set by the conf/method group (package _global_), its default chosen there
+    assert declared | {"method"} == set(plain_fields())
+    assert {"method": "zone"} in doc["defaults"]
+    defaults = {f.name: f.default for f in fields(RunConfig)}
+    for key in sorted(declared):
+        value = doc[key]
+        if isinstance(value, str) and "${" in value:
+            continue
+        assert value == defaults[key], f"train.yaml {key}: {value!r}, RunConfig: {defaults[key]!r}"
+    # lowlevel is a node whose keys are LowLevelConfig's, with its defaults
+    from dataclasses import asdict
+
+    from loat_graph.a3c.config import LowLevelConfig
+
+    assert doc["lowlevel"] == asdict(LowLevelConfig())

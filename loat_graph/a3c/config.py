@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from loat_graph.a3c.registry import method_name
@@ -299,6 +299,25 @@ def detector_config(d: dict[str, Any] | None) -> DetectorConfig:
     if noise is not None:
         noise = NoiseModel(**settings_of(NoiseModel, noise, "detector.noise."))
     return DetectorConfig(noise=noise, **d)
+
+
+#: RunConfig fields composed from their own config node (RunConfig field -> node of
+#: conf/train.yaml); every other field is a plain top-level key of conf/train.yaml.
+GROUP_FIELDS = {
+    "suite": "suite",
+    "policy": "model",
+    "algo": "algo",
+    "graph": "zones",
+    "lowlevel": "lowlevel",
+    "detector": "detector",
+}
+
+
+def plain_fields() -> tuple[str, ...]:
+    """The RunConfig fields that are plain top-level keys of conf/train.yaml (in order): the
+    one list the CLI reads, so a new setting is a new field here (and its documented line in
+    train.yaml, which ``tests/test_configs.py`` checks against the field's default)."""
+    return tuple(f.name for f in fields(RunConfig) if f.name not in GROUP_FIELDS)
 
 
 #: Ranges of the run's own settings (types come from the annotations).

@@ -9,7 +9,13 @@ import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from loat_graph.a3c.config import LowLevelConfig, RunConfig, algo_config, settings_of
+from loat_graph.a3c.config import (
+    LowLevelConfig,
+    RunConfig,
+    algo_config,
+    plain_fields,
+    settings_of,
+)
 from loat_graph.a3c.trainer import TrainingStopped, train
 from loat_graph.cli.overrides import accepts_suite_files
 from loat_graph.policy.graphs import use_graphs
@@ -38,25 +44,11 @@ def run_config(cfg: DictConfig) -> RunConfig:
         )
     policy, zones = _instantiate(cfg.model, "model"), _instantiate(cfg.zones, "zones")
     algo = algo_config(OmegaConf.to_container(cfg.algo, resolve=True))
-    keys = (
-        "name",
-        "out_dir",
-        "seed",
-        "method",
-        "look_around",
-        "use_prior",
-        "init_checkpoint",
-        "train_only_fusion",
-        "eval_every",
-        "val_suites",
-        "val_episodes",
-        "checkpoint_every",
-        "log_every_episodes",
-        "resume",
-        "progress",
-    )
     container = OmegaConf.to_container(cfg, resolve=True)
-    plain = {k: container[k] for k in keys}
+    missing = [k for k in plain_fields() if k not in container]
+    if missing:  # a RunConfig field that conf/train.yaml does not declare
+        raise ValueError(f"{missing[0]}: not in the composed config (conf/train.yaml)")
+    plain = {k: container[k] for k in plain_fields()}
     lowlevel = LowLevelConfig(**settings_of(LowLevelConfig, container["lowlevel"], "lowlevel."))
     detector = _instantiate(cfg.detector, "detector")  # conf/detector: exact by default
     suite = suite_from_config(cfg.suite)  # shipped, suite=FILE.yaml or on hydra.searchpath
