@@ -525,16 +525,8 @@ def evaluate_vec(
         hidden = out.hidden
         for s in np.flatnonzero(res.done).tolist():
             ep = episodes[slot[s]]
-            results[slot[s]] = EpisodeResult(
-                ep.id,
-                ep.scene,
-                ep.room_type,
-                ep.target,
-                ep.seen,
-                ep.shortest_path,
-                bool(env.success[s]),
-                int(env.steps[s]),
-                false_done=bool(env.called_done[s] and not env.success[s]),
+            results[slot[s]] = EpisodeResult.of(
+                ep, env.success[s], env.steps[s], env.called_done[s] and not env.success[s]
             )
             slot[s] = -1
             hidden[0][s] = 0.0
