@@ -125,29 +125,20 @@ def bench_train(
         "envs_per_worker": n_envs,
     }
     for algo in algos:
-        if algo.startswith(LOWLEVEL):
-            base = algo.removeprefix(LOWLEVEL)
-            r = train_run(
-                base, workers, seconds, "none", lowlevel_envs, "lowlevel", LOWLEVEL_ROLLOUT
-            )
+        if algo.startswith(LOWLEVEL):  # the low-level baselines: one decision is one action
             out["lowlevel_envs_per_worker"] = lowlevel_envs
-            out[f"actions_per_s_{algo}"] = r["decisions_per_s"]
-            out[f"actions_{algo}"] = r["decisions"]
-            out[f"peak_memory_mb_{algo}"] = r["peak_memory_mb"]
-            out[f"minutes_for_5m_actions_{algo}"] = 5e6 / r["decisions_per_s"] / 60
-            print(
-                f"{algo}: {r['decisions_per_s']:.0f} actions/s with {workers} worker(s), peak "
-                f"memory {r['peak_memory_mb']:.0f} MB",
-                flush=True,
-            )
-            continue
-        r = train_run(algo, workers, seconds, affinity, n_envs)
-        out[f"decisions_per_s_{algo}"] = r["decisions_per_s"]
-        out[f"decisions_{algo}"] = r["decisions"]
+            args = (algo.removeprefix(LOWLEVEL), workers, seconds, "none", lowlevel_envs)
+            r = train_run(*args, "lowlevel", LOWLEVEL_ROLLOUT)
+            unit, budget, label = "actions", 5e6, "5m_actions"
+        else:
+            r = train_run(algo, workers, seconds, affinity, n_envs)
+            unit, budget, label = "decisions", 2e6, "2m_decisions"
+        out[f"{unit}_per_s_{algo}"] = r["decisions_per_s"]
+        out[f"{unit}_{algo}"] = r["decisions"]
         out[f"peak_memory_mb_{algo}"] = r["peak_memory_mb"]
-        out[f"minutes_for_2m_decisions_{algo}"] = 2e6 / r["decisions_per_s"] / 60
+        out[f"minutes_for_{label}_{algo}"] = budget / r["decisions_per_s"] / 60
         print(
-            f"{algo}: {r['decisions_per_s']:.0f} decisions/s with {workers} worker(s), peak "
+            f"{algo}: {r['decisions_per_s']:.0f} {unit}/s with {workers} worker(s), peak "
             f"memory {r['peak_memory_mb']:.0f} MB",
             flush=True,
         )
