@@ -85,7 +85,11 @@ def _train(world_set, seed: int) -> tuple[float, float]:
         algo=A2CConfig(backend="single", workers=1, envs_per_worker=64, rollout=8, lr=1e-3),
     )
     opt = torch.optim.Adam(model.parameters(), lr=cfg.algo.lr, eps=1e-5)
-    trainer = sync.SyncTrainer(cfg, model, opt, tables, EpisodeSampler(worlds, targets, seed))
+    sampler = EpisodeSampler(worlds, targets, seed)
+    a = cfg.algo
+    trainer = sync.SyncTrainer(
+        cfg, model, opt, lambda s: sync.ZoneTask(tables, sampler, a.envs_per_worker, a.gamma, s)
+    )
     for _ in range(UPDATES):
         trainer.update(trainer.rollout())
     after = _spl(model, tables, episodes)
