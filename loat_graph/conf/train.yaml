@@ -8,6 +8,7 @@ defaults:
   - _self_
   - method: zone
   - model: hoz
+  - zones: policy     # how zone graphs are built (conf/zones/, shared with the zone agents)
   - algo: a3c
   - suite: hoz22       # conf/suite/, a YAML file (suite=/path/x.yaml), or a name on hydra.searchpath
   - detector: exact   # training and validation episodes: exact | realistic | harsh (any algo)
@@ -20,13 +21,6 @@ out_dir: runs/${name}
 seed: 0
 scenes: null            # a scene file (null or ithor: the data folder's, docs/scenes.md); wins over LOAT_GRAPH_DATA
 graphs: null            # a loat-build-graphs out= folder built with the `zones` below (docs/graphs.md)
-# How zone graphs are built (loat_graph.graph.ZoneSettings).
-zones:
-  _target_: loat_graph.graph.ZoneSettings
-  n_zones: 8
-  map_prior: landmarks
-  method: position
-  seed: 0
 lowlevel:               # low-level learned baselines (method=lowlevel)
   subgoal: false        # true: HOZ's own design (prior-graph sub-goal zone as a feature)
   hidden: 128

@@ -1,12 +1,9 @@
 # Zone level, no learning (ESC / L3MVN style): the unvisited zone whose objects the LLM relevance
 # table rates most relevant to the target (generalized affinities, LOAT eq. 3), then local searches.
+defaults:
+  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - _self_
 _target_: loat_graph.baselines.zone_agents.LLMGreedyAgent
-settings:
-  _target_: loat_graph.graph.ZoneSettings
-  n_zones: 8
-  map_prior: landmarks
-  method: position
-  seed: 0
 look_around: false
 relevance_table: null     # null: the shipped data/relevance table
 fallback_threshold: 0.5   # embedding similarity for pairs the table does not cover

@@ -1,12 +1,9 @@
 # llm_greedy with score=weighted: a zone's A_G weighted by how often its poses see each object
 # (picked on small val over mean and sum; see zone_relevance_scores).
+defaults:
+  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - _self_
 _target_: loat_graph.baselines.zone_agents.LLMGreedyAgent
-settings:
-  _target_: loat_graph.graph.ZoneSettings
-  n_zones: 8
-  map_prior: landmarks
-  method: position
-  seed: 0
 look_around: false
 relevance_table: null     # null: the shipped data/relevance table
 fallback_threshold: 0.5   # embedding similarity for pairs the table does not cover

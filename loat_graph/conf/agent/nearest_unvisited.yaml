@@ -1,9 +1,6 @@
 # Zone level: the nearest anchor not visited yet, then local searches (frontier-style).
+defaults:
+  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - _self_
 _target_: loat_graph.baselines.zone_agents.NearestUnvisitedAgent
-settings:
-  _target_: loat_graph.graph.ZoneSettings
-  n_zones: 8
-  map_prior: landmarks
-  method: position
-  seed: 0
 look_around: false

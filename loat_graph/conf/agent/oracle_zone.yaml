@@ -1,11 +1,8 @@
 # Zone level, privileged reference: knows where the target is visible from and chooses zones
 # (looking `depth` decisions ahead) to see it with the fewest low-level actions.
+defaults:
+  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - _self_
 _target_: loat_graph.baselines.zone_agents.OracleZoneAgent
-settings:
-  _target_: loat_graph.graph.ZoneSettings
-  n_zones: 8
-  map_prior: landmarks
-  method: position
-  seed: 0
 look_around: false
 depth: 2
