@@ -8,7 +8,7 @@ defaults:
   - _self_
   - method: zone
   - model: hoz
-  - zones: policy     # how zone graphs are built (conf/zones/, shared with the zone agents)
+  - zone_graph@zones: policy   # how zone graphs are built (conf/zone_graph/, shared with the zone agents)
   - algo: a3c
   - suite: hoz22       # conf/suite/, a YAML file (suite=/path/x.yaml), or a name on hydra.searchpath
   - detector: exact   # training and validation episodes: exact | realistic | harsh (any algo)

@@ -1,7 +1,7 @@
 # Zone level, no learning (ESC / L3MVN style): the unvisited zone whose objects the LLM relevance
 # table rates most relevant to the target (generalized affinities, LOAT eq. 3), then local searches.
 defaults:
-  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - /zone_graph@settings: policy   # conf/zone_graph/policy.yaml, shared with loat-train
   - _self_
 _target_: loat_graph.baselines.zone_agents.LLMGreedyAgent
 look_around: false

@@ -1,7 +1,7 @@
 # llm_greedy with score=weighted: a zone's A_G weighted by how often its poses see each object
 # (picked on small val over mean and sum; see zone_relevance_scores).
 defaults:
-  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - /zone_graph@settings: policy   # conf/zone_graph/policy.yaml, shared with loat-train
   - _self_
 _target_: loat_graph.baselines.zone_agents.LLMGreedyAgent
 look_around: false

@@ -1,7 +1,7 @@
 # PONI-style supervised potential (no RL, no privileged input): zones by predicted probability of
 # seeing the target per expected action cost (loat_graph/baselines/potential.py).
 defaults:
-  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - /zone_graph@settings: policy   # conf/zone_graph/policy.yaml, shared with loat-train
   - _self_
 _target_: loat_graph.baselines.potential.PotentialAgent
 look_around: false

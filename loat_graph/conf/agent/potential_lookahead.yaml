@@ -1,7 +1,7 @@
 # The potential agent with a two-zone expected-cost lookahead over the same posterior (no RL,
 # no privileged input; loat_graph/baselines/potential.py).
 defaults:
-  - /zones@settings: policy   # conf/zones/policy.yaml, shared with loat-train
+  - /zone_graph@settings: policy   # conf/zone_graph/policy.yaml, shared with loat-train
   - _self_
 _target_: loat_graph.baselines.potential.PotentialAgent
 look_around: false
