@@ -79,3 +79,36 @@ def test_train_yaml_declares_exactly_the_run_settings_with_their_defaults():
     from loat_graph.a3c.config import LowLevelConfig
 
     assert doc["lowlevel"] == asdict(LowLevelConfig())
+
+
+@pytest.mark.parametrize("name", names("algo"))
+def test_algo_yaml_declares_exactly_its_dataclass_fields_with_their_defaults(name):
+    """conf/algo/<name>.yaml lists the fields of its dataclass (loat_graph.a3c.config.ALGOS) and
+    documents their defaults: the YAML cannot drift from the dataclass that validates it."""
+    from dataclasses import fields
+
+    import yaml
+
+    from loat_graph.a3c.config import ALGOS
+
+    doc = yaml.safe_load((CONF / "algo" / f"{name}.yaml").read_text())
+    cls = ALGOS[doc["name"]]
+    assert set(doc) - {"_target_"} == {f.name for f in fields(cls)}
+    defaults = {f.name: f.default for f in fields(cls)}
+    for key, value in doc.items():
+        if key != "_target_":
+            assert value == defaults[key], f"algo/{name}.yaml {key}: {value!r} != {defaults[key]!r}"
+
+
+@pytest.mark.parametrize("name", names("model"))
+def test_model_yaml_declares_exactly_policy_config_with_its_defaults(name):
+    from dataclasses import fields
+
+    import yaml
+
+    from loat_graph.policy.build import PolicyConfig
+
+    doc = yaml.safe_load((CONF / "model" / f"{name}.yaml").read_text())
+    assert set(doc) - {"_target_"} == {f.name for f in fields(PolicyConfig)}
+    for f in fields(PolicyConfig):
+        assert doc[f.name] == f.default, f"model/{name}.yaml {f.name}: {doc[f.name]!r}"

@@ -51,7 +51,7 @@ class A3CConfig:
     workers: int = 2
     backend: str = "local"
     ray_address: str | None = None
-    total_decisions: int = 100_000
+    total_decisions: int = 60_000  # conf/algo/a3c.yaml says the same (tests/test_configs.py)
     max_minutes: float | None = None
     max_worker_restarts: int = 3
 
