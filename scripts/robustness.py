@@ -39,17 +39,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from loat_graph.study.methods import LEARNED_ZONE as LEARNED  # noqa: E402
+from loat_graph.study.methods import LOW_LEVEL as LOWLEVEL  # noqa: E402
+from loat_graph.study.methods import ZONE_RULES as RULES  # noqa: E402
+
 DETECTORS = ("exact", "realistic", "harsh")
-RULES = (
-    "random_zone",
-    "nearest_unvisited",
-    "llm_greedy",
-    "llm_greedy_weighted",
-    "potential",
-    "potential_lookahead",
-)
-LEARNED = ("hoz", "hoz_ea", "hoz_ga", "loat")
-LOWLEVEL = ("savn", "hoz_lowlevel")
 ORDER = (*RULES, *LEARNED, "oracle_zone", *LOWLEVEL)
 BEGIN, END = "<!-- robustness.py:begin -->", "<!-- robustness.py:end -->"
 #: The settings a merged JSON must share.

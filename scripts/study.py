@@ -38,6 +38,7 @@ from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
 from loat_graph.paths import REPO_ROOT, conf_dir, data_dir  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
+from loat_graph.study.methods import LOW_LEVEL  # noqa: E402
 from loat_graph.study.report import write_report  # noqa: E402
 
 #: Learned methods: (experiment, share of the budget) per stage.
@@ -49,7 +50,7 @@ LEARNED = {
     "hoz_ga": [("hoz_ga", 1.0)],
     "loat": [("loat_stage1", 0.75), ("loat_stage2", 0.25)],
 }
-LOW_LEVEL = ("savn", "hoz_lowlevel")  # budget and eval_every in actions (--lowlevel-*)
+# LOW_LEVEL (loat_graph.study.methods): budget and eval_every in actions (--lowlevel-*)
 #: Default actions per low-level run and seed (PPO: about 4 minutes on this 2-core machine).
 LOWLEVEL_ACTIONS = 1_000_000
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).

@@ -23,16 +23,9 @@ from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import summarize  # noqa: E402
 from loat_graph.policy.build import PolicyConfig  # noqa: E402
+from loat_graph.study.methods import ZONE_RULES  # noqa: E402
 
-RULES = (
-    "random_zone",
-    "nearest_unvisited",
-    "llm_greedy",
-    "llm_greedy_weighted",
-    "potential",
-    "potential_lookahead",
-    "oracle_zone",
-)
+RULES = (*ZONE_RULES, "oracle_zone")
 
 
 def rule_agent(name: str):  # noqa: ANN201 - an Agent

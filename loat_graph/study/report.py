@@ -5,24 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from loat_graph.io import atomic_write_text
+from loat_graph.study.methods import ORDER
 
-ORDER = [
-    "random",
-    "random_zone",
-    "nearest_unvisited",
-    "llm_greedy",
-    "llm_greedy_weighted",
-    "potential",
-    "potential_lookahead",
-    "savn",
-    "hoz_lowlevel",
-    "hoz",
-    "hoz_ea",
-    "hoz_ga",
-    "loat",
-    "oracle_zone",
-    "oracle",
-]
 LABELS = {
     "random": "random actions",
     "random_zone": "random zone",
