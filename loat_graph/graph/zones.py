@@ -68,6 +68,20 @@ class ZoneSettings:
             object.__setattr__(self, "categories", tuple(self.categories))
 
 
+#: The array fields of a ZoneGraph (made read-only on construction).
+ZONE_GRAPH_ARRAYS = (
+    "cells",
+    "pose_zone",
+    "recorded",
+    "features",
+    "full_features",
+    "centroid",
+    "anchor_pose",
+    "proximity",
+    "path_length",
+)
+
+
 @dataclass(frozen=True, eq=False)
 class ZoneGraph:
     """The zone graph of one scene. Arrays are read-only: online updates work on copies.
@@ -111,17 +125,7 @@ class ZoneGraph:
     settings: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in (
-            "cells",
-            "pose_zone",
-            "recorded",
-            "features",
-            "full_features",
-            "centroid",
-            "anchor_pose",
-            "proximity",
-            "path_length",
-        ):
+        for name in ZONE_GRAPH_ARRAYS:
             arr = np.array(getattr(self, name))
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)

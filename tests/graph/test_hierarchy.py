@@ -18,18 +18,9 @@ from loat_graph.graph import (
     to_networkx,
     to_zone_data,
 )
+from loat_graph.graph.zones import ZONE_GRAPH_ARRAYS
 
-ARRAYS = (
-    "cells",
-    "pose_zone",
-    "recorded",
-    "features",
-    "full_features",
-    "centroid",
-    "anchor_pose",
-    "proximity",
-    "path_length",
-)
+ARRAYS = ZONE_GRAPH_ARRAYS
 
 
 def assert_same(a, b) -> None:
