@@ -18,15 +18,15 @@ import sys
 import time
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from loat_graph.a3c.method import load_agent
+from loat_graph.conf.schema import compose
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
-from loat_graph.paths import REPO_ROOT, conf_dir, data_dir
+from loat_graph.paths import REPO_ROOT, data_dir
 
 TRAINING_FREE = [
     "random",
@@ -41,8 +41,7 @@ RELEASED_ORDER = ["savn", "hoz_lowlevel", "hoz", "hoz_ea", "hoz_ga", "loat"]
 
 
 def agent_from_conf(name: str):  # noqa: ANN201 - an Agent
-    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
-        return instantiate(compose("eval", overrides=[f"agent={name}"]).agent)
+    return instantiate(compose("eval", [f"agent={name}"]).agent)
 
 
 def main() -> None:

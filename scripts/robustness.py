@@ -304,6 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     from hydra.utils import instantiate
 
     from loat_graph.cli.evaluate import build_agent
+    from loat_graph.conf.schema import register as register_schema
     from loat_graph.episodes import load_episodes, suite_episode_file
     from loat_graph.io import atomic_write_json, read_json
     from loat_graph.sim.detector_confirm import Reperception
@@ -346,6 +347,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--reperception {args.reperception!r}: {exc}") from None
         path = suite_episode_file(args.suite, args.split)
         episodes = load_episodes(path)[: args.limit] if args.limit else load_episodes(path)
+        register_schema()  # the YAML files extend it (loat_graph/conf/schema.py)
         with initialize_config_module("loat_graph.conf", version_base="1.3"):
             detectors = {
                 d: instantiate(compose("eval", overrides=[f"detector={d}"]).detector)

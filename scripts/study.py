@@ -35,7 +35,7 @@ from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.io import atomic_write, atomic_write_json, read_json  # noqa: E402
 from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
-from loat_graph.paths import REPO_ROOT, conf_dir, data_dir  # noqa: E402
+from loat_graph.paths import REPO_ROOT, data_dir  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
 from loat_graph.study.methods import LOW_LEVEL  # noqa: E402
@@ -148,12 +148,11 @@ def evaluate_agent(make_agent, name: str, suite: str, out: Path, seed: int = 0) 
 
 
 def training_free_agent(name: str):
-    from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
 
-    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
-        cfg = compose("eval", overrides=[f"agent={name}"])
-    return instantiate(cfg.agent)
+    from loat_graph.conf.schema import compose
+
+    return instantiate(compose("eval", [f"agent={name}"]).agent)
 
 
 def release(method: str, run: Path, dest: Path, results: dict[str, list]) -> dict:

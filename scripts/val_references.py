@@ -29,14 +29,11 @@ RULES = (*ZONE_RULES, "oracle_zone")
 
 
 def rule_agent(name: str):  # noqa: ANN201 - an Agent
-    from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
 
-    from loat_graph.paths import conf_dir
+    from loat_graph.conf.schema import compose
 
-    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
-        cfg = compose("eval", overrides=[f"agent={name}"])
-    return instantiate(cfg.agent)
+    return instantiate(compose("eval", [f"agent={name}"]).agent)
 
 
 def main() -> None:

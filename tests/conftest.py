@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from loat_graph.conf.schema import register
 from loat_graph.scenes import ObjectInstance, Scene
+
+# Tests compose the package's configs with hydra.compose; the CLIs store the schema the YAML files
+# extend at import, tests that compose without them need it too (loat_graph/conf/schema.py).
+register()
 
 
 def obj(type_: str, x: float, z: float, y: float = 0.5, size: float = 0.2, **kw) -> ObjectInstance:

@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from loat_graph.a3c.registry import METHODS
 from loat_graph.paths import conf_dir
@@ -50,65 +51,115 @@ def test_every_top_level_config_composes():
             compose(top)
 
 
-def test_train_yaml_declares_exactly_the_run_settings_with_their_defaults():
-    """conf/train.yaml's plain keys are RunConfig's plain fields (the CLI reads that list), and
-    each literal value is the field's default: a setting is declared by its dataclass field, and
-    the YAML line that documents it cannot drift (names, out_dir are interpolations)."""
+def _train(*overrides: str):
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        return compose("train", overrides=["name=x", *overrides])
+
+
+@pytest.mark.parametrize("algo", ["a3c", "a2c", "ppo"])
+def test_composed_train_config_is_the_dataclass_defaults(algo):
+    """With no experiment, the composed settings are the dataclasses' own defaults: a setting is
+    declared once, by its field (the schema is generated from it, conf/schema.py)."""
     from dataclasses import fields
 
-    import yaml
-
-    from loat_graph.a3c.config import GROUP_FIELDS, RunConfig, plain_fields
-
-    doc = yaml.safe_load((CONF / "train.yaml").read_text())
-    cli_only = {"defaults", "hydra", "scenes", "graphs"}  # read by the CLI, not by RunConfig
-    groups = set(GROUP_FIELDS.values())
-    declared = {k for k in doc if k not in cli_only and k not in groups}
-    # ``method`` is set by the conf/method group (package _global_), its default chosen there
-    assert declared | {"method"} == set(plain_fields())
-    assert {"method": "zone"} in doc["defaults"]
-    defaults = {f.name: f.default for f in fields(RunConfig)}
-    for key in sorted(declared):
-        value = doc[key]
-        if isinstance(value, str) and "${" in value:
-            continue
-        assert value == defaults[key], f"train.yaml {key}: {value!r}, RunConfig: {defaults[key]!r}"
-    # lowlevel is a node whose keys are LowLevelConfig's, with its defaults
-    from dataclasses import asdict
-
-    from loat_graph.a3c.config import LowLevelConfig
-
-    assert doc["lowlevel"] == asdict(LowLevelConfig())
-
-
-@pytest.mark.parametrize("name", names("algo"))
-def test_algo_yaml_declares_exactly_its_dataclass_fields_with_their_defaults(name):
-    """conf/algo/<name>.yaml lists the fields of its dataclass (loat_graph.a3c.config.ALGOS) and
-    documents their defaults: the YAML cannot drift from the dataclass that validates it."""
-    from dataclasses import fields
-
-    import yaml
-
-    from loat_graph.a3c.config import ALGOS
-
-    doc = yaml.safe_load((CONF / "algo" / f"{name}.yaml").read_text())
-    cls = ALGOS[doc["name"]]
-    assert set(doc) - {"_target_"} == {f.name for f in fields(cls)}
-    defaults = {f.name: f.default for f in fields(cls)}
-    for key, value in doc.items():
-        if key != "_target_":
-            assert value == defaults[key], f"algo/{name}.yaml {key}: {value!r} != {defaults[key]!r}"
-
-
-@pytest.mark.parametrize("name", names("model"))
-def test_model_yaml_declares_exactly_policy_config_with_its_defaults(name):
-    from dataclasses import fields
-
-    import yaml
-
+    from loat_graph.a3c.config import ALGOS, LowLevelConfig, RunConfig, algo_config, plain_fields
+    from loat_graph.graph import ZoneSettings
     from loat_graph.policy.build import PolicyConfig
+    from loat_graph.sim.visibility import DetectorConfig
 
-    doc = yaml.safe_load((CONF / "model" / f"{name}.yaml").read_text())
-    assert set(doc) - {"_target_"} == {f.name for f in fields(PolicyConfig)}
-    for f in fields(PolicyConfig):
-        assert doc[f.name] == f.default, f"model/{name}.yaml {f.name}: {doc[f.name]!r}"
+    cfg = _train(f"algo={algo}")
+    assert algo_config(OmegaConf.to_container(cfg.algo)) == ALGOS[algo]()
+    assert instantiate(cfg.model) == PolicyConfig()
+    assert instantiate(cfg.zones) == ZoneSettings()
+    assert instantiate(cfg.detector) == DetectorConfig()
+    assert LowLevelConfig(**cfg.lowlevel) == LowLevelConfig()
+    defaults = {f.name: f.default for f in fields(RunConfig)}
+    for key in plain_fields():
+        if key not in ("name", "out_dir"):  # interpolations of the experiment's name
+            assert cfg[key] == defaults[key], key
+
+
+def test_a_new_dataclass_field_is_a_setting_with_nothing_else_to_edit(monkeypatch):
+    """The schema is read from the dataclass: a field added there composes, and overrides, with
+    no YAML line (this would fail with the hand-written lists the configs had before)."""
+    from dataclasses import field, make_dataclass
+
+    from hydra.core.config_store import ConfigStore
+
+    from loat_graph.a3c import config
+    from loat_graph.conf import schema
+
+    extended = make_dataclass(
+        "PPOConfig",
+        [("new_setting", float, field(default=0.25))],
+        bases=(config.PPOConfig,),
+        frozen=True,
+    )
+    monkeypatch.setitem(config.ALGOS, "ppo", extended)
+    node = schema.nodes()[("schema/algo", "ppo")]
+    assert node["new_setting"] == 0.25 and node["clip"] == config.PPOConfig.clip
+    store = ConfigStore.instance()
+    try:
+        store.store(group="schema/algo", name="ppo", node=node)
+        cfg = _train("algo=ppo", "algo.new_setting=0.5")
+        algo = config.algo_config(OmegaConf.to_container(cfg.algo))
+        assert isinstance(algo, extended) and algo.new_setting == 0.5
+    finally:
+        monkeypatch.undo()
+        store.store(group="schema/algo", name="ppo", node=schema.nodes()[("schema/algo", "ppo")])
+
+
+def test_overrides_reach_nested_presets_and_unknown_keys_are_refused():
+    from hydra.errors import ConfigCompositionException
+
+    cfg = _train("detector=realistic", "detector.noise.recall=0.9", "algo=ppo", "algo.clip=0.1")
+    assert instantiate(cfg.detector).noise.recall == 0.9
+    assert cfg.algo.clip == 0.1
+    with pytest.raises(ConfigCompositionException, match="algo.lrr"):
+        _train("algo.lrr=1")
+    with pytest.raises(ConfigCompositionException, match="algo.clip"):
+        _train("algo=a2c", "algo.clip=0.1")  # a PPO setting on A2C
+
+
+def _schema_base(doc: dict) -> tuple[str, str] | None:
+    """The schema node a YAML file extends (``- /schema/<group>@_here_: <name>``)."""
+    for entry in doc.get("defaults") or []:
+        if isinstance(entry, dict):
+            for key, value in entry.items():
+                if key.startswith("/schema") and key.endswith("@_here_"):
+                    return key[1:].removesuffix("@_here_"), value
+    return None
+
+
+CONFIG_FILES = sorted(p.relative_to(CONF) for p in CONF.rglob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", CONFIG_FILES, ids=str)
+def test_yaml_files_set_only_what_differs_from_the_schema(path):
+    """A YAML file that extends a schema node must not restate a default (the declaration lives
+    in the dataclass; a restated value would drift from it unnoticed)."""
+    import yaml
+
+    from loat_graph.conf.schema import nodes
+
+    doc = yaml.safe_load((CONF / path).read_text()) or {}
+    base = _schema_base(doc)
+    if base is None:
+        return
+    schema = nodes()[base]
+    for key, value in doc.items():
+        if key in ("defaults", "_target_") or isinstance(value, str) and "${" in value:
+            continue
+        if key not in schema:  # a key only this file declares (train.yaml's scenes, graphs)
+            continue
+        assert value != schema[key], f"{path}: {key}: {value!r} restates the default"
+
+
+def test_every_group_option_extends_the_schema():
+    """Options of the dataclass-backed groups extend their schema node (none re-declares it)."""
+    import yaml
+
+    for group in ("algo", "model", "zone_graph", "agent", "graph"):
+        for path in (CONF / group).glob("*.yaml"):
+            doc = yaml.safe_load(path.read_text())
+            assert _schema_base(doc), f"{path.relative_to(CONF)} does not extend /schema"

@@ -89,6 +89,27 @@ def test_loat_eval_refuses_bad_settings(args, expected):
     one_line_exit_2(p, "loat-eval", expected)
 
 
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (
+            ["agent=potential", "agent.search_cost=abc"],
+            "agent.search_cost: expected a finite number, got 'abc'",
+        ),
+        (
+            ["agent=llm_greedy", "agent.look_around=3"],
+            "agent.look_around: expected true or false, got 3",
+        ),
+        (["agent=oracle_zone", "agent.depth=1.5"], "agent.depth: expected an integer, got 1.5"),
+    ],
+)
+def test_loat_eval_checks_agent_settings_by_their_annotations(args, expected):
+    """Agent keywords are settings too (conf/schema.py reads them from the signature); a bad
+    value is one line naming the key, not a trace from inside the agent."""
+    p = cli("evaluate", "suite=small", "split=val", "limit=2", "progress=false", *args)
+    one_line_exit_2(p, "loat-eval", expected)
+
+
 def test_loat_eval_refuses_an_unknown_room_type_naming_file_and_episode(tmp_path):
     doc = read_json(suite_episode_file("small", "val"))
     doc["episodes"] = doc["episodes"][:3]

@@ -13,6 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from loat_graph.cli.exits import run_or_exit
+from loat_graph.conf.schema import register as register_schema
 from loat_graph.graph import (
     FORMAT_VERSION,
     ZoneSettings,
@@ -106,6 +107,9 @@ def _run(cfg: DictConfig) -> dict[str, Any]:
         f"{len(priors)} room priors; wrote {out}/"
     )
     return summary
+
+
+register_schema()  # the settings' schema, from the dataclasses (loat_graph/conf/schema.py)
 
 
 @hydra.main(version_base="1.3", config_path="pkg://loat_graph.conf", config_name="build_graphs")

@@ -6,11 +6,12 @@ import logging
 from pathlib import Path
 
 import hydra
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from loat_graph.cli.exits import run_or_exit
 from loat_graph.cli.overrides import accepts_suite_files
+from loat_graph.conf.schema import register as register_schema
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
@@ -18,7 +19,7 @@ from loat_graph.metrics import LONG_TRIAL, results_to_json
 from loat_graph.policy.graphs import use_graphs
 from loat_graph.scenes import default_scene_file, scene_file_setting, use_scene_file
 from loat_graph.suites import suite_from_config
-from loat_graph.validation import at_least, check_value, one_of
+from loat_graph.validation import at_least, check_call, check_value, one_of
 
 log = logging.getLogger(__name__)
 
@@ -28,8 +29,11 @@ def build_agent(cfg: DictConfig):  # noqa: ANN201 - any Agent
         from loat_graph.a3c.method import load_agent
 
         return load_agent(Path(cfg.checkpoint)), f"checkpoint:{Path(cfg.checkpoint).name}"
-    name = OmegaConf.select(cfg, "agent._target_", default="?").rsplit(".", 1)[-1]
-    return instantiate(cfg.agent), name
+    target = OmegaConf.select(cfg, "agent._target_", default="?")
+    settings = OmegaConf.to_container(cfg.agent, resolve=True)
+    settings.pop("_target_", None)
+    check_call(get_class(target), settings, "agent.")  # agent.search_cost=abc: one line, exit 2
+    return instantiate(cfg.agent), target.rsplit(".", 1)[-1]
 
 
 def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN001 - any Agent
@@ -114,6 +118,9 @@ def _run(cfg: DictConfig) -> dict:
         atomic_write_json(cfg.output, out)
         print(f"\nwrote {cfg.output}")
     return out
+
+
+register_schema()  # the settings' schema, from the dataclasses (loat_graph/conf/schema.py)
 
 
 @accepts_suite_files("loat-eval")  # suite=/path/my_suite.yaml

@@ -18,6 +18,7 @@ from loat_graph.a3c.config import (
 )
 from loat_graph.a3c.trainer import TrainingStopped, train
 from loat_graph.cli.overrides import accepts_suite_files
+from loat_graph.conf.schema import register as register_schema
 from loat_graph.policy.graphs import use_graphs
 from loat_graph.scenes import scene_file_setting, use_scene_file
 from loat_graph.suites import suite_from_config
@@ -61,6 +62,9 @@ def run_config(cfg: DictConfig) -> RunConfig:
         detector=detector,
         **plain,
     )
+
+
+register_schema()  # the settings' schema, from the dataclasses (loat_graph/conf/schema.py)
 
 
 @accepts_suite_files("loat-train")  # suite=/path/my_suite.yaml

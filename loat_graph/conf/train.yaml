@@ -4,7 +4,11 @@
 #   loat-train experiment=hoz debug=tiny         # under a minute
 #   loat-train experiment=hoz resume=true        # continue a stopped run
 #   loat-train experiment=hoz algo.backend=ray algo.ray_address=auto
+# Every setting below the defaults list is a field of loat_graph.a3c.config.RunConfig (its docstring
+# says what each does), with the field's default (conf/schema.py, `/schema: train`); this file sets
+# only what differs. `loat-train --cfg job` prints them all.
 defaults:
+  - /schema@_here_: train
   - _self_
   - method: zone
   - model: hoz
@@ -18,23 +22,8 @@ defaults:
 
 name: ${hydra:runtime.choices.experiment}
 out_dir: runs/${name}
-seed: 0
 scenes: null            # a scene file (null or ithor: the data folder's, docs/scenes.md); wins over LOAT_GRAPH_DATA
 graphs: null            # a loat-build-graphs out= folder built with the `zones` below (docs/graphs.md)
-lowlevel:               # low-level learned baselines (method=lowlevel)
-  subgoal: false        # true: HOZ's own design (prior-graph sub-goal zone as a feature)
-  hidden: 128
-look_around: false
-use_prior: true
-init_checkpoint: null
-train_only_fusion: false
-eval_every: 5000        # decisions between validation runs (val split only)
-val_suites: null        # suites whose val episodes select checkpoints (null: the training suite)
-val_episodes: 200       # N of them, spread evenly over the lists (every room type keeps its share)
-checkpoint_every: 2000  # decisions between checkpoints of the latest state
-log_every_episodes: 20
-resume: false
-progress: true
 
 hydra:
   run:

@@ -1,9 +1,10 @@
 # A weak detector (docs/detectors.md): recall 0.85, half the reports of small things lost at
 # twice realistic's apparent size, 2.5 times the confusions, 5 times the clutter, wider position
 # noise. Other settings as realistic (loat_graph.sim.detector.NoiseModel).
-_target_: loat_graph.sim.visibility.DetectorConfig
+defaults:
+  - realistic
+  - _self_
 noise:
-  _target_: loat_graph.sim.detector.NoiseModel
   recall: 0.85
   half_size_deg: 8.0
   distance_drop: 0.5
