@@ -420,6 +420,12 @@ def default_scene_file() -> Path:
     return _SCENE_FILE if _SCENE_FILE is not None else data_scene_file()
 
 
+def chosen_scene_file() -> Path | None:
+    """The file chosen by the running command's ``scenes=`` setting (None: none chosen); what a
+    process that does not inherit this one's memory (a Ray actor) is given to choose again."""
+    return _SCENE_FILE
+
+
 def is_data_scene_file() -> bool:
     """True when loaders read the data folder's own scene file (the one its committed episode
     files were generated from)."""

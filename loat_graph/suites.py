@@ -111,6 +111,11 @@ def register_suite(suite: Suite) -> Suite:
     return suite
 
 
+def registered_suites() -> tuple[Suite, ...]:
+    """The suites :func:`register_suite` made known to this process (a user's ``suite=FILE``)."""
+    return tuple(_REGISTERED.values())
+
+
 def suite_from_config(node: Any, key: str = "suite") -> Suite:
     """The suite of a composed config (``cfg.suite``: a shipped file, a user's file given as
     ``suite=FILE.yaml``, or a config group file on ``hydra.searchpath``), checked and registered."""

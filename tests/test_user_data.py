@@ -307,3 +307,59 @@ def test_loat_eval_with_scenes_and_graphs(tmp_path, cache, my_scenes) -> None:
     assert {e["scene"] for e in doc["episodes"]} == {"MyKitchenB"}
     wrong = cli("evaluate", *common, f"graphs={tmp_path / 'graphs'}", "progress=false")
     assert wrong.returncode == 2 and "built from another scene file" in wrong.stderr
+
+
+# -- Ray actors (fresh processes) get the driver's choices ----------------------------------------
+
+
+@pytest.mark.slow
+def test_ray_actors_train_on_the_users_scenes_suite_and_graphs(
+    tmp_path, cache, monkeypatch
+) -> None:
+    """Forked workers inherit scenes=, graphs= and suite=FILE with the parent's memory; a Ray
+    actor does not, so the driver sends a UserData snapshot. Without it the actor below samples
+    the data folder's 80 train rooms and cannot find the suite ``mine``."""
+    ray = pytest.importorskip("ray")
+    from loat_graph.a3c import ray_backend, trainer
+    from loat_graph.a3c.config import A3CConfig, RunConfig
+    from loat_graph.a3c.user_data import UserData
+
+    renamed = {**RENAMED, "FloorPlan2": ("MyKitchenC", "val")}  # training validates on val
+    doc = read_json(data_scene_file())
+    doc["scenes"] = [
+        dict(s, name=renamed[s["name"]][0], split=renamed[s["name"]][1])
+        for s in doc["scenes"]
+        if s["name"] in renamed
+    ]
+    my_scenes = atomic_write_json(tmp_path / "my_scenes.json", doc, indent=None)
+    monkeypatch.setattr(suites, "_REGISTERED", {})
+    register_suite(MINE)
+    graphs = tmp_path / "graphs"
+    build_graphs(graphs, my_scenes)
+    cfg = RunConfig(
+        name="t",
+        out_dir=str(tmp_path / "run"),
+        suite="mine",
+        val_episodes=2,
+        eval_every=10**9,
+        checkpoint_every=10**9,
+        progress=False,
+        algo=A3CConfig(backend="ray", workers=1, total_decisions=20),
+    )
+    with use_scene_file(my_scenes):
+        with use_graphs(graphs, cfg.graph):
+            snapshot = UserData.current()
+            assert snapshot == UserData(my_scenes, graphs, (MINE,))
+            ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+            try:
+                s = trainer.setup(cfg)
+                trainer.prepare_model(s)
+                actor = ray.remote(ray_backend._WorkerActor).remote(
+                    0, cfg, ray_backend._pack(s.model.state_dict()), snapshot
+                )
+                assert ray.get(actor.scene_names.remote()) == ("MyKitchenA",)
+                ray.kill(actor)
+                out = trainer.train(cfg)  # the backend's own actors, end to end
+            finally:
+                ray.shutdown()
+    assert out["decisions"] >= 20

@@ -11,11 +11,13 @@ asynchronously in the order they arrive, as in A3C. To train across machines, st
 from __future__ import annotations
 
 import io
+from contextlib import ExitStack
 from typing import TYPE_CHECKING
 
 import torch
 
 from loat_graph.a3c.config import RunConfig
+from loat_graph.a3c.user_data import UserData
 
 if TYPE_CHECKING:
     from loat_graph.a3c.trainer import Run, TrainSetup
@@ -34,18 +36,27 @@ def _unpack(blob: bytes) -> dict:
 
 
 class _WorkerActor:
-    def __init__(self, rank: int, cfg: RunConfig, init_state: bytes) -> None:
+    def __init__(self, rank: int, cfg: RunConfig, init_state: bytes, user_data: UserData) -> None:
         torch.set_num_threads(1)
         from loat_graph.a3c.trainer import prepare_model, setup
         from loat_graph.a3c.worker import worker_seed
         from loat_graph.episodes import EpisodeSampler
 
+        # A fresh process: the driver's scenes=, graphs= and suite= choices are applied here
+        # for the actor's whole life (its scenes, and the zone graphs it reads on each reset).
+        self._user_data = ExitStack()
+        self._user_data.enter_context(user_data.applied())
         s = setup(RunConfig(**{**cfg.__dict__, "val_episodes": 1}))
         prepare_model(s)
         s.model.load_state_dict(_unpack(init_state))
         self.model = s.model
         sampler = EpisodeSampler(s.worlds, s.targets, seed=worker_seed(cfg, rank))
         self.worker = s.method.make_worker(rank, s.model, sampler)
+        self.scenes = tuple(w.scene.name for w in s.worlds)
+
+    def scene_names(self) -> tuple[str, ...]:
+        """The train scenes this actor samples from (what the driver chose, not the defaults)."""
+        return self.scenes
 
     def step(self, state: bytes):  # noqa: ANN201 - (grads, stats)
         from loat_graph.a3c.worker import NonFiniteLoss
@@ -76,7 +87,8 @@ def train_ray(s: TrainSetup, optimizer: torch.optim.Optimizer, run: Run) -> None
     try:
         remote = ray.remote(num_cpus=1, max_restarts=cfg.algo.max_worker_restarts)(_WorkerActor)
         state = _pack(s.model.state_dict())
-        actors = [remote.remote(r, cfg, state) for r in range(cfg.algo.workers)]
+        user_data = UserData.current()  # scenes=, graphs=, suite=FILE: actors do not inherit them
+        actors = [remote.remote(r, cfg, state, user_data) for r in range(cfg.algo.workers)]
         pending = {a.step.remote(state): a for a in actors}
         while not run.done():
             ready, _ = ray.wait(list(pending), num_returns=1)

@@ -169,6 +169,12 @@ def use_graphs(
         _PREBUILT = before
 
 
+def chosen_graph_dir() -> Path | None:
+    """The ``graphs=DIR`` folder of the running command (None: graphs are built), for processes
+    that do not inherit this one's memory (Ray actors)."""
+    return None if _PREBUILT is None else _PREBUILT.root
+
+
 class SceneGraphs:
     """``get(scene)`` -> (zone graph, (K, V) room-prior features matched to its zones).
 
