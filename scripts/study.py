@@ -213,6 +213,13 @@ def main() -> None:
         help="also stop a low-level run after this wall time (default: the action budget only)",
     )
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument(
+        "--lowlevel-seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="seeds of the low-level baselines (default: --seeds)",
+    )
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
     ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")
     ap.add_argument("--docs", type=Path, default=REPO_ROOT / "docs")
@@ -223,9 +230,13 @@ def main() -> None:
     t_start = time.time()
     results: dict[str, dict[str, list]] = {}
     runs: dict[str, list[Path]] = {}
+    seeds_of = {
+        m: args.lowlevel_seeds if m in LOW_LEVEL and args.lowlevel_seeds else args.seeds
+        for m in args.methods
+    }
     for method in args.methods:
         runs[method] = []
-        for seed in args.seeds:
+        for seed in seeds_of[method]:
             run = (
                 (args.root / method / f"seed{seed}" / LEARNED[method][-1][0])
                 if args.report_only
@@ -285,7 +296,7 @@ def main() -> None:
         best = max(range(len(paths)), key=lambda i: budget[method][i][-1]["best_val_spl"])
         best_results = {s: results[method][s][best] for s in SUITES}
         released[method] = {
-            "seed": args.seeds[best],
+            "seed": seeds_of[method][best],
             **release(method, paths[best], args.release, best_results),
             "test": {s: summarize_seeds([results[method][s][best]], n_boot=0) for s in SUITES},
         }
@@ -306,6 +317,7 @@ def main() -> None:
         "lowlevel_minutes": args.lowlevel_minutes,
         "val_episodes": args.val_episodes,
         "seeds": args.seeds,
+        "seeds_by_method": seeds_of,
         "summary": summary,
         "differences": diffs,
         "budget": budget,

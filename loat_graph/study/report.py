@@ -112,12 +112,18 @@ def _lowlevel_budget(doc: dict) -> str:
     return text
 
 
+def _seeds(doc: dict, method: str) -> list[int]:
+    """The seeds ``method`` was trained with (``--lowlevel-seeds`` may give the low-level
+    baselines fewer; results written before it used ``seeds`` for all)."""
+    return doc.get("seeds_by_method", {}).get(method, doc["seeds"])
+
+
 def _budget(doc: dict) -> str:
     rows = [
         [LABELS.get(m, m), seed, st["experiment"], f"{st['decisions']:,}"]
         + [f"{st['train_seconds']:.0f}", f"{100 * st['best_val_spl']:.1f}"]
         for m, seeds in doc["budget"].items()
-        for seed, stages in zip(doc["seeds"], seeds, strict=True)
+        for seed, stages in zip(_seeds(doc, m), seeds, strict=True)
         for st in stages
     ]
     return _table(
@@ -241,7 +247,8 @@ Written by `{doc["command"]}` (through `scripts/study.sh`) in {doc["study_second
 on this project's 2-core CPU machine. Every zone policy (HOZ, E.A., G.A., LOAT) was trained with
 seeds {", ".join(map(str, doc["seeds"]))}, `algo={doc.get("algo")}` with the same hyper-parameters and
 the same budget of **{doc.get("decisions_per_run", 0):,} decisions per seed** (LOAT's two stages share
-it, 3/4 and 1/4); the low-level baselines got {_lowlevel_budget(doc)} per seed, their
+it, 3/4 and 1/4); the low-level baselines got {_lowlevel_budget(doc)} per seed (seeds
+{", ".join(map(str, _seeds(doc, "savn")))}), their
 budget in actions in the table "Budget actually used". All trained on the train scenes with the
 `study` targets (HOZ's 22 classes and the seen classes of `small`; the 12 unseen classes of
 `small` are never trained on). Checkpoints were selected on the val episodes of `hoz22` and
