@@ -163,3 +163,11 @@ def test_every_group_option_extends_the_schema():
         for path in (CONF / group).glob("*.yaml"):
             doc = yaml.safe_load(path.read_text())
             assert _schema_base(doc), f"{path.relative_to(CONF)} does not extend /schema"
+
+
+def test_composed_eval_reperception_is_the_dataclass_defaults():
+    from loat_graph.sim.detector_confirm import Reperception
+
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        cfg = compose("eval", overrides=["reperception.confirm_views=2"])
+    assert Reperception(**cfg.reperception) == Reperception(confirm_views=2)

@@ -6,6 +6,9 @@ defaults:
   - agent: random
   - suite: hoz22      # hoz22 | small | study (conf/suite/), a YAML file, or a name on hydra.searchpath
   - detector: exact
+  # re-perception for zone agents (loat_graph.sim.detector_confirm.Reperception's fields, off by
+  # default: Done at the first report); reperception.confirm_views=2 turns it on (docs/detectors.md)
+  - /schema@reperception: reperception
   - _self_
   - override hydra/job_logging: stdout   # no <job>.log file in the working directory
 
@@ -19,12 +22,6 @@ limit: null           # first N episodes (quick looks)
 seed: 0
 n_boot: 1000          # bootstrap resamples for the 95% intervals (0: none)
 output: null          # JSON file for the summary and per-episode results
-# Re-perception for zone agents (loat_graph.sim.detector_confirm.Reperception, docs/detectors.md);
-# these defaults are off (Done at the first report): reperception.confirm_views=2 turns it on.
-reperception:
-  confirm_views: 1    # Done once this many distinct poses among the last 1 + probes reported it
-  probes: 3           # neighbouring views looked from when a report is not confirmed yet
-  forget_after: 0     # forget a report after this many views of its place that miss it (0: never)
 progress: true
 
 hydra:

@@ -1,7 +1,7 @@
 """The configs' schema, generated from the dataclasses (and agent signatures) that validate them.
 
 A setting is declared once: as a field of its dataclass (``RunConfig``, ``A2CConfig``,
-``PolicyConfig``, ``ZoneSettings``, ``DetectorConfig``, ...) or a keyword of an agent's
+``PolicyConfig``, ``ZoneSettings``, ``DetectorConfig``, ``Reperception``, ...) or a keyword of an agent's
 ``__init__``, with its default and its docstring. :func:`register` stores, in Hydra's
 ConfigStore, one node per dataclass under the ``schema`` group, keys and defaults read from the
 fields; the YAML files under ``loat_graph/conf`` extend them (``- /schema/algo@_here_: ppo``) and
@@ -80,6 +80,7 @@ def nodes() -> dict[tuple[str, str], dict[str, Any]]:
     from loat_graph.graph import ZoneSettings
     from loat_graph.policy.build import PolicyConfig
     from loat_graph.sim.detector import NoiseModel
+    from loat_graph.sim.detector_confirm import Reperception
     from loat_graph.sim.visibility import DetectorConfig
 
     train = dataclass_node(RunConfig, target=False, skip=tuple(GROUP_FIELDS))
@@ -91,6 +92,7 @@ def nodes() -> dict[tuple[str, str], dict[str, Any]]:
     out[("schema/zone_graph", "settings")] = dataclass_node(ZoneSettings)
     out[("schema/detector", "detector")] = dataclass_node(DetectorConfig)
     out[("schema/detector", "noise")] = dataclass_node(NoiseModel)
+    out[("schema", "reperception")] = dataclass_node(Reperception, target=False)
     agents = (LLMGreedyAgent, NearestUnvisitedAgent, OracleZoneAgent, RandomZoneAgent)
     for cls in (*agents, PotentialAgent, OracleAgent, RandomAgent):
         out[("schema/agent", cls.__name__)] = signature_node(cls)
