@@ -8,8 +8,6 @@ defaults:
   - override /algo: ppo
 lowlevel:
   subgoal: true
-  hidden: 128
-use_prior: true
 algo:
   rollout: 20              # low-level actions per update and episode
   total_decisions: 1000000 # low-level actions

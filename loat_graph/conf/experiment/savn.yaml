@@ -7,9 +7,6 @@
 defaults:
   - override /method: lowlevel
   - override /algo: ppo
-lowlevel:
-  subgoal: false
-  hidden: 128
 algo:
   rollout: 20              # low-level actions per update and episode (SAVN: num_steps 50)
   total_decisions: 1000000 # low-level actions
