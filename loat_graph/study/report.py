@@ -336,3 +336,45 @@ evaluates them; `loat-eval checkpoint=FILE suite=S split=test` reproduces these 
     path = docs / "results.md"
     atomic_write_text(path, text)
     return path
+
+
+HEADLINE = (
+    "random",
+    "random_zone",
+    "llm_greedy_weighted",
+    "potential",
+    "potential_lookahead",
+    "savn",
+    "hoz_lowlevel",
+    "hoz",
+    "hoz_ea",
+    "hoz_ga",
+    "loat",
+    "oracle_zone",
+)
+
+
+def readme_headline(doc: dict) -> str:
+    """The README's headline table (`small` long trials seen / unseen SPL, `hoz22` long-trial SR
+    and SPL) from a results.json: ``python -m loat_graph.study.report docs/results.json``."""
+    s = doc["summary"]
+    rows = [
+        [LABELS.get(m, m)]
+        + [
+            _cell(s[m]["small"]["per_seen"][g]["long"], "spl").split(" ±")[0]
+            for g in ("seen", "unseen")
+        ]
+        + [_cell(s[m]["hoz22"]["long"], k).split(" ±")[0] for k in ("sr", "spl")]
+        for m in HEADLINE
+        if m in s
+    ]
+    columns = ["`small` L>=5 SPL, seen", "`small` L>=5 SPL, unseen", "`hoz22` L>=5 SR"]
+    return _table(["method", *columns, "`hoz22` L>=5 SPL"], rows)
+
+
+if __name__ == "__main__":
+    import sys
+
+    from loat_graph.io import read_json
+
+    print(readme_headline(read_json(sys.argv[1] if len(sys.argv) > 1 else "docs/results.json")))
