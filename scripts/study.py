@@ -189,7 +189,7 @@ def main() -> None:
         help="training decisions per zone method and seed",
     )
     ap.add_argument("--algo", default="ppo", help="algorithm of the zone policies (conf/algo)")
-    ap.add_argument("--eval-every", type=int, default=200_000, help="decisions between validations")
+    ap.add_argument("--eval-every", type=int, default=250_000, help="decisions between validations")
     ap.add_argument("--val-episodes", type=int, default=1000)
     ap.add_argument(
         "--lowlevel-actions",
@@ -217,8 +217,8 @@ def main() -> None:
         "--lowlevel-seeds",
         type=int,
         nargs="+",
-        default=None,
-        help="seeds of the low-level baselines (default: --seeds)",
+        default=[0],
+        help="seeds of the low-level baselines (the study's: 0)",
     )
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
     ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")

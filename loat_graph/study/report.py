@@ -15,7 +15,7 @@ LABELS = {
     "llm_greedy_weighted": "LLM-greedy zone, weighted score (no learning)",
     "potential": "supervised potential (PONI-style, no RL)",
     "potential_lookahead": "supervised potential + expected-cost lookahead",
-    "savn": "A3C low-level (SAVN, non-adaptive)",
+    "savn": "SAVN low-level (non-adaptive)",
     "hoz_lowlevel": "HOZ low-level (sub-goal zone)",
     "hoz": "HOZ zone policy (no affinity)",
     "hoz_ea": "HOZ + E.A.",
