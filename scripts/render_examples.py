@@ -77,8 +77,11 @@ def main() -> None:
 
     if args.checkpoint:
         agent = load_agent(args.checkpoint)
-        name = f"{Path(args.checkpoint).parent.name}/{Path(args.checkpoint).name}"
-        tag = Path(args.checkpoint).parent.name
+        path = Path(args.checkpoint)
+        name = f"{path.parent.name}/{path.name}"
+        # runs/<run>/best.pt is tagged by its run; a released file (data/checkpoints/loat.pt) by
+        # its own name
+        tag = path.parent.name if path.stem in ("best", "last") else path.stem
     else:
         agent, name, tag = LLMGreedyAgent(), "llm_greedy", "llm_greedy"
     if not isinstance(agent, ZoneAgent):
