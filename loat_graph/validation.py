@@ -10,7 +10,6 @@ its range from a rule (:func:`at_least`, :func:`between`, :func:`one_of`, ...). 
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 import types
 import typing
@@ -132,32 +131,13 @@ def check_fields(obj: Any, prefix: str, rules: Mapping[str, Rule | tuple[Rule, .
         check_value(prefix + f.name, value, hint, *(rule if isinstance(rule, tuple) else (rule,)))
 
 
-def _parameter_hints(func: Callable) -> dict[str, Any]:
-    """The resolvable annotations of ``func``'s parameters (names only imported for type
-    checking are left out: they are not settings a config can give)."""
-    try:
-        return typing.get_type_hints(func)
-    except NameError:
-        pass
-    namespace = getattr(inspect.getmodule(func), "__dict__", {})
-    hints = {}
-    for name, hint in getattr(func, "__annotations__", {}).items():
-        try:
-            hints[name] = eval(hint, namespace) if isinstance(hint, str) else hint  # noqa: S307
-        except NameError:
-            continue
-    return hints
-
-
 def check_call(cls: type, kwargs: Mapping[str, Any], prefix: str) -> None:
     """Check the keyword settings ``kwargs`` given to ``cls(...)`` (an agent's ``__init__``)
-    against their annotations; errors name ``prefix + keyword`` (``agent.search_cost``)."""
-    hints = _parameter_hints(cls.__init__)
+    against their annotations; errors name ``prefix + keyword`` (``agent.search_cost``). Nested
+    settings (a dataclass, or one in a union) are composed from their own node and skipped."""
+    hints = typing.get_type_hints(cls.__init__)
     for name, value in kwargs.items():
         hint = hints.get(name)
-        if hint is None or dataclasses.is_dataclass(hint):
-            continue
-        origin_args = typing.get_args(hint)
-        if any(dataclasses.is_dataclass(a) for a in origin_args):  # a nested settings node
+        if hint is None or any(dataclasses.is_dataclass(t) for t in (hint, *typing.get_args(hint))):
             continue
         check_value(prefix + name, value, hint)

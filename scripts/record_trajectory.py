@@ -48,20 +48,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from hydra import compose, initialize_config_module
     from hydra.utils import instantiate
 
     from loat_graph.cli.evaluate import build_agent
-    from loat_graph.conf.schema import register as register_schema
+    from loat_graph.conf.schema import compose
     from loat_graph.episodes import load_episodes, suite_episode_file
     from loat_graph.runtime.trajectory import record_episode, write_trajectory
     from loat_graph.sim.detector_confirm import Reperception
 
     overrides = [f"detector={args.detector}"]
     overrides += [f"checkpoint={args.checkpoint}"] if args.checkpoint else [f"agent={args.agent}"]
-    register_schema()  # the YAML files extend it (loat_graph/conf/schema.py)
-    with initialize_config_module("loat_graph.conf", version_base="1.3"):
-        cfg = compose("eval", overrides=overrides)
+    cfg = compose("eval", overrides)
     try:
         agent, name = build_agent(cfg)
         detector = instantiate(cfg.detector)

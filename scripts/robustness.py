@@ -300,11 +300,10 @@ def write_doc(path: Path, body: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from hydra import compose, initialize_config_module
     from hydra.utils import instantiate
 
     from loat_graph.cli.evaluate import build_agent
-    from loat_graph.conf.schema import register as register_schema
+    from loat_graph.conf.schema import compose
     from loat_graph.episodes import load_episodes, suite_episode_file
     from loat_graph.io import atomic_write_json, read_json
     from loat_graph.sim.detector_confirm import Reperception
@@ -347,16 +346,11 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--reperception {args.reperception!r}: {exc}") from None
         path = suite_episode_file(args.suite, args.split)
         episodes = load_episodes(path)[: args.limit] if args.limit else load_episodes(path)
-        register_schema()  # the YAML files extend it (loat_graph/conf/schema.py)
-        with initialize_config_module("loat_graph.conf", version_base="1.3"):
-            detectors = {
-                d: instantiate(compose("eval", overrides=[f"detector={d}"]).detector)
-                for d in DETECTORS
-            }
-            agents = {}
-            for name, kind, value in methods:
-                cfg = compose("eval", overrides=[f"{kind}={value}"])
-                agents[name] = build_agent(cfg)[0]
+        detectors = {d: instantiate(compose("eval", [f"detector={d}"]).detector) for d in DETECTORS}
+        agents = {
+            name: build_agent(compose("eval", [f"{kind}={value}"]))[0]
+            for name, kind, value in methods
+        }
     except (FileNotFoundError, ValueError) as exc:
         print(f"robustness.py: {exc}", file=sys.stderr)
         return 2

@@ -57,15 +57,20 @@ def cache(tmp_path, monkeypatch) -> Path:
     return fresh
 
 
-@pytest.fixture
-def my_scenes(tmp_path) -> Path:
+def renamed_scene_file(path: Path, renamed: dict[str, tuple[str, str]]) -> Path:
+    """A scene file of the iTHOR rooms in ``renamed`` (name -> (new name, split))."""
     doc = read_json(data_scene_file())
     doc["scenes"] = [
-        dict(s, name=RENAMED[s["name"]][0], split=RENAMED[s["name"]][1])
+        dict(s, name=renamed[s["name"]][0], split=renamed[s["name"]][1])
         for s in doc["scenes"]
-        if s["name"] in RENAMED
+        if s["name"] in renamed
     ]
-    return atomic_write_json(tmp_path / "my_scenes.json", doc, indent=None)
+    return atomic_write_json(path, doc, indent=None)
+
+
+@pytest.fixture
+def my_scenes(tmp_path) -> Path:
+    return renamed_scene_file(tmp_path / "my_scenes.json", RENAMED)
 
 
 def cli(module: str, *args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
@@ -325,13 +330,7 @@ def test_ray_actors_train_on_the_users_scenes_suite_and_graphs(
     from loat_graph.a3c.user_data import UserData
 
     renamed = {**RENAMED, "FloorPlan2": ("MyKitchenC", "val")}  # training validates on val
-    doc = read_json(data_scene_file())
-    doc["scenes"] = [
-        dict(s, name=renamed[s["name"]][0], split=renamed[s["name"]][1])
-        for s in doc["scenes"]
-        if s["name"] in renamed
-    ]
-    my_scenes = atomic_write_json(tmp_path / "my_scenes.json", doc, indent=None)
+    my_scenes = renamed_scene_file(tmp_path / "my_scenes.json", renamed)
     monkeypatch.setattr(suites, "_REGISTERED", {})
     register_suite(MINE)
     graphs = tmp_path / "graphs"

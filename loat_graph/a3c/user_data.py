@@ -12,7 +12,7 @@ every machine, as the package itself must be installed there.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +46,5 @@ class UserData:
         and graph folder are checked again on entry, as in the driver)."""
         for suite in self.suites:
             register_suite(suite)
-        with ExitStack() as stack:
-            stack.enter_context(use_scene_file(self.scene_file))
-            stack.enter_context(use_graphs(self.graph_dir))
+        with use_scene_file(self.scene_file), use_graphs(self.graph_dir):  # graphs check the scenes
             yield

@@ -26,16 +26,18 @@ LABELS = {
 }
 
 
-def _cell(b: dict, key: str) -> str:
+def _cell(b: dict, key: str, sd: bool = True) -> str:
+    """``mean [ci]`` in %, ``±`` the per-seed standard deviation after it when ``sd`` and there
+    are several seeds."""
     if not b or not b.get("n"):
         return "-"
     ci = b.get(f"{key}_ci")
-    sd = b.get(f"{key}_seed_sd", 0.0)
+    seed_sd = b.get(f"{key}_seed_sd", 0.0)
     seeds = b.get("seeds", 1)
     return (
         f"{100 * b[key]:.1f}"
         + (f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else "")
-        + (f" ±{100 * sd:.1f}" if seeds > 1 else "")
+        + (f" ±{100 * seed_sd:.1f}" if sd and seeds > 1 else "")
     )
 
 
@@ -338,20 +340,8 @@ evaluates them; `loat-eval checkpoint=FILE suite=S split=test` reproduces these 
     return path
 
 
-HEADLINE = (
-    "random",
-    "random_zone",
-    "llm_greedy_weighted",
-    "potential",
-    "potential_lookahead",
-    "savn",
-    "hoz_lowlevel",
-    "hoz",
-    "hoz_ea",
-    "hoz_ga",
-    "loat",
-    "oracle_zone",
-)
+#: The README's rows: the study's order without the weaker rules and the shortest-path oracle.
+HEADLINE = tuple(m for m in ORDER if m not in ("nearest_unvisited", "llm_greedy", "oracle"))
 
 
 def readme_headline(doc: dict) -> str:
@@ -360,11 +350,8 @@ def readme_headline(doc: dict) -> str:
     s = doc["summary"]
     rows = [
         [LABELS.get(m, m)]
-        + [
-            _cell(s[m]["small"]["per_seen"][g]["long"], "spl").split(" ±")[0]
-            for g in ("seen", "unseen")
-        ]
-        + [_cell(s[m]["hoz22"]["long"], k).split(" ±")[0] for k in ("sr", "spl")]
+        + [_cell(s[m]["small"]["per_seen"][g]["long"], "spl", sd=False) for g in ("seen", "unseen")]
+        + [_cell(s[m]["hoz22"]["long"], k, sd=False) for k in ("sr", "spl")]
         for m in HEADLINE
         if m in s
     ]
