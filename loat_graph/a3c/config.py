@@ -77,6 +77,8 @@ class A2CConfig:
         rollout: decisions T per update on each episode.  envs_per_worker: N (1-1024).
         workers: W processes (1 runs in the main process).  backend: ``single`` or ``local``.
         normalize_advantages: per update (off for A2C by default, as cleanrl's a2c).
+        anneal_lr: decay the learning rate linearly from ``lr`` to 0 over ``total_decisions``
+            (cleanrl's ``anneal_lr``); a resumed run continues the schedule.
         total_decisions, max_minutes, max_worker_restarts: the budget, as A3C.
     """
 
@@ -92,6 +94,7 @@ class A2CConfig:
     workers: int = 2
     backend: str = "local"
     normalize_advantages: bool = False
+    anneal_lr: bool = False
     total_decisions: int = 2_000_000
     max_minutes: float | None = None
     max_worker_restarts: int = 0
@@ -220,6 +223,9 @@ class RunConfig:
         lowlevel: settings of the low-level methods (unused by the zone method).
         init_checkpoint: start from these weights (LOAT stage 2 starts from stage 1).
         train_only_fusion: freeze everything but the fusion layers (LOAT stage 2).
+        map_dropout: training augmentation of the synchronous trainers (``algo=a2c|ppo``,
+            zone method): each training episode's map prior hides each category with this
+            probability (0 = off); validation and evaluation see the whole map.
         eval_every: decisions between validation runs.  val_suites: whose committed val
             episodes select the checkpoint (default: ``suite``'s).  val_episodes: how many of
             them, spread evenly over the lists (None = all).
@@ -241,6 +247,7 @@ class RunConfig:
     graph: ZoneSettings = field(default_factory=ZoneSettings)
     look_around: bool = False
     use_prior: bool = True
+    map_dropout: float = 0.0
     init_checkpoint: str | None = None
     train_only_fusion: bool = False
     eval_every: int = 5_000
@@ -259,6 +266,12 @@ class RunConfig:
             object.__setattr__(self, "val_suites", tuple(self.val_suites))
         check_fields(self, "", RUN_RULES)
         object.__setattr__(self, "method", method_name(self.method))  # legacy paths: short names
+        if self.map_dropout > 0 and (self.method != "zone" or not isinstance(self.algo, A2CConfig)):
+            raise SettingError(
+                "map_dropout",
+                f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
+                f"{self.method} algo={self.algo.name}",
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -332,4 +345,5 @@ RUN_RULES = {
     "val_episodes": at_least(1),
     "checkpoint_every": at_least(1),
     "log_every_episodes": at_least(1),
+    "map_dropout": between(0, 1, high_open=True),
 }

@@ -82,30 +82,42 @@ def free_port() -> int:
 class TrainingEpisodes:
     """Fills finished slots of a ``VecZoneEnv`` with new training episodes: a (scene, target)
     pair uniformly, then a start uniformly among the poses that do not see the target (the
-    distribution of ``EpisodeSampler``)."""
+    distribution of ``EpisodeSampler``). With ``map_dropout`` p > 0 each episode's map prior
+    hides each category with probability p (augmentation against memorising the training
+    scenes' maps; validation and evaluation always see the whole map)."""
 
-    def __init__(self, sampler: EpisodeSampler, seed: int) -> None:
+    def __init__(self, sampler: EpisodeSampler, seed: int, map_dropout: float = 0.0) -> None:
         self.pairs = [(w.scene.name, t, w.distances(t)) for w, t in sampler.pairs]
         self.starts = sampler.starts
         self.rng = np.random.default_rng(seed)
+        self.map_dropout = float(map_dropout)
 
     def fill(self, env: VecZoneEnv, slots: np.ndarray) -> None:
         for i in slots.tolist():
             p = int(self.rng.integers(len(self.pairs)))
             scene, target, dist = self.pairs[p]
             start = int(self.starts[p][self.rng.integers(len(self.starts[p]))])
-            env.reset_one(i, scene, target, start, int(dist[start]))
+            hide = None
+            if self.map_dropout > 0:  # drawn only then: p = 0 keeps the episode stream
+                hide = self.rng.random(env.t.v) < self.map_dropout
+            env.reset_one(i, scene, target, start, int(dist[start]), hide=hide)
 
 
 class ZoneTask:
     """The zone policy's task: N ``VecZoneEnv`` episodes, one zone decision per step."""
 
     def __init__(
-        self, tables: ZoneTables, sampler: EpisodeSampler, n: int, gamma: float, seed: int
+        self,
+        tables: ZoneTables,
+        sampler: EpisodeSampler,
+        n: int,
+        gamma: float,
+        seed: int,
+        map_dropout: float = 0.0,
     ) -> None:
         self.gamma, self.n = gamma, n
         self.env = VecZoneEnv(tables, n, step_gamma=gamma, seed=seed)
-        self.episodes = TrainingEpisodes(sampler, seed)
+        self.episodes = TrainingEpisodes(sampler, seed, map_dropout)
         self.episodes.fill(self.env, np.arange(n))
 
     def observe(self):  # noqa: ANN201 - a ZoneBatch
@@ -164,6 +176,7 @@ class SyncTrainer:
         make_task: Callable[[int], SyncTask],
         rank: int = 0,
         world_size: int = 1,
+        start_decisions: int = 0,
     ) -> None:
         a = cfg.algo
         assert isinstance(a, A2CConfig)
@@ -175,6 +188,7 @@ class SyncTrainer:
         self.torch_gen = torch.Generator().manual_seed(seed)
         self.hidden = model.initial_hidden(self.task.n)
         self.start = torch.ones(self.task.n, dtype=torch.bool)
+        self.decisions = start_decisions  # the run's, equal on every rank (same batch sizes)
 
     # -- rollout ---------------------------------------------------------------------------
     @torch.no_grad()
@@ -221,6 +235,11 @@ class SyncTrainer:
     # -- returns, loss, step -----------------------------------------------------------------
     def update(self, ro: Rollout) -> dict:
         a = self.a
+        if a.anneal_lr:  # linear to 0 over the budget, set before the update (cleanrl)
+            frac = max(0.0, 1.0 - self.decisions / a.total_decisions)
+            for group in self.opt.param_groups:
+                group["lr"] = a.lr * frac
+        self.decisions += a.rollout * self.task.n * self.world_size
         adv = gae(ro.rewards, ro.values, ro.bootstrap, ro.discounts, a.tau, ro.dones)  # (T, N)
         returns = adv + ro.values
         n = self.task.n
@@ -313,6 +332,7 @@ def _worker(
     model: nn.Module,
     optimizer: torch.optim.Optimizer,
     make_task: Callable[[int], SyncTask],
+    start_decisions: int,
 ) -> None:
     die_with_parent()
     torch.set_num_threads(1)
@@ -323,7 +343,7 @@ def _worker(
         world_size=world_size,
         timeout=timedelta(seconds=900),
     )
-    trainer = SyncTrainer(cfg, model, optimizer, make_task, rank, world_size)
+    trainer = SyncTrainer(cfg, model, optimizer, make_task, rank, world_size, start_decisions)
     try:
         while not trainer.should_stop(False):
             trainer.update(trainer.rollout())
@@ -342,6 +362,7 @@ def train_sync(
 ) -> None:  # noqa: ANN001 - _Run
     """Run A2C/PPO until ``run.done()``; ``run`` (rank 0) logs, validates and checkpoints.
     ``make_task(seed)`` builds a rank's batched environment (in that rank's process)."""
+    start = int(run.counters["decisions"])  # a resumed run continues its lr schedule
     from loat_graph.a3c.worker import RolloutStats
 
     a = cfg.algo
@@ -354,7 +375,7 @@ def train_sync(
             p = ctx.Process(
                 target=_worker,
                 daemon=True,
-                args=(r, world_size, port, cfg, model, optimizer, make_task),
+                args=(r, world_size, port, cfg, model, optimizer, make_task, start),
             )
             p.start()
             procs.append(p)
@@ -366,7 +387,7 @@ def train_sync(
             timeout=timedelta(seconds=900),
         )
     try:
-        trainer = SyncTrainer(cfg, model, optimizer, make_task, 0, world_size)
+        trainer = SyncTrainer(cfg, model, optimizer, make_task, 0, world_size, start)
         while not trainer.should_stop(run.done()):
             ro = trainer.rollout()  # 1. rollout
             losses = trainer.update(ro)  # 2-4. returns, loss, step

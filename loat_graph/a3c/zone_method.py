@@ -56,7 +56,9 @@ class ZoneMethod:
         from loat_graph.a3c.sync import ZoneTask
 
         a = self.cfg.algo
-        return ZoneTask(self.tables, sampler, a.envs_per_worker, a.gamma, seed)
+        return ZoneTask(
+            self.tables, sampler, a.envs_per_worker, a.gamma, seed, self.cfg.map_dropout
+        )
 
     def build_model(self) -> ZonePolicy:
         return build_policy(self.cfg.policy)

@@ -247,12 +247,14 @@ class VecZoneEnv:
         shortest_path: int,
         max_steps: int | None = None,
         seed: int | None = None,
+        hide: np.ndarray | None = None,
     ) -> None:
         """Start episode ``i``: ``target`` in ``scene`` from local pose ``start_pose_id``.
 
         ``seed``: the episode seed that keys the detector noise, as ``GridNavEnv(seed=...)``
         (``loat-eval`` uses ``episode_seed(seed, episode id)``); None draws one from the env's
-        own stream."""
+        own stream. ``hide``: (V,) bool categories the map prior does not record in this
+        episode (training augmentation, ``map_dropout``); the detector still sees them."""
         t = self.t
         drawn = int(self._rng.integers(2**31))  # drawn always: the stream does not depend on seed
         self.ep_seed[i] = drawn if seed is None else int(seed)
@@ -265,6 +267,8 @@ class VecZoneEnv:
         self.max_steps[i] = max_steps or t.max_steps[s]
         self.shortest[i] = shortest_path
         self.feats[i] = t.features0[s]
+        if hide is not None:
+            self.feats[i][:, hide] = 0.0
         self.seen[i] = False
         self.visited[i] = False
         self.visited_cells[i] = False
