@@ -70,6 +70,7 @@ class ZoneMethod:
             "hidden": model.hidden_dim,
             "key_dim": model.experiential.key_dim if model.experiential is not None else 64,
             "gnn_layers": len(model.gnn),
+            **({"zone_memory": True} if model.zone_memory else {}),  # absent: the older inputs
         }
 
     def make_worker(self, rank: int, model: ZonePolicy, sampler: EpisodeSampler) -> A3CWorker:
@@ -98,6 +99,7 @@ class ZoneMethod:
             hidden=arch["hidden"],
             key_dim=arch["key_dim"],
             gnn_layers=arch["gnn_layers"],
+            zone_memory=arch.get("zone_memory", False),
         )
         model.load_state_dict(state)
         return model

@@ -39,6 +39,8 @@ def start_observation(graph: ZoneGraph, target: int, present: np.ndarray | None 
         target=target,
         step_fraction=0.0,
         seen_fraction=0.0,
+        coverage=np.zeros(k, np.float32),
+        chosen=np.zeros(k, np.float32),
     )
 
 

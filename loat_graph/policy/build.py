@@ -30,6 +30,8 @@ class PolicyConfig:
         text_model: sentence-transformers model of the embeddings (the cache must match).
         relevance_table: path of the relevance table (None: the shipped one).
         fallback_threshold: cosine similarity above which the embedding fallback says relevant.
+        zone_memory: feed the policy each zone's share of cells reached and times chosen in the
+            episode (``loat_graph.policy.model.N_MEMORY``; off in the released checkpoints).
     """
 
     affinity: str = "none"
@@ -39,6 +41,7 @@ class PolicyConfig:
     text_model: str = "all-MiniLM-L6-v2"
     relevance_table: str | None = None
     fallback_threshold: float = 0.5
+    zone_memory: bool = False
 
     def __post_init__(self) -> None:
         check_fields(
@@ -74,4 +77,5 @@ def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> Zon
         hidden=cfg.hidden,
         key_dim=cfg.key_dim,
         gnn_layers=cfg.gnn_layers,
+        zone_memory=cfg.zone_memory,
     )

@@ -23,9 +23,11 @@ def zone_batch(obs: ZoneObs, graph: ZoneGraph) -> ZoneBatch:
             obs.anchor_dist,
             obs.prior_target,
             obs.features[:, obs.target],
+            obs.coverage,  # the N_MEMORY scalars, read by a zone_memory policy only
+            obs.chosen / 5.0,
         ],
         -1,
-    )  # (K, 5)
+    )  # (K, N_SCALARS + N_MEMORY)
     context = np.array([obs.step_fraction, obs.visited.mean(), obs.seen_fraction], np.float32)
     return ZoneBatch(
         features=torch.from_numpy(np.ascontiguousarray(obs.features, np.float32))[None],

@@ -20,6 +20,10 @@ AFFINITY_MODES = ("none", "ea", "ga", "loat")
 #: Per-zone scalar inputs besides the embedding: agent in zone, visited, anchor distance,
 #: the prior's frequency of the target, the online frequency of the target.
 N_SCALARS = 5
+#: The episode's memory of each zone, read only by a policy built with ``zone_memory``: the
+#: share of the zone's cells reached in the episode and the times it was chosen / 5. The
+#: batch always carries them after the :data:`N_SCALARS` (``ZoneBatch.scalars``).
+N_MEMORY = 2
 #: Per-zone features the model derives itself: the affinity-weighted evidence for the target,
 #: sum_o f_{k,o} A_F[o] (A_F uniform over the present objects for HOZ), and the number of
 #: objects the zone records / 10.
@@ -34,7 +38,7 @@ class ZoneBatch:
 
     Attributes:
         features: (B, K, V) online zone features.  present: (B, V) bool objects in the map.
-        scalars: (B, K, N_SCALARS).  adjacency: (B, K, K) proximity weights.
+        scalars: (B, K, N_SCALARS + N_MEMORY).  adjacency: (B, K, K) proximity weights.
         valid: (B, K) bool.  target: (B,) long.  context: (B, 3) fusion context features.
     """
 
@@ -102,6 +106,8 @@ class ZonePolicy(nn.Module):
         affinity: ``none`` (HOZ), ``ea``, ``ga`` or ``loat``.
         hidden: width H of node states and the LSTM. (default 64)
         key_dim: size of E.A.'s queries and keys. (default 64)
+        zone_memory: also read the :data:`N_MEMORY` memory scalars of each zone (off: the
+            released checkpoints' inputs).
     """
 
     def __init__(
@@ -112,6 +118,7 @@ class ZonePolicy(nn.Module):
         hidden: int = 64,
         key_dim: int = 64,
         gnn_layers: int = 2,
+        zone_memory: bool = False,
     ) -> None:
         super().__init__()
         if affinity not in AFFINITY_MODES:
@@ -124,6 +131,8 @@ class ZonePolicy(nn.Module):
                 f"ZonePolicy: relevance must be ({v}, {v}), got {tuple(relevance.shape)}"
             )
         self.affinity_mode, self.hidden_dim = affinity, hidden
+        self.zone_memory = bool(zone_memory)
+        self.n_scalars = N_SCALARS + (N_MEMORY if zone_memory else 0)
         self.register_buffer("embeddings", embeddings.float())
         self.register_buffer("relevance", relevance.float())
         self.experiential = ExperientialAffinity(d, key_dim) if affinity in ("ea", "loat") else None
@@ -133,7 +142,7 @@ class ZonePolicy(nn.Module):
         # (the mean embedding and eq. 7's scalar factor commute with the linear maps).
         self.embed_in = nn.Linear(d, 2 * hidden, bias=False)  # E_N -> [W E_N, P E_N]
         self.target_nodes = nn.Linear(d, 2 * hidden)  # t -> [W_t t, Q t]
-        self.scalars_in = nn.Linear(N_SCALARS + N_DERIVED, hidden)
+        self.scalars_in = nn.Linear(self.n_scalars + N_DERIVED, hidden)
         self.gnn = nn.ModuleList(DenseGCNConv(hidden, hidden) for _ in range(gnn_layers))
         self.target_in = nn.Linear(d, hidden)
         self.lstm = nn.LSTMCell(3 * hidden, hidden)
@@ -183,7 +192,8 @@ class ZonePolicy(nn.Module):
         t_emb = self.embeddings[obs.target]  # (B, D)
         tn = self.target_nodes(t_emb)[:, None, :]  # (B, 1, 2H)
         hd = self.hidden_dim
-        derived = torch.cat([obs.scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7)
+        scalars = obs.scalars[..., : self.n_scalars]  # (B, K, 5 or 7)
+        derived = torch.cat([scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7 or 9)
         x = torch.relu(
             proj[..., :hd] + tn[..., :hd] + proj[..., hd:] * tn[..., hd:] + self.scalars_in(derived)
         )  # (B, K, H)

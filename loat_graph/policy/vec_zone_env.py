@@ -235,6 +235,7 @@ class VecZoneEnv:
         self.feats = np.zeros((n, k, v), np.float32)
         self.seen = np.zeros((n, v), bool)
         self.visited = np.zeros((n, k), bool)
+        self.chosen = np.zeros((n, k), np.float32)
         self.visited_cells = np.zeros((n, int(tables.n_cells.max())), bool)
 
     # -- episodes --------------------------------------------------------------------------
@@ -271,6 +272,7 @@ class VecZoneEnv:
             self.feats[i][:, hide] = 0.0
         self.seen[i] = False
         self.visited[i] = False
+        self.chosen[i] = 0.0
         self.visited_cells[i] = False
         self._observe(np.array([i]))
 
@@ -294,6 +296,17 @@ class VecZoneEnv:
         return det
 
     # -- observations ----------------------------------------------------------------------
+    def coverage(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n, K) float32 share of each zone's cells reached (``ZoneRules.coverage``)."""
+        idx = np.arange(self.n) if idx is None else idx
+        zc = self.t.zone_cells[self.scene[idx]]  # (n, K, U)
+        vc = np.take_along_axis(
+            self.visited_cells[idx], np.maximum(zc, 0).reshape(len(idx), -1), 1
+        ).reshape(zc.shape)
+        cells = (zc >= 0).sum(-1)
+        reached = (vc & (zc >= 0)).sum(-1)
+        return np.where(cells > 0, reached / np.maximum(cells, 1), 1.0).astype(np.float32)
+
     def exhausted(self, idx: np.ndarray | None = None) -> np.ndarray:
         """(n, K) zones whose every cell was reached in the episode."""
         idx = np.arange(self.n) if idx is None else idx
@@ -322,7 +335,10 @@ class VecZoneEnv:
         dist = t.anchor_dist[self.pose].astype(np.float32) / 100.0
         prior_t = t.prior[self.scene, :, self.target]  # (n, K)
         feat_t = self.feats[ar, :, self.target]  # (n, K)
-        scalars = np.stack([in_zone, self.visited.astype(np.float32), dist, prior_t, feat_t], -1)
+        memory = [self.coverage(), self.chosen / 5.0]  # N_MEMORY, read by zone_memory only
+        scalars = np.stack(
+            [in_zone, self.visited.astype(np.float32), dist, prior_t, feat_t, *memory], -1
+        )
         context = np.stack(
             [self.steps / self.max_steps, self.visited.mean(1), self.seen.mean(1)], -1
         ).astype(np.float32)
@@ -368,6 +384,7 @@ class VecZoneEnv:
             det = self._observe(j)
             self._done_if_seen(j, det, steps0, reward, disc)
         self.visited[idx, z] = True
+        self.chosen[idx, z] += 1
         return VecStep(reward, disc, self.steps - steps0, self.done & act, self.success & act)
 
     def _apply(

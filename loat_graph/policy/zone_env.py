@@ -81,6 +81,12 @@ class ZoneRules:
     def of(graph: ZoneGraph, world: World) -> ZoneRules:
         return ZoneRules(graph, anchor_distances(graph, world), zone_cells(graph))
 
+    def coverage(self, visited_cells: np.ndarray) -> np.ndarray:
+        """(K,) float32 share of each zone's cells reached (1 for a zone without cells)."""
+        return np.array(
+            [visited_cells[c].mean() if len(c) else 1.0 for c in self.zone_cells], np.float32
+        )
+
     def exhausted(self, visited_cells: np.ndarray) -> np.ndarray:
         """(K,) bool zones with no cell left to reach (a local search finds nothing new)."""
         return np.array([visited_cells[c].all() for c in self.zone_cells])
@@ -160,6 +166,8 @@ class ZoneObs:
         target: vocabulary index of the target.
         step_fraction: low-level steps taken / step limit.
         seen_fraction: share of the vocabulary detected so far in the episode.
+        coverage: (K,) float share of each zone's cells reached in the episode.
+        chosen: (K,) float times each zone was chosen in the episode.
     """
 
     features: np.ndarray
@@ -172,6 +180,8 @@ class ZoneObs:
     target: int
     step_fraction: float
     seen_fraction: float
+    coverage: np.ndarray
+    chosen: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -233,6 +243,7 @@ class ZoneNavEnv:
         self._dist = self.rules.anchor_dist  # (K, P)
         self.visited_cells = np.zeros(len(self.graph.cells), dtype=bool)
         self.visited = np.zeros(self.graph.n_zones, dtype=bool)
+        self.chosen = np.zeros(self.graph.n_zones, dtype=np.float32)
         self.visited_cells[env.pose_id // POSES_PER_CELL] = True
         self._observe(env.pose_id, env.detector(env.pose_id))
         return self.observation()
@@ -261,6 +272,8 @@ class ZoneNavEnv:
             target=env.target_idx,
             step_fraction=env.steps / env.max_steps,
             seen_fraction=float(self.online.seen.mean()),
+            coverage=self.rules.coverage(self.visited_cells),
+            chosen=self.chosen.copy(),
         )
 
     def step(self, zone: int) -> tuple[ZoneObs | None, DecisionResult]:
@@ -271,6 +284,7 @@ class ZoneNavEnv:
         res = self.rules.decide(
             env, zone, self.visited, self.visited_cells, self.controller, self.search, self._observe
         )
+        self.chosen[zone] += 1
         done = env.done
         result = DecisionResult(res.reward, env.steps - steps0, done, env.success)
         return (None if done else self.observation()), result

@@ -231,6 +231,7 @@ class Navigator:
         self._confirm = ConfirmState(self.rule)
         self._visited_cells = np.zeros(len(g.cells), dtype=bool)
         self._visited = np.zeros(g.n_zones, dtype=bool)
+        self._chosen = np.zeros(g.n_zones, dtype=np.float32)
         self._pose: int | None = None
         self._last: tuple[np.ndarray, np.ndarray] | None = None
         self._steps = 0
@@ -396,6 +397,7 @@ class Navigator:
 
     def _complete(self) -> None:
         self._visited[self._walk.zone] = True
+        self._chosen[self._walk.zone] += 1
         self._walk = None
 
     # -- decisions ----------------------------------------------------------------------------
@@ -419,6 +421,8 @@ class Navigator:
             target=self._target,
             step_fraction=self._steps / self.max_steps,
             seen_fraction=float(self.online.seen.mean()),
+            coverage=self._rules.coverage(self._visited_cells),
+            chosen=self._chosen.copy(),
         )
 
     def next_goal(self) -> Goal:

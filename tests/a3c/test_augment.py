@@ -11,6 +11,7 @@ import torch
 from loat_graph.a3c import sync
 from loat_graph.a3c.config import A2CConfig, A3CConfig, PPOConfig, RunConfig
 from loat_graph.episodes import EpisodeSampler
+from loat_graph.paths import data_dir
 from loat_graph.policy.build import PolicyConfig, build_policy
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
@@ -94,3 +95,38 @@ def test_map_dropout_is_refused_where_it_does_nothing():
     with pytest.raises(ValueError, match="map_dropout: is an augmentation"):
         RunConfig(algo=PPOConfig(), method="lowlevel", map_dropout=0.2)
     assert RunConfig(algo=PPOConfig(), map_dropout=0.2).map_dropout == 0.2
+
+
+def test_zone_memory_checkpoint_round_trip(tmp_path):
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.checkpoint import read_checkpoint
+
+    s = RunConfig(
+        name="t",
+        out_dir=str(tmp_path / "run"),
+        suite="small",
+        val_suites=("small",),
+        val_episodes=8,
+        eval_every=256,
+        checkpoint_every=256,
+        progress=False,
+        policy=PolicyConfig(zone_memory=True),
+        algo=PPOConfig(
+            backend="single",
+            workers=1,
+            envs_per_worker=8,
+            rollout=4,
+            minibatches=2,
+            total_decisions=300,
+        ),
+    )
+    from loat_graph.a3c import trainer
+
+    trainer.train(s)
+    doc = read_checkpoint(tmp_path / "run" / "best.pt")
+    assert doc["architecture"]["zone_memory"] is True
+    model = ZoneMethod.model_from_checkpoint(doc)
+    assert model.zone_memory and model.n_scalars == 7
+    plain = read_checkpoint(data_dir() / "checkpoints" / "hoz.pt")  # released: no such key
+    assert "zone_memory" not in plain["architecture"]
+    assert not ZoneMethod.model_from_checkpoint(plain).zone_memory

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from loat_graph.policy.model import N_SCALARS, ZoneBatch, ZonePolicy
+from loat_graph.policy.model import N_MEMORY, N_SCALARS, ZoneBatch, ZonePolicy
 
 V, D, K = 6, 8, 4
 
@@ -20,7 +20,7 @@ def make_batch(b: int, seed: int = 0, valid: torch.Tensor | None = None) -> Zone
     return ZoneBatch(
         features=feats,
         present=feats.amax(1) > 0,
-        scalars=torch.rand(b, K, N_SCALARS, generator=g),
+        scalars=torch.rand(b, K, N_SCALARS + N_MEMORY, generator=g),
         adjacency=torch.ones(b, K, K),
         valid=torch.ones(b, K, dtype=torch.bool) if valid is None else valid,
         target=torch.zeros(b, dtype=torch.long),
@@ -98,3 +98,18 @@ def test_bad_construction_is_refused():
         make_policy("hoz")
     with pytest.raises(ValueError, match="relevance must be"):
         ZonePolicy(torch.zeros(V, D), torch.zeros(V, V + 1))
+
+
+def test_zone_memory_is_read_only_by_a_policy_built_with_it():
+    b = make_batch(2)
+    other = ZoneBatch(**{**b.__dict__, "scalars": b.scalars.clone()})
+    other.scalars[..., N_SCALARS:] = torch.rand(2, K, N_MEMORY)  # another episode memory
+    plain = make_policy("none")
+    with torch.no_grad():
+        h = plain.initial_hidden(2)
+        assert torch.equal(plain.act(b, h).logits, plain.act(other, h).logits)
+        torch.manual_seed(0)
+        emb = torch.nn.functional.normalize(torch.randn(V, D), dim=-1)
+        mem = ZonePolicy(emb, torch.eye(V), affinity="none", hidden=16, zone_memory=True)
+        assert mem.scalars_in.in_features == plain.scalars_in.in_features + N_MEMORY
+        assert not torch.equal(mem.act(b, h).logits, mem.act(other, h).logits)
