@@ -1,0 +1,77 @@
+"""Print the validation curves of training runs (their ``scalars.csv``) as a markdown table.
+
+    .venv/bin/python scripts/val_curves.py runs/sweep/s1_mem runs/study/hoz/seed1/hoz \\
+        --json /tmp/curves.json
+
+Each row is a run: val SPL at every validation, its best and the decisions where it was best,
+and the train SR / SPL of the last 10% of its decisions (the stochastic policy on training
+episodes), so the gap between training and validation is in the same table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+
+def curve(run: Path) -> dict:
+    """Validation points and late training figures of one run folder."""
+    path = run / "scalars.csv"
+    if not path.is_file():
+        raise SystemExit(f"val_curves: {path} does not exist (not a loat-train out_dir?)")
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    val: dict[int, tuple[float, float]] = {}
+    for r in rows:
+        if r.get("val_spl"):
+            val[int(r["decisions"])] = (float(r["val_sr"]), float(r["val_spl"]))
+    train = [r for r in rows if r.get("train_spl")]
+    if not val or not train:
+        raise SystemExit(f"val_curves: {path} has no validation or training rows yet")
+    last = int(train[-1]["decisions"])
+    late = [r for r in train if int(r["decisions"]) >= 0.9 * last]
+    best = max(val, key=lambda d: val[d][1])
+    return {
+        "run": str(run),
+        "val": {str(d): {"sr": sr, "spl": spl} for d, (sr, spl) in sorted(val.items())},
+        "best_spl": val[best][1],
+        "best_at": best,
+        "train_sr_late": sum(float(r["train_sr"]) for r in late) / len(late),
+        "train_spl_late": sum(float(r["train_spl"]) for r in late) / len(late),
+    }
+
+
+def table(curves: list[dict]) -> str:
+    points = sorted({int(d) for c in curves for d in c["val"]})
+    head = ["run", *(f"{round(d / 1000)}k" for d in points), "best (at)", "train SR / SPL, late"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for c in curves:
+        cells = [c["run"]]
+        for d in points:
+            v = c["val"].get(str(d))
+            cells.append("" if v is None else f"{v['spl']:.3f}")
+        cells.append(f"{c['best_spl']:.3f} ({round(c['best_at'] / 1000)}k)")
+        cells.append(f"{c['train_sr_late']:.3f} / {c['train_spl_late']:.3f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", type=Path, nargs="+", help="loat-train out_dir folders")
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = ap.parse_args(argv)
+    curves = [curve(r) for r in args.runs]
+    print(table(curves))
+    if args.json is not None:
+        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp.write_text(json.dumps(curves, indent=1))
+        tmp.replace(args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
