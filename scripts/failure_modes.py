@@ -1,0 +1,136 @@
+"""How a zone policy spends its decisions, and where its failed episodes go: every decision is an
+anchor walk to a zone not chosen before (``new``), a walk back to a chosen one (``revisit``),
+or a local search / turn in the zone the agent is in (``search``).
+
+    .venv/bin/python scripts/failure_modes.py --checkpoint loat_graph/data/checkpoints/hoz.pt \\
+        --suite small --split val --long-only --json /tmp/failures.json
+
+It runs the policy greedily over the committed episodes in the batched zone environment (the
+same outcomes as ``loat-eval``'s agent, ``tests/a3c/test_sync.py``), counts the failures (all
+at the step limit: the controller's Done is only issued on sight) and, for failed and
+successful episodes, the decisions and actions of each kind, the episodes that end in a loop
+(the last 6 decisions choose at most 2 zones) and the decisions that took one action (a turn
+in a zone with no cell left to reach). Val split by default: analysis, not selection.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from loat_graph.a3c.zone_method import ZoneMethod  # noqa: E402
+from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
+from loat_graph.metrics import spl  # noqa: E402
+from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
+from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
+from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables  # noqa: E402
+from loat_graph.sim.world import load_world  # noqa: E402
+
+
+def trace(model, episodes) -> tuple[VecZoneEnv, list[list[tuple[int, str, int]]]]:
+    """Run ``model`` greedily over ``episodes`` at once; per episode its decisions as
+    (zone, kind, actions)."""
+    tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], SceneGraphs())
+    env = VecZoneEnv(tables, len(episodes))
+    for s, ep in enumerate(episodes):
+        world = tables.worlds[tables.index[ep.scene]]
+        env.reset_one(s, ep.scene, ep.target, world.graph.pose_id(ep.start), ep.shortest_path)
+    hidden = model.initial_hidden(env.n)
+    log: list[list[tuple[int, str, int]]] = [[] for _ in episodes]
+    active = np.ones(env.n, bool)
+    ar = np.arange(env.n)
+    while active.any():
+        with torch.no_grad():
+            out = model.act(env.batch(), hidden, deterministic=True)
+        zones = out.action.numpy()
+        here = tables.pose_zone[env.pose]
+        at_anchor = tables.anchor_dist[env.pose, zones] == 0
+        chosen_before = env.visited[ar, zones].copy()
+        res = env.step(zones, active)
+        hidden = out.hidden
+        for i in np.flatnonzero(active).tolist():
+            if at_anchor[i] or (chosen_before[i] and here[i] == zones[i]):
+                kind = "search"
+            else:
+                kind = "revisit" if chosen_before[i] else "new"
+            log[i].append((int(zones[i]), kind, int(res.steps[i])))
+        active &= ~res.done
+    return env, log
+
+
+def summary(env: VecZoneEnv, log, episodes) -> dict:
+    groups = {"failed": [], "succeeded": []}
+    for i in range(len(episodes)):
+        groups["succeeded" if env.success[i] else "failed"].append(i)
+    out: dict = {
+        "n": len(episodes),
+        "spl": float(
+            np.mean(
+                [
+                    spl(bool(env.success[i]), e.shortest_path, int(env.steps[i]))
+                    for i, e in enumerate(episodes)
+                ]
+            )
+        ),
+    }
+    for name, idx in groups.items():
+        decisions, actions = Counter(), Counter()
+        loops = turns = 0
+        for i in idx:
+            for _zone, kind, steps in log[i]:
+                decisions[kind] += 1
+                actions[kind] += steps
+            turns += sum(1 for _z, _k, steps in log[i] if steps == 1)
+            tail = [z for z, _k, _s in log[i][-6:]]
+            loops += len(tail) == 6 and len(set(tail)) <= 2
+        out[name] = {
+            "episodes": len(idx),
+            "decisions": dict(decisions),
+            "actions": dict(actions),
+            "ending_in_a_loop": loops,
+            "one_action_decisions": turns,
+        }
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", type=Path, required=True, help="a zone-policy checkpoint")
+    ap.add_argument("--suite", default="small")
+    ap.add_argument("--split", default="val", choices=["val", "test"])
+    ap.add_argument("--long-only", action="store_true", help="episodes with shortest path >= 5")
+    ap.add_argument("--limit", type=int, default=None, help="first N episodes (quick looks)")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    model = ZoneMethod.model_from_checkpoint(read_checkpoint(args.checkpoint)).eval()
+    episodes = load_episodes(suite_episode_file(args.suite, args.split))
+    if args.long_only:
+        episodes = [e for e in episodes if e.shortest_path >= 5]
+    episodes = episodes[: args.limit]
+    env, log = trace(model, episodes)
+    s = {
+        "checkpoint": str(args.checkpoint),
+        "suite": args.suite,
+        "split": args.split,
+        "long_only": args.long_only,
+        **summary(env, log, episodes),
+    }
+    print(json.dumps(s, indent=1))
+    if args.json is not None:
+        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp.write_text(json.dumps(s, indent=1))
+        tmp.replace(args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""The analysis scripts: failure_modes.py (its outcomes are loat-eval's) and val_curves.py (its
+table reads a run's scalars.csv)."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+
+import pytest
+
+from loat_graph.a3c.method import load_agent
+from loat_graph.episodes import load_episodes, suite_episode_file
+from loat_graph.eval.evaluate import run_episodes
+from loat_graph.metrics import summarize
+from loat_graph.paths import REPO_ROOT, data_dir
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(
+        f"{name}_script", REPO_ROOT / "scripts" / f"{name}.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_failure_modes_counts_the_agents_own_outcomes(tmp_path):
+    ck = data_dir() / "checkpoints" / "hoz.pt"
+    out = tmp_path / "f.json"
+    args = ["--checkpoint", str(ck), "--split", "val", "--long-only", "--limit", "60"]
+    assert _script("failure_modes").main([*args, "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    episodes = [
+        e for e in load_episodes(suite_episode_file("small", "val")) if e.shortest_path >= 5
+    ]
+    results = run_episodes(load_agent(ck), episodes[:60], progress=False)
+    ref = summarize(results, n_boot=0)
+    assert s["n"] == 60 and s["failed"]["episodes"] + s["succeeded"]["episodes"] == 60
+    assert s["failed"]["episodes"] == sum(not r.success for r in results)
+    assert s["spl"] == pytest.approx(ref["spl"])
+    decisions = sum(sum(g["decisions"].values()) for g in (s["failed"], s["succeeded"]))
+    assert decisions >= 60  # every episode made at least one decision
+
+
+def test_val_curves_reads_the_run(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    cols = ["decisions", "train_sr", "train_spl", "val_sr", "val_spl"]
+    rows = [
+        [100, 0.5, 0.2, "", ""],
+        [200, 0.9, 0.4, "", ""],
+        [200, "", "", 0.8, 0.55],
+        [400, 1.0, 0.6, "", ""],
+        [400, "", "", 0.7, 0.5],
+    ]
+    with (run / "scalars.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        w.writerows(rows)
+    out = tmp_path / "c.json"
+    assert _script("val_curves").main([str(run), "--json", str(out)]) == 0
+    c = json.loads(out.read_text())[0]
+    assert c["best_spl"] == 0.55 and c["best_at"] == 200
+    assert c["train_sr_late"] == 1.0  # the last 10% of the decisions: the row at 400
+    assert "0.550 (0k)" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="does not exist"):
+        _script("val_curves").main([str(tmp_path / "nothing")])
