@@ -217,8 +217,8 @@ def main() -> None:
         "--lowlevel-seeds",
         type=int,
         nargs="+",
-        default=[0],
-        help="seeds of the low-level baselines (the study's: 0)",
+        default=[0, 1, 2],
+        help="seeds of the low-level baselines (the study's: 0 1 2)",
     )
     ap.add_argument("--methods", nargs="+", default=list(LEARNED))
     ap.add_argument("--root", type=Path, default=REPO_ROOT / "runs" / "study")
