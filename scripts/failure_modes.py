@@ -6,7 +6,8 @@ or a local search / turn in the zone the agent is in (``search``).
         --suite small --split val --long-only --json /tmp/failures.json
 
 It runs the policy greedily over the committed episodes in the batched zone environment (the
-same outcomes as ``loat-eval``'s agent, ``tests/a3c/test_sync.py``), counts the failures (all
+same outcomes as ``loat-eval``'s agent, ``tests/a3c/test_sync.py``; ``--sample SEED`` samples
+instead), counts the failures (all
 at the step limit: the controller's Done is only issued on sight) and, for failed and
 successful episodes, the decisions and actions of each kind, the episodes that end in a loop
 (the last 6 decisions choose at most 2 zones) and the decisions that took one action (a turn
@@ -35,9 +36,11 @@ from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables  # noqa: E402
 from loat_graph.sim.world import load_world  # noqa: E402
 
 
-def trace(model, episodes) -> tuple[VecZoneEnv, list[list[tuple[int, str, int]]]]:
-    """Run ``model`` greedily over ``episodes`` at once; per episode its decisions as
-    (zone, kind, actions)."""
+def trace(
+    model, episodes, sample: int | None = None
+) -> tuple[VecZoneEnv, list[list[tuple[int, str, int]]]]:
+    """Run ``model`` over ``episodes`` at once, greedily or (``sample``: a seed) sampling its
+    actions; per episode its decisions as (zone, kind, actions)."""
     tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], SceneGraphs())
     env = VecZoneEnv(tables, len(episodes))
     for s, ep in enumerate(episodes):
@@ -47,9 +50,10 @@ def trace(model, episodes) -> tuple[VecZoneEnv, list[list[tuple[int, str, int]]]
     log: list[list[tuple[int, str, int]]] = [[] for _ in episodes]
     active = np.ones(env.n, bool)
     ar = np.arange(env.n)
+    gen = None if sample is None else torch.Generator().manual_seed(sample)
     while active.any():
         with torch.no_grad():
-            out = model.act(env.batch(), hidden, deterministic=True)
+            out = model.act(env.batch(), hidden, deterministic=gen is None, generator=gen)
         zones = out.action.numpy()
         here = tables.pose_zone[env.pose]
         at_anchor = tables.anchor_dist[env.pose, zones] == 0
@@ -108,6 +112,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--split", default="val", choices=["val", "test"])
     ap.add_argument("--long-only", action="store_true", help="episodes with shortest path >= 5")
     ap.add_argument("--limit", type=int, default=None, help="first N episodes (quick looks)")
+    ap.add_argument(
+        "--sample", type=int, default=None, help="sample actions with this seed (default: argmax)"
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -116,12 +123,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.long_only:
         episodes = [e for e in episodes if e.shortest_path >= 5]
     episodes = episodes[: args.limit]
-    env, log = trace(model, episodes)
+    env, log = trace(model, episodes, args.sample)
     s = {
         "checkpoint": str(args.checkpoint),
         "suite": args.suite,
         "split": args.split,
         "long_only": args.long_only,
+        "sample": args.sample,
         **summary(env, log, episodes),
     }
     print(json.dumps(s, indent=1))
