@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from loat_graph.a3c.zone_method import ZoneMethod  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
+from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import spl  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
@@ -134,9 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(json.dumps(s, indent=1))
     if args.json is not None:
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(s, indent=1))
-        tmp.replace(args.json)
+        atomic_write_json(args.json, s)
     return 0
 
 

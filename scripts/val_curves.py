@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from loat_graph.io import atomic_write_json  # noqa: E402
 
 
 def curve(run: Path) -> dict:
@@ -67,9 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     curves = [curve(r) for r in args.runs]
     print(table(curves))
     if args.json is not None:
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(curves, indent=1))
-        tmp.replace(args.json)
+        atomic_write_json(args.json, curves)
     return 0
 
 

@@ -4,7 +4,6 @@ table reads a run's scalars.csv)."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 
 import pytest
@@ -13,16 +12,8 @@ from loat_graph.a3c.method import load_agent
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
 from loat_graph.metrics import summarize
-from loat_graph.paths import REPO_ROOT, data_dir
-
-
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(
-        f"{name}_script", REPO_ROOT / "scripts" / f"{name}.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from loat_graph.paths import data_dir
+from tests.scripts import load_script
 
 
 @pytest.mark.slow
@@ -30,7 +21,7 @@ def test_failure_modes_counts_the_agents_own_outcomes(tmp_path):
     ck = data_dir() / "checkpoints" / "hoz.pt"
     out = tmp_path / "f.json"
     args = ["--checkpoint", str(ck), "--split", "val", "--long-only", "--limit", "60"]
-    assert _script("failure_modes").main([*args, "--json", str(out)]) == 0
+    assert load_script("failure_modes").main([*args, "--json", str(out)]) == 0
     s = json.loads(out.read_text())
     episodes = [
         e for e in load_episodes(suite_episode_file("small", "val")) if e.shortest_path >= 5
@@ -60,10 +51,10 @@ def test_val_curves_reads_the_run(tmp_path, capsys):
         w.writerow(cols)
         w.writerows(rows)
     out = tmp_path / "c.json"
-    assert _script("val_curves").main([str(run), "--json", str(out)]) == 0
+    assert load_script("val_curves").main([str(run), "--json", str(out)]) == 0
     c = json.loads(out.read_text())[0]
     assert c["best_spl"] == 0.55 and c["best_at"] == 200
     assert c["train_sr_late"] == 1.0  # the last 10% of the decisions: the row at 400
     assert "0.550 (0k)" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="does not exist"):
-        _script("val_curves").main([str(tmp_path / "nothing")])
+        load_script("val_curves").main([str(tmp_path / "nothing")])

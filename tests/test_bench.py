@@ -5,15 +5,14 @@ Timings are printed by the benchmark, never asserted here: only the keys and the
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 from loat_graph.bench import speed
-from loat_graph.paths import REPO_ROOT
 from loat_graph.scenes import get_scene
 from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.vec_env import BatchGridNav
 from loat_graph.sim.world import load_world
+from tests.scripts import load_script
 
 ENV_KEYS = {
     "scenes",
@@ -32,12 +31,7 @@ ENV_KEYS = {
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location(
-        "bench_script", REPO_ROOT / "scripts" / "bench.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("bench")
 
 
 class FakeClock:

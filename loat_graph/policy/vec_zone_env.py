@@ -296,24 +296,25 @@ class VecZoneEnv:
         return det
 
     # -- observations ----------------------------------------------------------------------
-    def coverage(self, idx: np.ndarray | None = None) -> np.ndarray:
-        """(n, K) float32 share of each zone's cells reached (``ZoneRules.coverage``)."""
+    def _zone_cells_reached(self, idx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(n, K, U) each zone's cell ids (-1 padded) and whether each was reached."""
         idx = np.arange(self.n) if idx is None else idx
         zc = self.t.zone_cells[self.scene[idx]]  # (n, K, U)
         vc = np.take_along_axis(
             self.visited_cells[idx], np.maximum(zc, 0).reshape(len(idx), -1), 1
         ).reshape(zc.shape)
+        return zc, vc
+
+    def coverage(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n, K) float32 share of each zone's cells reached (``ZoneRules.coverage``)."""
+        zc, vc = self._zone_cells_reached(idx)
         cells = (zc >= 0).sum(-1)
         reached = (vc & (zc >= 0)).sum(-1)
         return np.where(cells > 0, reached / np.maximum(cells, 1), 1.0).astype(np.float32)
 
     def exhausted(self, idx: np.ndarray | None = None) -> np.ndarray:
         """(n, K) zones whose every cell was reached in the episode."""
-        idx = np.arange(self.n) if idx is None else idx
-        zc = self.t.zone_cells[self.scene[idx]]  # (n, K, U)
-        vc = np.take_along_axis(
-            self.visited_cells[idx], np.maximum(zc, 0).reshape(len(idx), -1), 1
-        ).reshape(zc.shape)
+        zc, vc = self._zone_cells_reached(idx)
         return (vc | (zc < 0)).all(-1)
 
     def valid(self, idx: np.ndarray | None = None) -> np.ndarray:

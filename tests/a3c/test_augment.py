@@ -98,30 +98,22 @@ def test_map_dropout_is_refused_where_it_does_nothing():
 
 
 def test_zone_memory_checkpoint_round_trip(tmp_path):
+    from dataclasses import replace
+
+    from loat_graph.a3c import trainer
     from loat_graph.a3c.zone_method import ZoneMethod
     from loat_graph.policy.checkpoint import read_checkpoint
+    from tests.a3c.test_sync import _small
 
-    s = RunConfig(
-        name="t",
-        out_dir=str(tmp_path / "run"),
-        suite="small",
-        val_suites=("small",),
-        val_episodes=8,
-        eval_every=256,
-        checkpoint_every=256,
-        progress=False,
-        policy=PolicyConfig(zone_memory=True),
-        algo=PPOConfig(
-            backend="single",
-            workers=1,
-            envs_per_worker=8,
-            rollout=4,
-            minibatches=2,
-            total_decisions=300,
-        ),
+    algo = PPOConfig(
+        backend="single",
+        workers=1,
+        envs_per_worker=8,
+        rollout=4,
+        minibatches=2,
+        total_decisions=300,
     )
-    from loat_graph.a3c import trainer
-
+    s = replace(_small(tmp_path, algo), policy=PolicyConfig(zone_memory=True))
     trainer.train(s)
     doc = read_checkpoint(tmp_path / "run" / "best.pt")
     assert doc["architecture"]["zone_memory"] is True

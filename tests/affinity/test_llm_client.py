@@ -261,16 +261,9 @@ def test_partial_run_never_corrupts_the_table(serve, tmp_path):
 
 
 def _script():
-    import importlib.util
+    from tests.scripts import load_script
 
-    from loat_graph.paths import REPO_ROOT
-
-    spec = importlib.util.spec_from_file_location(
-        "query_relevance", REPO_ROOT / "scripts" / "query_relevance.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("query_relevance")
 
 
 def test_query_relevance_script(serve, tmp_path, capsys):

@@ -3,7 +3,6 @@ matches), robustness.py on two episodes, and bench.py runtime --json."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -11,15 +10,7 @@ import sys
 import pytest
 
 from loat_graph.paths import REPO_ROOT
-
-
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(
-        f"{name}_script", REPO_ROOT / "scripts" / f"{name}.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from tests.scripts import load_script
 
 
 @pytest.mark.parametrize("name", ["record_trajectory", "replay", "robustness"])
@@ -38,7 +29,7 @@ def test_record_then_replay_matches(untrained, tmp_path, capsys):
     ck = str(untrained["loat"])
     out = tmp_path / "traj"
     assert (
-        _script("record_trajectory").main(
+        load_script("record_trajectory").main(
             [
                 "--checkpoint",
                 ck,
@@ -60,7 +51,8 @@ def test_record_then_replay_matches(untrained, tmp_path, capsys):
     assert len(files) == 2
     summary = tmp_path / "replay.json"
     assert (
-        _script("replay").main(["--checkpoint", ck, *map(str, files), "--json", str(summary)]) == 0
+        load_script("replay").main(["--checkpoint", ck, *map(str, files), "--json", str(summary)])
+        == 0
     )
     doc = json.loads(summary.read_text())
     assert doc["mismatches"] == 0 and all(r["match"] for r in doc["files"])
@@ -70,15 +62,15 @@ def test_record_then_replay_matches(untrained, tmp_path, capsys):
     head = json.loads(lines[0])
     head["header"]["decisions"] = [(z + 1) % 8 for z in head["header"]["decisions"]]
     files[0].write_text("\n".join([json.dumps(head), *lines[1:]]) + "\n")
-    assert _script("replay").main(["--checkpoint", ck, str(files[0])]) == 1
+    assert load_script("replay").main(["--checkpoint", ck, str(files[0])]) == 1
     assert "MISMATCH" in capsys.readouterr().out
-    assert _script("replay").main(["--checkpoint", ck, str(tmp_path / "missing.jsonl")]) == 2
+    assert load_script("replay").main(["--checkpoint", ck, str(tmp_path / "missing.jsonl")]) == 2
 
 
 @pytest.mark.slow
 def test_robustness_table_on_two_episodes(untrained, tmp_path):
     doc, js = tmp_path / "robustness.md", tmp_path / "robustness.json"
-    rc = _script("robustness").main(
+    rc = load_script("robustness").main(
         [
             "--methods",
             "nearest=agent:nearest_unvisited",
@@ -111,13 +103,13 @@ def test_robustness_table_on_two_episodes(untrained, tmp_path):
     rows = json.loads(js.read_text())["rows"]
     assert len(rows) == 2 * 3 * 2
     assert all("false_done_rate" in r["summary"] for r in rows)
-    assert _script("robustness").main(["--methods", "bad", "--doc", str(doc)]) == 2
+    assert load_script("robustness").main(["--methods", "bad", "--doc", str(doc)]) == 2
 
 
 @pytest.mark.slow
 def test_bench_runtime_writes_latency_percentiles(tmp_path):
     out = tmp_path / "runtime.json"
-    _script("bench").main(["runtime", "--episodes", "2", "--json", str(out)])
+    load_script("bench").main(["runtime", "--episodes", "2", "--json", str(out)])
     doc = json.loads(out.read_text())
     assert doc["bench"] == "runtime" and doc["steps"] > 0 and doc["decisions"] >= 2
     assert 0 < doc["p50_ms"] <= doc["p99_ms"] <= doc["max_ms"]
