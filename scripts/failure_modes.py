@@ -5,9 +5,9 @@ or a local search / turn in the zone the agent is in (``search``).
     .venv/bin/python scripts/failure_modes.py --checkpoint loat_graph/data/checkpoints/hoz.pt \\
         --suite small --split val --long-only --json /tmp/failures.json
 
-It runs the policy greedily over the committed episodes in the batched zone environment (the
-same outcomes as ``loat-eval``'s agent, ``tests/a3c/test_sync.py``; ``--sample SEED`` samples
-instead), counts the failures (all
+It runs the policy greedily over the committed episodes with ``evaluate_vec`` (the batched zone
+environment: the same outcomes as ``loat-eval``'s agent, ``tests/a3c/test_sync.py``; ``--sample
+SEED`` samples instead), counts the failures (all
 at the step limit: the controller's Done is only issued on sight) and, for failed and
 successful episodes, the decisions and actions of each kind, the episodes that end in a loop
 (the last 6 decisions choose at most 2 zones) and the decisions that took one action (a turn
@@ -22,7 +22,6 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -30,63 +29,36 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from loat_graph.a3c.zone_method import ZoneMethod  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
-from loat_graph.metrics import spl  # noqa: E402
+from loat_graph.metrics import summarize  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
-from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables  # noqa: E402
+from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec  # noqa: E402
 from loat_graph.sim.world import load_world  # noqa: E402
 
 
-def trace(
-    model, episodes, sample: int | None = None
-) -> tuple[VecZoneEnv, list[list[tuple[int, str, int]]]]:
-    """Run ``model`` over ``episodes`` at once, greedily or (``sample``: a seed) sampling its
-    actions; per episode its decisions as (zone, kind, actions)."""
+def trace(model, episodes, sample: int | None = None) -> tuple[list, list[list[tuple]]]:
+    """``evaluate_vec``'s outcomes of ``model`` on ``episodes`` (greedy, or sampling with seed
+    ``sample``) and, per episode, its decisions as (zone, kind, actions)."""
     tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], SceneGraphs())
-    env = VecZoneEnv(tables, len(episodes))
-    for s, ep in enumerate(episodes):
-        world = tables.worlds[tables.index[ep.scene]]
-        env.reset_one(s, ep.scene, ep.target, world.graph.pose_id(ep.start), ep.shortest_path)
-    hidden = model.initial_hidden(env.n)
-    log: list[list[tuple[int, str, int]]] = [[] for _ in episodes]
-    active = np.ones(env.n, bool)
-    ar = np.arange(env.n)
+    log: list[list[tuple]] = [[] for _ in episodes]
+
+    def record(ids, zones, searched, chosen_before, steps) -> None:
+        for i, z, sr, cb, st in zip(ids, zones, searched, chosen_before, steps, strict=True):
+            kind = "search" if sr else ("revisit" if cb else "new")
+            log[int(i)].append((int(z), kind, int(st)))
+
     gen = None if sample is None else torch.Generator().manual_seed(sample)
-    while active.any():
-        with torch.no_grad():
-            out = model.act(env.batch(), hidden, deterministic=gen is None, generator=gen)
-        zones = out.action.numpy()
-        here = tables.pose_zone[env.pose]
-        at_anchor = tables.anchor_dist[env.pose, zones] == 0
-        chosen_before = env.visited[ar, zones].copy()
-        res = env.step(zones, active)
-        hidden = out.hidden
-        for i in np.flatnonzero(active).tolist():
-            if at_anchor[i] or (chosen_before[i] and here[i] == zones[i]):
-                kind = "search"
-            else:
-                kind = "revisit" if chosen_before[i] else "new"
-            log[i].append((int(zones[i]), kind, int(res.steps[i])))
-        active &= ~res.done
-    return env, log
+    with torch.no_grad():
+        results = evaluate_vec(
+            model, tables, episodes, n=len(episodes), generator=gen, on_decision=record
+        )
+    return results, log
 
 
-def summary(env: VecZoneEnv, log, episodes) -> dict:
-    groups = {"failed": [], "succeeded": []}
-    for i in range(len(episodes)):
-        groups["succeeded" if env.success[i] else "failed"].append(i)
-    out: dict = {
-        "n": len(episodes),
-        "spl": float(
-            np.mean(
-                [
-                    spl(bool(env.success[i]), e.shortest_path, int(env.steps[i]))
-                    for i, e in enumerate(episodes)
-                ]
-            )
-        ),
-    }
-    for name, idx in groups.items():
+def summary(results, log) -> dict:
+    out: dict = {"n": len(results), "spl": summarize(results, n_boot=0)["spl"]}
+    for name, ok in (("failed", False), ("succeeded", True)):
+        idx = [i for i, r in enumerate(results) if bool(r.success) == ok]
         decisions, actions = Counter(), Counter()
         loops = turns = 0
         for i in idx:
@@ -124,14 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.long_only:
         episodes = [e for e in episodes if e.shortest_path >= 5]
     episodes = episodes[: args.limit]
-    env, log = trace(model, episodes, args.sample)
+    results, log = trace(model, episodes, args.sample)
     s = {
         "checkpoint": str(args.checkpoint),
         "suite": args.suite,
         "split": args.split,
         "long_only": args.long_only,
         "sample": args.sample,
-        **summary(env, log, episodes),
+        **summary(results, log),
     }
     print(json.dumps(s, indent=1))
     if args.json is not None:

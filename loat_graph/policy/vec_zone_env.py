@@ -20,7 +20,7 @@ gamma^k.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -296,35 +296,49 @@ class VecZoneEnv:
         return det
 
     # -- observations ----------------------------------------------------------------------
-    def _zone_cells_reached(self, idx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """(n, K, U) each zone's cell ids (-1 padded) and whether each was reached."""
+    def _cells_reached(self, idx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(n, K) int: each zone's cells reached in the episode and its number of cells."""
         idx = np.arange(self.n) if idx is None else idx
-        zc = self.t.zone_cells[self.scene[idx]]  # (n, K, U)
+        zc = self.t.zone_cells[self.scene[idx]]  # (n, K, U), -1 padded
         vc = np.take_along_axis(
             self.visited_cells[idx], np.maximum(zc, 0).reshape(len(idx), -1), 1
         ).reshape(zc.shape)
-        return zc, vc
+        return (vc & (zc >= 0)).sum(-1), (zc >= 0).sum(-1)
+
+    @staticmethod
+    def _coverage(reached: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        return np.where(cells > 0, reached / np.maximum(cells, 1), 1.0).astype(np.float32)
 
     def coverage(self, idx: np.ndarray | None = None) -> np.ndarray:
         """(n, K) float32 share of each zone's cells reached (``ZoneRules.coverage``)."""
-        zc, vc = self._zone_cells_reached(idx)
-        cells = (zc >= 0).sum(-1)
-        reached = (vc & (zc >= 0)).sum(-1)
-        return np.where(cells > 0, reached / np.maximum(cells, 1), 1.0).astype(np.float32)
+        return self._coverage(*self._cells_reached(idx))
 
     def exhausted(self, idx: np.ndarray | None = None) -> np.ndarray:
         """(n, K) zones whose every cell was reached in the episode."""
-        zc, vc = self._zone_cells_reached(idx)
-        return (vc | (zc < 0)).all(-1)
+        reached, cells = self._cells_reached(idx)
+        return reached == cells
 
-    def valid(self, idx: np.ndarray | None = None) -> np.ndarray:
+    def valid(
+        self, idx: np.ndarray | None = None, exhausted: np.ndarray | None = None
+    ) -> np.ndarray:
         """(n, K) zones that may be chosen (ZoneNavEnv's rule: not an exhausted zone whose
-        anchor the agent stands at; everything when that leaves none)."""
+        anchor the agent stands at; everything when that leaves none). ``exhausted``: the
+        episodes' :meth:`exhausted`, when the caller has it already."""
         idx = np.arange(self.n) if idx is None else idx
         dist = self.t.anchor_dist[self.pose[idx]]  # (n, K)
-        valid = ~(self.exhausted(idx) & (dist == 0))
+        exhausted = self.exhausted(idx) if exhausted is None else exhausted
+        valid = ~(exhausted & (dist == 0))
         valid[~valid.any(1)] = True
         return valid
+
+    def searches(self, zones: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """(n,) bool whether choosing ``zones`` (n,) in episodes ``idx`` is a local search or a
+        turn in the zone (``ZoneRules.plan``): at the zone's anchor, or inside a zone chosen
+        before; otherwise it is a walk to the anchor."""
+        idx = np.arange(self.n) if idx is None else idx
+        here = self.pose[idx]
+        at_anchor = self.t.anchor_dist[here, zones] == 0
+        return at_anchor | (self.visited[idx, zones] & (self.t.pose_zone[here] == zones))
 
     def batch(self) -> ZoneBatch:
         """The policy inputs of all N episodes (what ``zone_batch`` gives for each)."""
@@ -336,7 +350,8 @@ class VecZoneEnv:
         dist = t.anchor_dist[self.pose].astype(np.float32) / 100.0
         prior_t = t.prior[self.scene, :, self.target]  # (n, K)
         feat_t = self.feats[ar, :, self.target]  # (n, K)
-        memory = [self.coverage(), self.chosen / 5.0]  # N_MEMORY, read by zone_memory only
+        reached, cells = self._cells_reached(None)  # once for the memory and the mask
+        memory = [self._coverage(reached, cells), self.chosen / 5.0]  # N_MEMORY (zone_memory)
         scalars = np.stack(
             [in_zone, self.visited.astype(np.float32), dist, prior_t, feat_t, *memory], -1
         )
@@ -349,7 +364,7 @@ class VecZoneEnv:
             present=torch.from_numpy(present),
             scalars=torch.from_numpy(scalars.astype(np.float32)),
             adjacency=torch.from_numpy(t.proximity[self.scene]),
-            valid=torch.from_numpy(self.valid()),
+            valid=torch.from_numpy(self.valid(exhausted=reached == cells)),
             target=torch.from_numpy(self.target.copy()),
             context=torch.from_numpy(context),
         )
@@ -367,9 +382,7 @@ class VecZoneEnv:
         steps0 = self.steps.copy()
         idx = np.flatnonzero(act)
         z = zones[idx]
-        here = self.pose[idx]
-        at_anchor = t.anchor_dist[here, z] == 0
-        search = at_anchor | (self.visited[idx, z] & (t.pose_zone[here] == z))
+        search = self.searches(z, idx)
         # Local searches: the goal is the zone's cells not reached yet at the decision's start.
         zc = t.zone_cells[self.scene[idx], z]  # (n, U)
         unvisited = (zc >= 0) & ~np.take_along_axis(self.visited_cells[idx], np.maximum(zc, 0), 1)
@@ -503,13 +516,25 @@ class VecZoneEnv:
 
 @torch.no_grad()
 def evaluate_vec(
-    policy: torch.nn.Module, tables: ZoneTables, episodes: Sequence, n: int = 128, seed: int = 0
+    policy: torch.nn.Module,
+    tables: ZoneTables,
+    episodes: Sequence,
+    n: int = 128,
+    seed: int = 0,
+    generator: torch.Generator | None = None,
+    on_decision: Callable[..., None] | None = None,
 ) -> list:
     """Greedy (argmax) outcomes of a zone policy on fixed episodes (``EpisodeSpec``), ``n`` at a
     time: what ``PolicyAgent`` on ``ZoneNavEnv`` gives, episode by episode, in a fraction of
     the time (``run_episodes(agent, episodes, seed, detector)`` with the tables' detector: each
     episode's noise is keyed by ``episode_seed(seed, episode id)``, as ``loat-eval``'s). Returns
-    ``EpisodeResult`` (``false_done`` included) in the order of ``episodes``."""
+    ``EpisodeResult`` (``false_done`` included) in the order of ``episodes``.
+
+    ``generator``: sample the policy's actions with it instead of the argmax. ``on_decision(ids,
+    zones, searched, chosen_before, steps)``, for analysis, sees every batched decision: (m,)
+    arrays over the episodes that made one (their indices in ``episodes``, the zone chosen,
+    whether it was a local search or turn (:meth:`VecZoneEnv.searches`), whether the zone had
+    been chosen before, the actions it took)."""
     from loat_graph.eval.evaluate import episode_seed
     from loat_graph.metrics import EpisodeResult
 
@@ -542,8 +567,14 @@ def evaluate_vec(
     for s in range(env.n):
         fill(s)
     while (slot >= 0).any():
-        out = policy.act(env.batch(), hidden, deterministic=True)
-        res = env.step(out.action.numpy(), slot >= 0)
+        out = policy.act(env.batch(), hidden, deterministic=generator is None, generator=generator)
+        zones, live = out.action.numpy(), np.flatnonzero(slot >= 0)
+        if on_decision is not None:
+            ids, searched = slot[live].copy(), env.searches(zones[live], live)
+            chosen_before = env.visited[live, zones[live]].copy()
+        res = env.step(zones, slot >= 0)
+        if on_decision is not None:
+            on_decision(ids, zones[live], searched, chosen_before, res.steps[live])
         hidden = out.hidden
         for s in np.flatnonzero(res.done).tolist():
             ep = episodes[slot[s]]
