@@ -147,6 +147,25 @@ def rows(batch: Any, idx: torch.Tensor) -> Any:
     return type(batch)(*(None if v is None else v[idx] for v in fields))
 
 
+def stack(batches: list[Any]) -> Any:
+    """Batch dataclasses of tensors concatenated along their first dimension (None stays
+    None): T batches of N -> one of T * N, time-major."""
+    names = batches[0].__dataclass_fields__
+
+    def cat(f: str) -> torch.Tensor | None:
+        first = getattr(batches[0], f)
+        return None if first is None else torch.cat([getattr(b, f) for b in batches])
+
+    return type(batches[0])(*(cat(f) for f in names))
+
+
+def minibatch(flat: Any, n_steps: int, n: int, envs: torch.Tensor) -> Any:
+    """The episodes ``envs`` of a stacked rollout: ``flat`` holds T = ``n_steps`` batches of
+    ``n`` episodes time-major (row t * n + i); returns T batches of len(envs), time-major."""
+    steps = torch.arange(n_steps)[:, None] * n  # (T, 1): the first row of each step
+    return rows(flat, (steps + envs[None, :]).reshape(-1))
+
+
 @dataclass
 class Rollout:
     """T steps of N episodes (time-major)."""
@@ -248,10 +267,11 @@ class SyncTrainer:
         else:
             epochs, groups = 1, 1
         stats = []
+        flat = stack(ro.obs)  # (T * N) time-major, stacked once for every minibatch
         for _ in range(epochs):
             perm = torch.randperm(n, generator=self.torch_gen) if groups > 1 else torch.arange(n)
             for mb in torch.tensor_split(perm, groups):
-                obs = [rows(b, mb) for b in ro.obs]
+                obs = minibatch(flat, len(ro.obs), n, mb)  # (T * B) time-major
                 h0 = (ro.hidden0[0][mb], ro.hidden0[1][mb])
                 out = self.model.evaluate_actions(obs, ro.actions[:, mb], h0, ro.starts[:, mb])
                 if isinstance(a, PPOConfig):

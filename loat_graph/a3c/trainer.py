@@ -365,7 +365,8 @@ def _train_synchronous(s: TrainSetup) -> dict:
             f"algo={s.cfg.algo.name} needs a batched environment, which method="
             f"{s.cfg.method} does not have; train it with algo=a3c"
         )
-    optimizer = torch.optim.Adam(_trainable(s.model), lr=s.cfg.algo.lr, eps=1e-5)
+    # fused: one kernel over every parameter (the same Adam; a third of the step's time here).
+    optimizer = torch.optim.Adam(_trainable(s.model), lr=s.cfg.algo.lr, eps=1e-5, fused=True)
     run = Run(s, optimizer)
     run.restore()
     run.start()

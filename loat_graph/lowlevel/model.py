@@ -221,7 +221,7 @@ class LowLevelPolicy(nn.Module):
 
     def evaluate_actions(
         self,
-        obs: list[LowLevelInput],
+        obs: list[LowLevelInput] | LowLevelInput,
         actions: Tensor,
         hidden: tuple[Tensor, Tensor],
         episode_start: Tensor,
@@ -231,11 +231,12 @@ class LowLevelPolicy(nn.Module):
         over all T x B steps, the LSTM cell steps through time, its state reset inline where an
         episode starts (``state * (1 - start)``). The same numbers as T calls of ``act``.
 
-        Shapes: obs: T inputs of batch B; actions, episode_start (T, B); hidden (B, H) each ->
+        Shapes: obs: T inputs of batch B (or one of T * B, time-major); actions, episode_start (T, B); hidden (B, H) each ->
         log_prob, entropy, value (T, B); hidden after the last step (B, H) each.
         """
         n_t, b = actions.shape
-        z = self.encode(stack_inputs(obs)).view(n_t, b, -1)  # (T, B, embed), time-major
+        flat = stack_inputs(obs) if isinstance(obs, list) else obs  # T * B, time-major
+        z = self.encode(flat).view(n_t, b, -1)  # (T, B, embed), time-major
         h, c = hidden
         weights = self.lstm.all_weights[0]
         hs = []

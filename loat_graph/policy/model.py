@@ -171,6 +171,14 @@ class ZonePolicy(nn.Module):
         fused = self.fusion(a_e, a_g, h, obs.context)
         return fused.affinity, fused.gamma
 
+    def _target_rows(self, linear: nn.Linear, target: Tensor) -> Tensor:
+        """``linear`` of the targets' embeddings, (B,) -> (B, out). With more decisions than
+        categories (training batches) it maps the V vocabulary rows once and gathers, instead of
+        mapping B gathered rows; the same values up to float rounding."""
+        if target.shape[0] > self.embeddings.shape[0]:
+            return linear(self.embeddings)[target]
+        return linear(self.embeddings[target])
+
     def _encode(self, obs: ZoneBatch, h: Tensor):
         """Node states before the LSTM. Shapes: obs over B decisions, K zones, V categories;
         h (B, H) (read only by LOAT's learned fusion) -> x (B, K, H), the LSTM input (B, 3H),
@@ -180,37 +188,46 @@ class ZonePolicy(nn.Module):
         membership = (obs.features > 0).float()  # (B, K, V)
         count = membership.sum(-1, keepdim=True)  # (B, K, 1)
         a_f, gamma = self.affinities(obs, h)
-        # E_N[m] projected: the mean over the zone's objects of the projected embeddings.
-        proj = membership @ self.embed_in(self.embeddings) / count.clamp_min(1.0)  # (B, K, 2H)
+        hd = self.hidden_dim
+        # E_N[m] projected: the mean over the zone's objects of the projected embeddings, [W E_N,
+        # P E_N]. The constant mean weights are formed first and the vocabulary's projection is
+        # split before the (B, K, V) products, so no (B, K, 2H) tensor is divided or sliced
+        # under autograd.
+        mean_w = membership / count.clamp_min(1.0)  # (B, K, V)
+        vocab = self.embed_in(self.embeddings)  # (V, 2H)
+        proj_w, proj_p = mean_w @ vocab[:, :hd], mean_w @ vocab[:, hd:]  # (B, K, H) each
         if self.affinity_mode != "none":
             # LOAT eq. 7, node-wise activation: E_N'[m] = E_N[m] * mean_{o in m} |P| A_F[o].
-            proj = proj * node_factor(membership, a_f, obs.present)[..., None]
+            factor = node_factor(membership, a_f, obs.present)[..., None]  # (B, K, 1)
+            proj_w, proj_p = proj_w * factor, proj_p * factor
             weights = a_f  # (B, V)
         else:
             weights = present / present.sum(-1, keepdim=True).clamp_min(1.0)  # uniform A_F
         evidence = obs.features @ weights[:, :, None]  # (B, K, 1)
-        t_emb = self.embeddings[obs.target]  # (B, D)
-        tn = self.target_nodes(t_emb)[:, None, :]  # (B, 1, 2H)
-        hd = self.hidden_dim
+        tn = self._target_rows(self.target_nodes, obs.target)[:, None, :]  # (B, 1, 2H)
         scalars = obs.scalars[..., : self.n_scalars]  # (B, K, 5 or 7)
         derived = torch.cat([scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7 or 9)
         x = torch.relu(
-            proj[..., :hd] + tn[..., :hd] + proj[..., hd:] * tn[..., hd:] + self.scalars_in(derived)
+            proj_w + tn[..., :hd] + proj_p * tn[..., hd:] + self.scalars_in(derived)
         )  # (B, K, H)
         for conv in self.gnn:
             x = torch.relu(conv(x, obs.adjacency)) + x  # (B, K, H), residual
         valid = obs.valid[:, :, None]  # (B, K, 1)
         mean = (x * valid).sum(1) / valid.sum(1).clamp_min(1)  # (B, H)
         top = x.masked_fill(~valid, float("-inf")).amax(1)  # (B, H)
-        t = torch.relu(self.target_in(t_emb))  # (B, H)
+        t = torch.relu(self._target_rows(self.target_in, obs.target))  # (B, H)
         pooled = torch.cat([mean, top], -1)  # (B, 2H)
         return x, torch.cat([pooled, t], -1), pooled, gamma, a_f
 
     def _heads(self, x: Tensor, h: Tensor, pooled: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
         """Actor and critic. Shapes: x (B, K, H), h (B, H), pooled (B, 2H), valid (B, K) ->
         logits (B, K) (invalid zones -inf), value (B,)."""
-        k = x.shape[1]
-        logits = self.actor(torch.cat([x, h[:, None, :].expand(-1, k, -1)], -1)).squeeze(-1)
+        # actor(cat[x_m, h]) with the first layer's weight split as [W_x, W_h]: W_h h is computed
+        # once per decision, not once per zone (the same function as the concatenation).
+        first, rest = self.actor[0], self.actor[1:]
+        hd = self.hidden_dim
+        pre = x @ first.weight[:, :hd].T + (h @ first.weight[:, hd:].T + first.bias)[:, None, :]
+        logits = rest(pre).squeeze(-1)  # (B, K)
         logits = logits.masked_fill(~valid, float("-inf"))  # (B, K)
         value = self.critic(torch.cat([h, pooled], -1)).squeeze(-1)  # (B,)
         return logits, value
@@ -257,7 +274,7 @@ class ZonePolicy(nn.Module):
 
     def evaluate_actions(
         self,
-        obs: list[ZoneBatch],
+        obs: list[ZoneBatch] | ZoneBatch,
         actions: Tensor,
         hidden: tuple[Tensor, Tensor],
         episode_start: Tensor,
@@ -270,21 +287,23 @@ class ZonePolicy(nn.Module):
         run once over all T x B decisions and only the LSTM cell steps through time (the same
         outputs as T calls of ``act``, in fewer, larger operations).
 
-        Shapes: obs: T batches of B; actions, episode_start (T, B) -> fields stacked as (T, B, ...).
+        Shapes: obs: T batches of B, or one of T * B stacked time-major; actions, episode_start
+        (T, B) -> fields stacked as (T, B, ...).
         """
         h, c = hidden
+        n_t, b = actions.shape
+        flat = ZoneBatch.stack(obs) if isinstance(obs, list) else obs  # T * B, time-major
         if self.affinity_mode == "loat":
             outs = []
-            for t, ob in enumerate(obs):
+            for t in range(n_t):
+                ob = flat.index(slice(t * b, (t + 1) * b))
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = h * keep, c * keep
                 logits, value, (h, c), gamma, a_f = self._forward(ob, (h, c))
                 outs.append((logits, value, gamma, a_f))
             lg, val, gam, af = (torch.stack(z) for z in zip(*outs, strict=True))
-            valid = torch.stack([ob.valid for ob in obs])
+            valid = flat.valid.view(n_t, b, -1)
         else:
-            n_t, b = len(obs), obs[0].target.shape[0]
-            flat = ZoneBatch.stack(list(obs))  # T * B decisions, time-major
             x, lstm_in, pooled, gamma, a_f = self._encode(flat, h.new_zeros(n_t * b, h.shape[1]))
             lstm_in = lstm_in.view(n_t, b, -1)
             hs = []

@@ -91,3 +91,24 @@ def test_two_processes_keep_equal_weights(tmp_path):
 def test_bad_algo_settings_name_the_key(bad, key):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         algo_config(bad)
+
+
+def test_a_minibatch_of_a_stacked_rollout_is_its_episodes_step_by_step():
+    """The update stacks a rollout's T batches once and takes each minibatch's rows from it:
+    the same rows, time-major, as stacking the minibatch's episodes of every step."""
+    from dataclasses import dataclass
+
+    from loat_graph.a3c.sync import minibatch, rows, stack
+
+    @dataclass(frozen=True)
+    class Batch:
+        x: torch.Tensor
+        y: torch.Tensor | None = None
+
+    n_steps, n = 3, 5
+    steps = [Batch(torch.arange(n) + 10 * t) for t in range(n_steps)]  # episode i at step t
+    envs = torch.tensor([4, 1])
+    got = minibatch(stack(steps), n_steps, n, envs)
+    assert got.x.tolist() == [4, 1, 14, 11, 24, 21]
+    assert got.y is None
+    assert torch.equal(got.x, stack([rows(b, envs) for b in steps]).x)

@@ -93,6 +93,31 @@ def test_batched_sequence_equals_step_by_step_with_resets(mode):
             assert torch.allclose(batched.gamma[t, b], gamma[0], atol=1e-6)
 
 
+@pytest.mark.parametrize("mode", ["none", "loat"])
+def test_a_stacked_sequence_equals_its_list(mode):
+    """The trainer hands evaluate_actions the T batches stacked time-major (T * B rows)."""
+    pol = make_policy(mode)
+    T, B = 4, 3
+    obs = [make_batch(B, seed=t) for t in range(T)]
+    actions = torch.randint(0, K, (T, B), generator=torch.Generator().manual_seed(2))
+    starts = torch.zeros(T, B, dtype=torch.bool)
+    starts[0] = True
+    listed = pol.evaluate_actions(obs, actions, pol.initial_hidden(B), starts)
+    stacked = pol.evaluate_actions(ZoneBatch.stack(obs), actions, pol.initial_hidden(B), starts)
+    assert torch.equal(listed.log_prob, stacked.log_prob)
+    assert torch.equal(listed.value, stacked.value)
+
+
+def test_actor_scores_each_node_joined_with_the_lstm_state():
+    """_heads splits the actor's first layer as [W_x, W_h]; it is the actor of [x_m; h]."""
+    pol = make_policy("none")
+    x, h = torch.randn(2, K, 16), torch.randn(2, 16)
+    valid = torch.ones(2, K, dtype=torch.bool)
+    logits, _ = pol._heads(x, h, torch.randn(2, 32), valid)
+    joined = torch.cat([x, h[:, None, :].expand(-1, K, -1)], -1)
+    assert torch.allclose(logits, pol.actor(joined).squeeze(-1), atol=1e-5)
+
+
 def test_bad_construction_is_refused():
     with pytest.raises(ValueError, match="unknown affinity"):
         make_policy("hoz")
