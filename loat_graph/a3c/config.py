@@ -79,6 +79,8 @@ class A2CConfig:
         normalize_advantages: per update (off for A2C by default, as cleanrl's a2c).
         anneal_lr: decay the learning rate linearly from ``lr`` to 0 over ``total_decisions``
             (cleanrl's ``anneal_lr``); a resumed run continues the schedule.
+        weight_decay: decoupled weight decay (AdamW, Loshchilov & Hutter 2019): each step
+            shrinks the weights by ``lr * weight_decay``; 0 (the default) is plain Adam.
         total_decisions, max_minutes, max_worker_restarts: the budget, as A3C.
     """
 
@@ -95,6 +97,7 @@ class A2CConfig:
     backend: str = "local"
     normalize_advantages: bool = False
     anneal_lr: bool = False
+    weight_decay: float = 0.0
     total_decisions: int = 2_000_000
     max_minutes: float | None = None
     max_worker_restarts: int = 0
@@ -152,7 +155,12 @@ A3C_RULES = {
     "workers": at_least(1),
     "ray_address": non_empty,
 }
-A2C_RULES = {**_COMMON_RULES, "envs_per_worker": between(1, 1024), "workers": between(1, 64)}
+A2C_RULES = {
+    **_COMMON_RULES,
+    "envs_per_worker": between(1, 1024),
+    "workers": between(1, 64),
+    "weight_decay": at_least(0),
+}
 PPO_RULES = {
     **A2C_RULES,
     "clip": between(0, 1, low_open=True, high_open=True),

@@ -353,6 +353,20 @@ def train(cfg: RunConfig) -> dict:
     return run.finish()
 
 
+def sync_optimizer(model: torch.nn.Module, a: A2CConfig) -> torch.optim.Optimizer:
+    """A2C/PPO's Adam over the trainable parameters (eps 1e-5, as cleanrl); fused (one kernel
+    over every parameter, a third of the step's time here); ``algo.weight_decay`` > 0 makes it
+    decoupled weight decay (AdamW), 0 leaves the parameters to Adam alone."""
+    return torch.optim.Adam(
+        _trainable(model),
+        lr=a.lr,
+        eps=1e-5,
+        weight_decay=a.weight_decay,
+        decoupled_weight_decay=True,
+        fused=True,
+    )
+
+
 def _train_synchronous(s: TrainSetup) -> dict:
     """A2C / PPO (``loat_graph.a3c.sync``) over the method's batched environment
     (``method.make_sync_task``: the zone method's ``VecZoneEnv``, the low-level baselines'
@@ -365,8 +379,7 @@ def _train_synchronous(s: TrainSetup) -> dict:
             f"algo={s.cfg.algo.name} needs a batched environment, which method="
             f"{s.cfg.method} does not have; train it with algo=a3c"
         )
-    # fused: one kernel over every parameter (the same Adam; a third of the step's time here).
-    optimizer = torch.optim.Adam(_trainable(s.model), lr=s.cfg.algo.lr, eps=1e-5, fused=True)
+    optimizer = sync_optimizer(s.model, s.cfg.algo)
     run = Run(s, optimizer)
     run.restore()
     run.start()

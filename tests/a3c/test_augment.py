@@ -1,6 +1,6 @@
 """The synchronous trainers' options against over-fitting the training scenes: the learning rate
-annealed linearly over the budget (continued by a resumed run) and the map-prior dropout of
-training episodes (validation and evaluation keep the whole map)."""
+annealed linearly over the budget (continued by a resumed run), decoupled weight decay and the
+map-prior dropout of training episodes (validation and evaluation keep the whole map)."""
 
 from __future__ import annotations
 
@@ -63,6 +63,26 @@ def test_anneal_lr_is_linear_over_the_budget_and_continues_on_resume(small_set, 
     for _ in range(3):
         fixed.update(fixed.rollout())
     assert fixed.opt.param_groups[0]["lr"] == algo.lr  # off by default
+
+
+@pytest.mark.parametrize("decay", [0.0, 0.5])
+def test_weight_decay_is_decoupled_and_off_by_default(decay):
+    """With zero gradients Adam moves nothing; decoupled decay shrinks every weight by
+    lr * weight_decay per step (AdamW), whatever the gradient's scale."""
+    from loat_graph.a3c.trainer import sync_optimizer
+
+    torch.manual_seed(0)
+    model = build_policy(PolicyConfig(affinity="none"))
+    algo = PPOConfig(weight_decay=decay, lr=0.01)
+    opt = sync_optimizer(model, algo)
+    before = [p.detach().clone() for p in model.parameters() if p.requires_grad]
+    for p in model.parameters():
+        p.grad = torch.zeros_like(p)
+    opt.step()
+    after = [p.detach() for p in model.parameters() if p.requires_grad]
+    for b, a in zip(before, after, strict=True):
+        assert torch.allclose(a, b * (1 - 0.01 * decay), atol=1e-7)
+    assert PPOConfig().weight_decay == 0.0
 
 
 def test_map_dropout_hides_categories_of_training_episodes_only(small_set):

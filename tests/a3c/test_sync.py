@@ -86,6 +86,8 @@ def test_two_processes_keep_equal_weights(tmp_path):
         ({"name": "a2c", "backend": "ray"}, "algo.backend"),
         ({"name": "ppo", "minibatches": 64, "envs_per_worker": 16}, "algo.minibatches"),
         ({"name": "sarsa"}, "algo.name"),
+        ({"name": "ppo", "weight_decay": -0.1}, "algo.weight_decay"),
+        ({"name": "a3c", "weight_decay": 0.1}, "algo.weight_decay"),
     ],
 )
 def test_bad_algo_settings_name_the_key(bad, key):
