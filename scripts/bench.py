@@ -88,6 +88,7 @@ def bench_train(args: argparse.Namespace) -> dict:
         affinity=args.affinity,
         n_envs=args.envs,
         lowlevel_envs=args.lowlevel_envs,
+        ppo_epochs=args.ppo_epochs,
     )
 
 
@@ -107,6 +108,12 @@ def _add_train_args(p: argparse.ArgumentParser) -> None:
         "--lowlevel-envs", type=int, default=128, help="episodes per low-level A2C/PPO worker"
     )
     p.add_argument("--affinity", default="none", choices=["none", "ea", "ga", "loat"])
+    p.add_argument(
+        "--ppo-epochs",
+        type=int,
+        default=None,
+        help="PPO's passes over each rollout (default: algo=ppo's, 4; the study's zone runs: 2)",
+    )
 
 
 def bench_policy(args: argparse.Namespace) -> dict:

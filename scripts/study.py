@@ -2,8 +2,8 @@
 """The study: train every learned method with several seeds, select checkpoints on val,
 evaluate on test, and write docs/results.md and docs/results.json.
 
-Zone policies (HOZ, E.A., G.A., LOAT) get the same algorithm and hyper-parameters (``--algo``,
-chosen on val: docs/training.md) and the same budget in decisions (``--decisions``; LOAT's two
+Zone policies (HOZ, E.A., G.A., LOAT) get the same algorithm and hyper-parameters (``--algo``
+and ``--zone-set``, chosen on val: docs/training.md) and the same budget in decisions (``--decisions``; LOAT's two
 stages share it 3/4 and 1/4); the low-level baselines (SAVN, HOZ's low-level design) get a
 budget in actions (``--lowlevel-actions``) with the batched trainer (``--lowlevel-algo``, PPO
 by default: A2C collapses, docs/training.md), validated every ``--lowlevel-eval-every`` actions; ``--lowlevel-minutes``
@@ -53,6 +53,10 @@ LEARNED = {
 # LOW_LEVEL (loat_graph.study.methods): budget and eval_every in actions (--lowlevel-*)
 #: Default actions per low-level run and seed (PPO: about 4 minutes on this 2-core machine).
 LOWLEVEL_ACTIONS = 1_000_000
+#: The zone policies' settings beyond ``--algo``'s defaults, chosen on val (docs/training.md,
+#: "Fourth sweep"): PPO's 2 passes over each rollout instead of 4 (no late decline, half the
+#: update).
+ZONE_SETTINGS = ("algo.epochs=2",)
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {
     "random": True,
@@ -70,45 +74,61 @@ RULES = ("llm_greedy_weighted", "potential", "potential_lookahead")
 SUITES = ("hoz22", "small")
 
 
+def run_arguments(
+    method: str,
+    experiment: str,
+    share: float,
+    seed: int,
+    args: argparse.Namespace,
+    out: Path,
+    previous: Path | None,
+) -> tuple[list[str], str]:
+    """The ``loat-train`` overrides of one stage of one seed, and its budget in words. Zone
+    policies get ``--algo`` and the ``--zone-set`` settings (the same for all four)."""
+    run_args = [
+        f"experiment={experiment}",
+        f"seed={seed}",
+        f"out_dir={out}",
+        "suite=study",
+        "val_suites=[hoz22,small]",
+        f"val_episodes={args.val_episodes}",
+        "progress=false",
+        "resume=true",  # a stopped study continues its runs from last.pt
+        f"name={method}",
+    ]
+    if previous is not None:
+        run_args.append(f"init_checkpoint={previous / 'best.pt'}")
+    if method in LOW_LEVEL:
+        actions = int(args.lowlevel_actions * share)
+        budget = f"{actions:,} actions, algo={args.lowlevel_algo}"
+        run_args += [
+            f"algo={args.lowlevel_algo}",
+            f"algo.total_decisions={actions}",
+            f"eval_every={args.lowlevel_eval_every}",
+            f"checkpoint_every={args.lowlevel_eval_every}",
+        ]
+        if args.lowlevel_minutes is not None:
+            budget += f", at most {args.lowlevel_minutes * share:.2f} min"
+            run_args.append(f"algo.max_minutes={args.lowlevel_minutes * share}")
+    else:
+        budget = f"{int(args.decisions * share):,} decisions"
+        run_args += [
+            f"algo={args.algo}",
+            f"algo.total_decisions={int(args.decisions * share)}",
+            f"eval_every={args.eval_every}",
+            f"checkpoint_every={args.eval_every}",
+            *args.zone_set,
+        ]
+    return run_args, budget
+
+
 def train_method(method: str, seed: int, args: argparse.Namespace, root: Path) -> Path:
     """Train (or find) one seed of a method; returns the run folder of its final stage."""
     previous = None
     for experiment, share in LEARNED[method]:
         out = root / method / f"seed{seed}" / experiment
         if not (out / "summary.json").exists():
-            run_args = [
-                f"experiment={experiment}",
-                f"seed={seed}",
-                f"out_dir={out}",
-                "suite=study",
-                "val_suites=[hoz22,small]",
-                f"val_episodes={args.val_episodes}",
-                "progress=false",
-                "resume=true",  # a stopped study continues its runs from last.pt
-                f"name={method}",
-            ]
-            if previous is not None:
-                run_args.append(f"init_checkpoint={previous / 'best.pt'}")
-            if method in LOW_LEVEL:
-                actions = int(args.lowlevel_actions * share)
-                budget = f"{actions:,} actions, algo={args.lowlevel_algo}"
-                run_args += [
-                    f"algo={args.lowlevel_algo}",
-                    f"algo.total_decisions={actions}",
-                    f"eval_every={args.lowlevel_eval_every}",
-                    f"checkpoint_every={args.lowlevel_eval_every}",
-                ]
-                if args.lowlevel_minutes is not None:
-                    budget += f", at most {args.lowlevel_minutes * share:.2f} min"
-                    run_args.append(f"algo.max_minutes={args.lowlevel_minutes * share}")
-            else:
-                budget = f"{int(args.decisions * share):,} decisions"
-                run_args += [
-                    f"algo={args.algo}",
-                    f"algo.total_decisions={int(args.decisions * share)}",
-                    f"eval_every={args.eval_every}",
-                    f"checkpoint_every={args.eval_every}",
-                ]
+            run_args, budget = run_arguments(method, experiment, share, seed, args, out, previous)
             print(f"[study] train {method} seed {seed} ({experiment}, {budget})", flush=True)
             p = subprocess.run(
                 [sys.executable, "-m", "loat_graph.cli.train", *run_args],
@@ -189,6 +209,15 @@ def main() -> None:
         help="training decisions per zone method and seed",
     )
     ap.add_argument("--algo", default="ppo", help="algorithm of the zone policies (conf/algo)")
+    ap.add_argument(
+        "--zone-set",
+        nargs="*",
+        default=list(ZONE_SETTINGS),
+        metavar="KEY=VALUE",
+        help="more loat-train settings of the zone policies' runs, the same for all four "
+        f"(default: {' '.join(ZONE_SETTINGS)}, chosen on val: docs/training.md; none: plain "
+        "--zone-set)",
+    )
     ap.add_argument("--eval-every", type=int, default=250_000, help="decisions between validations")
     ap.add_argument("--val-episodes", type=int, default=1000)
     ap.add_argument(
@@ -227,6 +256,9 @@ def main() -> None:
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--report-only", action="store_true")
     args = ap.parse_args()
+    bad = [kv for kv in args.zone_set if "=" not in kv or kv.startswith("=")]
+    if bad:
+        ap.error(f"--zone-set {bad[0]!r}: expected KEY=VALUE (a loat-train setting)")
     t_start = time.time()
     results: dict[str, dict[str, list]] = {}
     runs: dict[str, list[Path]] = {}
@@ -312,6 +344,7 @@ def main() -> None:
         "command": command,
         "decisions_per_run": args.decisions,
         "algo": args.algo,
+        "zone_settings": args.zone_set,
         "lowlevel_actions": args.lowlevel_actions,
         "lowlevel_algo": args.lowlevel_algo,
         "lowlevel_minutes": args.lowlevel_minutes,

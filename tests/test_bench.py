@@ -147,3 +147,13 @@ def test_bench_script_registry_and_graphs_hook(tmp_path, monkeypatch):
     assert calls == [1]
     assert figures["bench"] == "graphs" and figures["position"] == {"build_s": 1.5}
     assert json.loads(out.read_text())["n_scenes"] == 120
+
+
+def test_train_run_applies_the_algorithm_settings():
+    """``bench.py train --ppo-epochs 2`` measures PPO with 2 epochs: the run's own config says so
+    (a short real run in a fresh process, one worker)."""
+    from loat_graph.bench.training import train_run
+
+    r = train_run("ppo", 1, 2.0, n_envs=8, settings={"epochs": 2})
+    assert r["algo"]["name"] == "ppo" and r["algo"]["epochs"] == 2
+    assert r["decisions"] > 0 and r["decisions_per_s"] > 0

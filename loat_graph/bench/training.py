@@ -16,12 +16,13 @@ import numpy as np
 import torch
 
 TRAIN_SNIPPET = """
-import json, sys
+import dataclasses, json, sys
 from loat_graph.a3c.config import ALGOS, RunConfig
 from loat_graph.a3c.trainer import train
 from loat_graph.policy.build import PolicyConfig
-out, algo, workers, seconds, affinity, n_envs, method, rollout = sys.argv[1:9]
+out, algo, workers, seconds, affinity, n_envs, method, rollout, settings = sys.argv[1:10]
 extra = {} if algo == "a3c" else {"envs_per_worker": int(n_envs)}
+extra.update(json.loads(settings))
 if int(rollout):
     extra["rollout"] = int(rollout)
 cfg = RunConfig(name="bench", out_dir=out, suite="study", val_suites=("small",), val_episodes=8,
@@ -30,7 +31,8 @@ cfg = RunConfig(name="bench", out_dir=out, suite="study", val_suites=("small",),
                 algo=ALGOS[algo](backend="local", workers=int(workers), total_decisions=10**9,
                                  max_minutes=float(seconds) / 60, **extra))
 s = train(cfg)
-print("RESULT", json.dumps({k: s[k] for k in ("decisions", "train_seconds", "decisions_per_s")}))
+res = {k: s[k] for k in ("decisions", "train_seconds", "decisions_per_s")}
+print("RESULT", json.dumps({**res, "algo": dataclasses.asdict(cfg.algo)}))
 """
 
 
@@ -65,9 +67,11 @@ def train_run(
     n_envs: int = 256,
     method: str = "zone",
     rollout: int = 0,
+    settings: dict | None = None,
 ) -> dict:
     """One training run in a fresh process; decisions/s exclude set-up and validation.
-    ``rollout``: steps per update (0: the algorithm's default)."""
+    ``rollout``: steps per update (0: the algorithm's default); ``settings``: more fields of
+    the algorithm's config (e.g. ``{"epochs": 2}`` for PPO)."""
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.Popen(
             [
@@ -82,6 +86,7 @@ def train_run(
                 str(n_envs),
                 method,
                 str(rollout),
+                json.dumps(settings or {}),
             ],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -113,16 +118,21 @@ def bench_train(
     affinity: str = "none",
     n_envs: int = 256,
     lowlevel_envs: int = 128,
+    ppo_epochs: int | None = None,
 ) -> dict:
     """Training decisions/s of each algorithm with ``workers`` processes (A2C/PPO: ``n_envs``
     episodes each). ``decisions_per_s`` is the first zone algorithm's (the default, A2C).
     ``lowlevel_<algo>`` entries train SAVN's low-level policy instead (``lowlevel_envs``
-    episodes per worker, rollouts of ``LOWLEVEL_ROLLOUT`` actions): ``actions_per_s_<entry>``."""
+    episodes per worker, rollouts of ``LOWLEVEL_ROLLOUT`` actions): ``actions_per_s_<entry>``.
+    ``ppo_epochs``: PPO's passes over each rollout (None: ``PPOConfig``'s default)."""
+    from loat_graph.a3c.config import PPOConfig
+
     out: dict = {
         "train_seconds_budget": seconds,
         "affinity": affinity,
         "workers": workers,
         "envs_per_worker": n_envs,
+        "ppo_epochs": PPOConfig.epochs if ppo_epochs is None else ppo_epochs,
     }
     for algo in algos:
         if algo.startswith(LOWLEVEL):  # the low-level baselines: one decision is one action
@@ -131,7 +141,8 @@ def bench_train(
             r = train_run(*args, "lowlevel", LOWLEVEL_ROLLOUT)
             unit, budget, label = "actions", 5e6, "5m_actions"
         else:
-            r = train_run(algo, workers, seconds, affinity, n_envs)
+            settings = {"epochs": ppo_epochs} if algo == "ppo" and ppo_epochs else None
+            r = train_run(algo, workers, seconds, affinity, n_envs, settings=settings)
             unit, budget, label = "decisions", 2e6, "2m_decisions"
         out[f"{unit}_per_s_{algo}"] = r["decisions_per_s"]
         out[f"{unit}_{algo}"] = r["decisions"]

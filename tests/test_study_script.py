@@ -1,0 +1,59 @@
+"""scripts/study.py's arguments of the training runs: the zone policies' ``--zone-set``
+settings reach all four zone methods' runs (every stage) and no low-level baseline's."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+from loat_graph.paths import REPO_ROOT
+from tests.scripts import load_script
+
+
+def _args(**kw) -> argparse.Namespace:
+    base = dict(
+        val_episodes=1000,
+        lowlevel_actions=1_000_000,
+        lowlevel_algo="ppo",
+        lowlevel_eval_every=250_000,
+        lowlevel_minutes=None,
+        decisions=2_000_000,
+        algo="ppo",
+        eval_every=250_000,
+        zone_set=["algo.epochs=2"],
+    )
+    return argparse.Namespace(**{**base, **kw})
+
+
+def test_zone_settings_reach_every_zone_stage_and_no_low_level_run(tmp_path):
+    study = load_script("study")
+    for method, stages in study.LEARNED.items():
+        previous = None
+        for experiment, share in stages:
+            out = tmp_path / method / experiment
+            run_args, budget = study.run_arguments(
+                method, experiment, share, 0, _args(), out, previous
+            )
+            zone = method not in study.LOW_LEVEL
+            assert ("algo.epochs=2" in run_args) == zone, (method, run_args)
+            assert f"experiment={experiment}" in run_args
+            if zone:
+                assert f"algo.total_decisions={int(2_000_000 * share)}" in run_args
+                assert budget == f"{int(2_000_000 * share):,} decisions"
+            previous = out
+    loat = study.run_arguments("loat", "loat_stage2", 0.25, 1, _args(), Path("b"), Path("a"))[0]
+    assert "init_checkpoint=a/best.pt" in loat and "seed=1" in loat
+
+
+def test_a_malformed_zone_setting_is_refused_before_training(tmp_path):
+    p = subprocess.run(
+        [sys.executable, "scripts/study.py", "--zone-set", "algo.epochs", "--root", str(tmp_path)],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 2
+    assert "--zone-set 'algo.epochs': expected KEY=VALUE" in p.stderr
+    assert not any(tmp_path.iterdir())
