@@ -239,15 +239,21 @@ def _robustness(docs: Path) -> str:
     return body.replace("\n## ", "\n### ")
 
 
+def _zone_settings(doc: dict) -> str:
+    zs = doc.get("zone_settings") or []
+    return f" (`{' '.join(zs)}`)" if zs else ""
+
+
 def write_report(doc: dict, docs: Path) -> Path:
     s, diffs = doc["summary"], doc["differences"]
     notes = "\n".join(f"- {n}" for n in doc.get("notes", [])) or "- none"
     plot_curves(doc, docs / "img" / "results" / "curves.png")
     text = f"""# Results
 
-Written by `{doc["command"]}` (through `scripts/study.sh`) in {doc["study_seconds"] / 60:.0f} minutes
-on this project's 2-core CPU machine. Every zone policy (HOZ, E.A., G.A., LOAT) was trained with
-seeds {", ".join(map(str, doc["seeds"]))}, `algo={doc.get("algo")}` with the same hyper-parameters and
+Written by `{doc["command"]}` (through `scripts/study.sh`), an invocation of
+{doc["study_seconds"] / 60:.0f} minutes on this project's 2-core CPU machine (a study does not train
+again the runs it finds finished; the notes give the whole study's time). Every zone policy (HOZ,
+E.A., G.A., LOAT) was trained with seeds {", ".join(map(str, doc["seeds"]))}, `algo={doc.get("algo")}`{_zone_settings(doc)} with the same hyper-parameters and
 the same budget of **{doc.get("decisions_per_run", 0):,} decisions per seed** (LOAT's two stages share
 it, 3/4 and 1/4); the low-level baselines got {_lowlevel_budget(doc)} per seed (seeds
 {", ".join(map(str, _seeds(doc, "savn")))}), their
