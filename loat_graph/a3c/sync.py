@@ -41,6 +41,7 @@ from torch import nn
 from loat_graph.a3c.config import A2CConfig, PPOConfig, RunConfig
 from loat_graph.a3c.process import die_with_parent
 from loat_graph.a3c.returns import gae, policy_value_loss, ppo_loss
+from loat_graph.batching import batch_rows, stack_batches
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.metrics import spl
 from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
@@ -141,29 +142,11 @@ class ZoneTask:
         return Transition(res.discounted_reward, discount, res.done.copy(), finished)
 
 
-def rows(batch: Any, idx: torch.Tensor) -> Any:
-    """The rows ``idx`` of a batch dataclass of tensors (fields that are None stay None)."""
-    fields = (getattr(batch, f) for f in batch.__dataclass_fields__)
-    return type(batch)(*(None if v is None else v[idx] for v in fields))
-
-
-def stack(batches: list[Any]) -> Any:
-    """Batch dataclasses of tensors concatenated along their first dimension (None stays
-    None): T batches of N -> one of T * N, time-major."""
-    names = batches[0].__dataclass_fields__
-
-    def cat(f: str) -> torch.Tensor | None:
-        first = getattr(batches[0], f)
-        return None if first is None else torch.cat([getattr(b, f) for b in batches])
-
-    return type(batches[0])(*(cat(f) for f in names))
-
-
 def minibatch(flat: Any, n_steps: int, n: int, envs: torch.Tensor) -> Any:
     """The episodes ``envs`` of a stacked rollout: ``flat`` holds T = ``n_steps`` batches of
     ``n`` episodes time-major (row t * n + i); returns T batches of len(envs), time-major."""
     steps = torch.arange(n_steps)[:, None] * n  # (T, 1): the first row of each step
-    return rows(flat, (steps + envs[None, :]).reshape(-1))
+    return batch_rows(flat, (steps + envs[None, :]).reshape(-1))
 
 
 @dataclass
@@ -267,7 +250,7 @@ class SyncTrainer:
         else:
             epochs, groups = 1, 1
         stats = []
-        flat = stack(ro.obs)  # (T * N) time-major, stacked once for every minibatch
+        flat = stack_batches(ro.obs)  # (T * N) time-major, stacked once for every minibatch
         for _ in range(epochs):
             perm = torch.randperm(n, generator=self.torch_gen) if groups > 1 else torch.arange(n)
             for mb in torch.tensor_split(perm, groups):

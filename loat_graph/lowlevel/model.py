@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from loat_graph.batching import stack_batches
 from loat_graph.lowlevel.subgoal import N_SUBGOAL_SCALARS
 from loat_graph.sim.grid import N_ACTIONS
 
@@ -58,15 +59,9 @@ class Evaluation:
     hidden: tuple[Tensor, Tensor]  # LSTM (h, c) after the last step
 
 
-def _stack(items: list[Tensor | None]) -> Tensor | None:
-    return None if items[0] is None else torch.cat(items)  # type: ignore[arg-type]
-
-
 def stack_inputs(items: list[LowLevelInput]) -> LowLevelInput:
     """Concatenate the batches of several inputs (e.g. the T steps of a rollout)."""
-    return LowLevelInput(
-        *(_stack([getattr(x, f) for x in items]) for f in LowLevelInput.__dataclass_fields__)
-    )
+    return stack_batches(items)
 
 
 def _log_probs_entropy(logits: Tensor) -> tuple[Tensor, Tensor]:
@@ -231,8 +226,9 @@ class LowLevelPolicy(nn.Module):
         over all T x B steps, the LSTM cell steps through time, its state reset inline where an
         episode starts (``state * (1 - start)``). The same numbers as T calls of ``act``.
 
-        Shapes: obs: T inputs of batch B (or one of T * B, time-major); actions, episode_start (T, B); hidden (B, H) each ->
-        log_prob, entropy, value (T, B); hidden after the last step (B, H) each.
+        Shapes: obs: T inputs of batch B (or one of T * B, time-major); actions, episode_start
+        (T, B); hidden (B, H) each -> log_prob, entropy, value (T, B); hidden after the last step
+        (B, H) each.
         """
         n_t, b = actions.shape
         flat = stack_inputs(obs) if isinstance(obs, list) else obs  # T * B, time-major

@@ -15,6 +15,7 @@ from loat_graph.affinity import (
     generalized_affinity,
     node_factor,
 )
+from loat_graph.batching import batch_rows, stack_batches
 
 AFFINITY_MODES = ("none", "ea", "ga", "loat")
 #: Per-zone scalar inputs besides the embedding: agent in zone, visited, anchor distance,
@@ -51,13 +52,11 @@ class ZoneBatch:
     context: Tensor
 
     def index(self, i: int | slice) -> ZoneBatch:
-        return ZoneBatch(*(getattr(self, f)[i] for f in self.__dataclass_fields__))
+        return batch_rows(self, i)
 
     @staticmethod
     def stack(items: list[ZoneBatch]) -> ZoneBatch:
-        return ZoneBatch(
-            *(torch.cat([getattr(b, f) for b in items]) for f in ZoneBatch.__dataclass_fields__)
-        )
+        return stack_batches(items)
 
 
 @dataclass(frozen=True)

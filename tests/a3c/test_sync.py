@@ -100,7 +100,9 @@ def test_a_minibatch_of_a_stacked_rollout_is_its_episodes_step_by_step():
     the same rows, time-major, as stacking the minibatch's episodes of every step."""
     from dataclasses import dataclass
 
-    from loat_graph.a3c.sync import minibatch, rows, stack
+    from loat_graph.a3c.sync import minibatch
+    from loat_graph.batching import batch_rows as rows
+    from loat_graph.batching import stack_batches as stack
 
     @dataclass(frozen=True)
     class Batch:
