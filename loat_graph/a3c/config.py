@@ -81,6 +81,10 @@ class A2CConfig:
             (cleanrl's ``anneal_lr``); a resumed run continues the schedule.
         weight_decay: decoupled weight decay (AdamW, Loshchilov & Hutter 2019): each step
             shrinks the weights by ``lr * weight_decay``; 0 (the default) is plain Adam.
+        aux_coef: weight of the auxiliary target-location loss (zone method with
+            ``model.locate_head=true``): binary cross-entropy of the head's per-zone logit
+            against whether some pose of the zone sees the target, a label from the training
+            scenes' ground truth, never a policy input; 0 (the default) trains no head.
         total_decisions, max_minutes, max_worker_restarts: the budget, as A3C.
     """
 
@@ -98,6 +102,7 @@ class A2CConfig:
     normalize_advantages: bool = False
     anneal_lr: bool = False
     weight_decay: float = 0.0
+    aux_coef: float = 0.0
     total_decisions: int = 2_000_000
     max_minutes: float | None = None
     max_worker_restarts: int = 0
@@ -160,6 +165,7 @@ A2C_RULES = {
     "envs_per_worker": between(1, 1024),
     "workers": between(1, 64),
     "weight_decay": at_least(0),
+    "aux_coef": at_least(0),
 }
 PPO_RULES = {
     **A2C_RULES,
@@ -279,6 +285,14 @@ class RunConfig:
                 "map_dropout",
                 f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
                 f"{self.method} algo={self.algo.name}",
+            )
+        aux = getattr(self.algo, "aux_coef", 0.0)
+        if aux > 0 and (self.method != "zone" or not self.policy.locate_head):
+            raise SettingError(
+                "algo.aux_coef",
+                f"{aux} > 0 trains the zone policy's target-location head, so it needs "
+                f"method=zone and model.locate_head=true (got method={self.method}, "
+                f"model.locate_head={self.policy.locate_head})",
             )
 
     def to_dict(self) -> dict[str, Any]:

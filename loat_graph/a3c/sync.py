@@ -69,6 +69,11 @@ class SyncTask(Protocol):
 
     def step(self, actions: np.ndarray) -> Transition: ...
 
+    def labels(self) -> torch.Tensor | None:
+        """(N, K) float targets of the auxiliary loss for the current observation, or None
+        (a task without one, or with ``algo.aux_coef`` 0)."""
+        ...
+
 
 class NonFiniteTraining(RuntimeError):
     pass
@@ -115,14 +120,21 @@ class ZoneTask:
         gamma: float,
         seed: int,
         map_dropout: float = 0.0,
+        locate_labels: bool = False,
     ) -> None:
-        self.gamma, self.n = gamma, n
+        self.gamma, self.n, self.locate_labels = gamma, n, locate_labels
         self.env = VecZoneEnv(tables, n, step_gamma=gamma, seed=seed)
         self.episodes = TrainingEpisodes(sampler, seed, map_dropout)
         self.episodes.fill(self.env, np.arange(n))
 
     def observe(self):  # noqa: ANN201 - a ZoneBatch
         return self.env.batch()
+
+    def labels(self) -> torch.Tensor | None:
+        """Whether each zone sees the episode's target (training scenes' ground truth)."""
+        return (
+            torch.from_numpy(self.env.located().astype(np.float32)) if self.locate_labels else None
+        )
 
     def step(self, actions: np.ndarray) -> Transition:
         env = self.env
@@ -143,10 +155,21 @@ class ZoneTask:
 
 
 def minibatch(flat: Any, n_steps: int, n: int, envs: torch.Tensor) -> Any:
-    """The episodes ``envs`` of a stacked rollout: ``flat`` holds T = ``n_steps`` batches of
-    ``n`` episodes time-major (row t * n + i); returns T batches of len(envs), time-major."""
+    """The episodes ``envs`` of a stacked rollout: ``flat`` (a batch dataclass or a tensor)
+    holds T = ``n_steps`` batches of ``n`` episodes time-major (row t * n + i); returns T
+    batches of len(envs), time-major."""
     steps = torch.arange(n_steps)[:, None] * n  # (T, 1): the first row of each step
-    return batch_rows(flat, (steps + envs[None, :]).reshape(-1))
+    rows = (steps + envs[None, :]).reshape(-1)
+    return flat[rows] if isinstance(flat, torch.Tensor) else batch_rows(flat, rows)
+
+
+def locate_loss(logits: torch.Tensor, labels: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """The auxiliary target-location loss: binary cross-entropy of the per-zone logits
+    against the labels, averaged over the valid zones. Shapes: logits (..., K), labels (..., K)
+    float, valid (..., K) bool -> a scalar."""
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none")
+    mask = valid.float()
+    return (bce * mask).sum() / mask.sum().clamp_min(1.0)
 
 
 @dataclass
@@ -165,6 +188,7 @@ class Rollout:
     bootstrap: torch.Tensor  # (N,) value after the last decision
     gamma: float  # mean fusion weight over the rollout (0 for a model without fusion)
     episodes: list[dict]
+    labels: torch.Tensor | None = None  # (T * N, K) auxiliary targets, time-major, or None
 
 
 class SyncTrainer:
@@ -197,10 +221,14 @@ class SyncTrainer:
     def rollout(self) -> Rollout:
         a, task = self.a, self.task
         obs, acts, logps, vals, rews, discs, dones, starts, gammas = ([] for _ in range(9))
+        labels: list[torch.Tensor] = []
         finished: list[dict] = []
         hidden0 = self.hidden
+        aux = getattr(a, "aux_coef", 0.0) > 0
         for _ in range(a.rollout):
             batch = task.observe()
+            if aux:
+                labels.append(task.labels())  # of this observation, before the slots refill
             out = self.model.act(batch, self.hidden, generator=self.torch_gen)
             tr = task.step(out.action.numpy())
             done = torch.from_numpy(tr.done)
@@ -232,6 +260,7 @@ class SyncTrainer:
             bootstrap,
             sum(gammas) / len(gammas),
             finished,
+            torch.cat(labels) if aux else None,
         )
 
     # -- returns, loss, step -----------------------------------------------------------------
@@ -257,6 +286,10 @@ class SyncTrainer:
                 obs = minibatch(flat, len(ro.obs), n, mb)  # (T * B) time-major
                 h0 = (ro.hidden0[0][mb], ro.hidden0[1][mb])
                 out = self.model.evaluate_actions(obs, ro.actions[:, mb], h0, ro.starts[:, mb])
+                aux = None
+                if ro.labels is not None:
+                    labels = minibatch(ro.labels, len(ro.obs), n, mb)  # (T * B, K)
+                    aux = locate_loss(out.locate.reshape(labels.shape), labels, obs.valid)
                 if isinstance(a, PPOConfig):
                     loss = ppo_loss(
                         out.log_prob,
@@ -284,12 +317,11 @@ class SyncTrainer:
                         a.value_coef,
                         "mean",
                     )
-                if not math.isfinite(float(loss.total.detach())):
-                    raise NonFiniteTraining(
-                        f"rank {self.rank}: loss is {float(loss.total.detach())}"
-                    )
+                total = loss.total if aux is None else loss.total + a.aux_coef * aux
+                if not math.isfinite(float(total.detach())):
+                    raise NonFiniteTraining(f"rank {self.rank}: loss is {float(total.detach())}")
                 self.opt.zero_grad(set_to_none=True)
-                loss.total.backward()
+                total.backward()
                 self._average_gradients()
                 norm = torch.nn.utils.clip_grad_norm_(self.params, a.max_grad_norm)
                 if not torch.isfinite(norm):
@@ -297,7 +329,7 @@ class SyncTrainer:
                 self.opt.step()
                 stats.append(
                     (
-                        float(loss.total.detach()),
+                        float(total.detach()),
                         float(loss.policy.detach()),
                         float(loss.value.detach()),
                         float(loss.entropy.detach()),

@@ -57,7 +57,13 @@ class ZoneMethod:
 
         a = self.cfg.algo
         return ZoneTask(
-            self.tables, sampler, a.envs_per_worker, a.gamma, seed, self.cfg.map_dropout
+            self.tables,
+            sampler,
+            a.envs_per_worker,
+            a.gamma,
+            seed,
+            self.cfg.map_dropout,
+            locate_labels=a.aux_coef > 0,
         )
 
     def build_model(self) -> ZonePolicy:
@@ -71,6 +77,7 @@ class ZoneMethod:
             "key_dim": model.experiential.key_dim if model.experiential is not None else 64,
             "gnn_layers": len(model.gnn),
             **({"zone_memory": True} if model.zone_memory else {}),  # absent: the older inputs
+            **({"locate_head": True} if model.locate is not None else {}),
         }
 
     def make_worker(self, rank: int, model: ZonePolicy, sampler: EpisodeSampler) -> A3CWorker:
@@ -100,6 +107,7 @@ class ZoneMethod:
             key_dim=arch["key_dim"],
             gnn_layers=arch["gnn_layers"],
             zone_memory=arch.get("zone_memory", False),
+            locate_head=arch.get("locate_head", False),
         )
         model.load_state_dict(state)
         return model

@@ -32,6 +32,8 @@ class PolicyConfig:
         fallback_threshold: cosine similarity above which the embedding fallback says relevant.
         zone_memory: feed the policy each zone's share of cells reached and times chosen in the
             episode (``loat_graph.policy.model.N_MEMORY``; off in the released checkpoints).
+        locate_head: add a per-zone target-location head on the node states, trained only by
+            ``algo.aux_coef`` (an auxiliary loss; it does not change how the policy acts).
     """
 
     affinity: str = "none"
@@ -42,6 +44,7 @@ class PolicyConfig:
     relevance_table: str | None = None
     fallback_threshold: float = 0.5
     zone_memory: bool = False
+    locate_head: bool = False
 
     def __post_init__(self) -> None:
         check_fields(
@@ -78,4 +81,5 @@ def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> Zon
         key_dim=cfg.key_dim,
         gnn_layers=cfg.gnn_layers,
         zone_memory=cfg.zone_memory,
+        locate_head=cfg.locate_head,
     )

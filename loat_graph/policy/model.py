@@ -71,6 +71,8 @@ class PolicyOutput:
     gamma: Tensor  # (B, 1) fusion weight (0 for ea/none, 1 for ga)
     affinity: Tensor  # (B, V) fused affinities (zeros for none)
     logits: Tensor  # (B, K)
+    #: (B, K) target-location logits of the auxiliary head (``locate_head``), else None.
+    locate: Tensor | None = None
 
 
 def _log_probs_entropy(logits: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
@@ -107,6 +109,10 @@ class ZonePolicy(nn.Module):
         key_dim: size of E.A.'s queries and keys. (default 64)
         zone_memory: also read the :data:`N_MEMORY` memory scalars of each zone (off: the
             released checkpoints' inputs).
+        locate_head: a linear head on the node states x (B, K, H) giving each zone's logit of
+            "some pose of this zone sees the target", trained by the trainer's auxiliary loss
+            (``algo.aux_coef``) on the training scenes' ground truth; the actor and critic do not
+            read it, so it shapes the node states only through their shared gradient.
     """
 
     def __init__(
@@ -118,6 +124,7 @@ class ZonePolicy(nn.Module):
         key_dim: int = 64,
         gnn_layers: int = 2,
         zone_memory: bool = False,
+        locate_head: bool = False,
     ) -> None:
         super().__init__()
         if affinity not in AFFINITY_MODES:
@@ -147,6 +154,7 @@ class ZonePolicy(nn.Module):
         self.lstm = nn.LSTMCell(3 * hidden, hidden)
         self.actor = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
         self.critic = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+        self.locate = nn.Linear(hidden, 1) if locate_head else None
 
     def initial_hidden(self, batch: int = 1) -> tuple[Tensor, Tensor]:
         z = torch.zeros(batch, self.hidden_dim, device=self.embeddings.device)
@@ -233,11 +241,15 @@ class ZonePolicy(nn.Module):
 
     def _forward(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]):
         """Shapes: obs over B decisions, K zones, V categories; hidden (B, H) each ->
-        logits (B, K), value (B,), (h, c) (B, H), gamma (B, 1), A_F (B, V)."""
+        logits (B, K), value (B,), (h, c) (B, H), gamma (B, 1), A_F (B, V), x (B, K, H)."""
         x, lstm_in, pooled, gamma, a_f = self._encode(obs, hidden[0])
         h, c = self.lstm(lstm_in, hidden)  # (B, H)
         logits, value = self._heads(x, h, pooled, obs.valid)
-        return logits, value, (h, c), gamma, a_f
+        return logits, value, (h, c), gamma, a_f, x
+
+    def _locate(self, x: Tensor) -> Tensor | None:
+        """Target-location logits (..., K) of node states x (..., K, H); None without the head."""
+        return None if self.locate is None else self.locate(x).squeeze(-1)
 
     def act(
         self,
@@ -246,7 +258,7 @@ class ZonePolicy(nn.Module):
         deterministic: bool = False,
         generator: torch.Generator | None = None,
     ) -> PolicyOutput:
-        logits, value, hidden, gamma, a_f = self._forward(obs, hidden)
+        logits, value, hidden, gamma, a_f, _ = self._forward(obs, hidden)
         log_p, entropy = _log_probs_entropy(logits, obs.valid)
         if deterministic:
             action = logits.argmax(-1)
@@ -298,10 +310,11 @@ class ZonePolicy(nn.Module):
                 ob = flat.index(slice(t * b, (t + 1) * b))
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = h * keep, c * keep
-                logits, value, (h, c), gamma, a_f = self._forward(ob, (h, c))
-                outs.append((logits, value, gamma, a_f))
-            lg, val, gam, af = (torch.stack(z) for z in zip(*outs, strict=True))
+                logits, value, (h, c), gamma, a_f, x = self._forward(ob, (h, c))
+                outs.append((logits, value, gamma, a_f, x))
+            lg, val, gam, af, xs = (torch.stack(z) for z in zip(*outs, strict=True))
             valid = flat.valid.view(n_t, b, -1)
+            loc = self._locate(xs)  # (T, B, K)
         else:
             x, lstm_in, pooled, gamma, a_f = self._encode(flat, h.new_zeros(n_t * b, h.shape[1]))
             lstm_in = lstm_in.view(n_t, b, -1)
@@ -314,6 +327,8 @@ class ZonePolicy(nn.Module):
             lg, val = logits.view(n_t, b, -1), value.view(n_t, b)
             gam, af = gamma.view(n_t, b, -1), a_f.view(n_t, b, -1)
             valid = flat.valid.view(n_t, b, -1)
+            loc = self._locate(x)
+            loc = None if loc is None else loc.view(n_t, b, -1)  # (T, B, K)
         log_p, ent = _log_probs_entropy(lg, valid)
         lp = log_p.gather(-1, actions[..., None]).squeeze(-1)
-        return PolicyOutput(actions, lp, ent, val, (h, c), gam, af, lg)
+        return PolicyOutput(actions, lp, ent, val, (h, c), gam, af, lg, loc)

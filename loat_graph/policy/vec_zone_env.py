@@ -19,6 +19,7 @@ gamma^k.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -185,6 +186,16 @@ class ZoneTables:
             self.cd_base = np.concatenate([[0], np.cumsum([len(b) for b in blocks])[:-1]])
             self.cell_dist = np.concatenate(blocks)
 
+    @functools.cached_property
+    def located(self) -> np.ndarray:
+        """(S, K, V) bool ground truth: some pose of zone k of scene s sees category v (true
+        visibility, as ``ZoneGraph.full_features > 0``). The label of the auxiliary
+        target-location loss on training scenes (``algo.aux_coef``); never a policy input."""
+        out = np.zeros((len(self.names), self.k, self.v), bool)
+        scene_of_pose = np.repeat(np.arange(len(self.names)), self.n_poses)
+        np.logical_or.at(out, (scene_of_pose, self.pose_zone), self.vis)
+        return out
+
 
 @dataclass
 class VecStep:
@@ -296,6 +307,11 @@ class VecZoneEnv:
         return det
 
     # -- observations ----------------------------------------------------------------------
+    def located(self) -> np.ndarray:
+        """(N, K) bool: which zones of each episode's scene see its target (ground truth,
+        :attr:`ZoneTables.located`; a training label, not an observation)."""
+        return self.t.located[self.scene, :, self.target]
+
     def _cells_reached(self, idx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """(n, K) int: each zone's cells reached in the episode and its number of cells."""
         idx = np.arange(self.n) if idx is None else idx

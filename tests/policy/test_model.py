@@ -85,7 +85,7 @@ def test_batched_sequence_equals_step_by_step_with_resets(mode):
             if starts[t, b]:
                 h = pol.initial_hidden(1)
             one = obs[t].index(slice(b, b + 1))
-            logits, value, h, gamma, _ = pol._forward(one, h)
+            logits, value, h, gamma, *_ = pol._forward(one, h)
             log_p = torch.log_softmax(logits, -1)[0, actions[t, b]]
             assert torch.allclose(batched.log_prob[t, b], log_p, atol=1e-5)
             assert torch.allclose(batched.logits[t, b], logits[0], atol=1e-5)
