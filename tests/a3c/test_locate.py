@@ -14,7 +14,7 @@ from loat_graph.a3c.zone_method import ZoneMethod
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.policy.build import PolicyConfig, build_policy
 from loat_graph.policy.graphs import SceneGraphs
-from loat_graph.policy.vec_zone_env import ZoneTables
+from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
 from loat_graph.sim.world import load_world
 
 SCENES = ("FloorPlan1", "FloorPlan201", "FloorPlan301")
@@ -100,12 +100,9 @@ def test_the_head_does_not_change_how_the_policy_acts(small_set):
     torch.manual_seed(0)
     located = build_policy(PolicyConfig(locate_head=True))
     located.load_state_dict(plain.state_dict(), strict=False)
-    from loat_graph.policy.vec_zone_env import VecZoneEnv
-
     env = VecZoneEnv(tables, 3)
-    for i, (scene, target) in enumerate([(SCENES[0], "Fridge"), (SCENES[1], "Sofa")] * 1):
+    for i, (scene, target) in enumerate(zip(SCENES, ("Fridge", "Sofa", "Pillow"), strict=True)):
         env.reset_one(i, scene, target, 0, 10)
-    env.reset_one(2, SCENES[2], "Pillow", 0, 10)
     batch = env.batch()
     h = plain.initial_hidden(3)
     a, b = plain.act(batch, h, deterministic=True), located.act(batch, h, deterministic=True)
