@@ -58,3 +58,36 @@ def test_val_curves_reads_the_run(tmp_path, capsys):
     assert "0.550 (0k)" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="does not exist"):
         load_script("val_curves").main([str(tmp_path / "nothing")])
+
+
+def test_locate_auc_scores_the_head_and_the_potential_model_on_the_same_zones(tmp_path):
+    """scripts/locate_auc.py: both models are scored on the first decisions' valid zones with the
+    ground-truth labels; a head that reads the labels' complement must rank at AUC 0."""
+    from loat_graph.a3c.config import RunConfig
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.build import PolicyConfig, build_policy
+    from loat_graph.policy.checkpoint import save_checkpoint
+
+    script = load_script("locate_auc")
+    cfg = RunConfig(policy=PolicyConfig(locate_head=True))
+    model = build_policy(cfg.policy)
+    arch = ZoneMethod.architecture(ZoneMethod.__new__(ZoneMethod), model)
+    ck = save_checkpoint(tmp_path / "m.pt", model, arch, cfg.to_dict(), {})
+    out = tmp_path / "auc.json"
+    assert script.main(["--checkpoint", str(ck), "--limit", "40", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    assert s["episodes"] == 40 and 0 < s["positive_share"] < 1
+    for name in ("policy_head", "potential_model"):
+        assert 0.0 <= s[name]["auc"] <= 1.0
+    assert s["potential_model"]["auc"] > 0.6  # the shipped model ranks better than chance
+    # the AUC is of the labels: scores equal to the negated labels rank at exactly 0
+    episodes = load_episodes(suite_episode_file("small", "val"))[:40]
+    from loat_graph.policy.graphs import SceneGraphs
+    from loat_graph.policy.vec_zone_env import ZoneTables
+    from loat_graph.sim.world import load_world
+
+    tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], SceneGraphs())
+    batch, labels = script.first_decisions(episodes, tables)
+    valid = batch.valid.numpy()
+    assert script.aucs(-labels.astype(float), labels, valid)["auc"] == pytest.approx(0.0)
+    assert script.aucs(labels.astype(float), labels, valid)["auc"] == pytest.approx(1.0)
