@@ -224,7 +224,7 @@ class SyncTrainer:
         labels: list[torch.Tensor] = []
         finished: list[dict] = []
         hidden0 = self.hidden
-        aux = getattr(a, "aux_coef", 0.0) > 0
+        aux = a.aux_coef > 0
         for _ in range(a.rollout):
             batch = task.observe()
             if aux:

@@ -305,16 +305,18 @@ class ZonePolicy(nn.Module):
         n_t, b = actions.shape
         flat = ZoneBatch.stack(obs) if isinstance(obs, list) else obs  # T * B, time-major
         if self.affinity_mode == "loat":
-            outs = []
+            outs, locs = [], []
             for t in range(n_t):
                 ob = flat.index(slice(t * b, (t + 1) * b))
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = h * keep, c * keep
                 logits, value, (h, c), gamma, a_f, x = self._forward(ob, (h, c))
-                outs.append((logits, value, gamma, a_f, x))
-            lg, val, gam, af, xs = (torch.stack(z) for z in zip(*outs, strict=True))
+                outs.append((logits, value, gamma, a_f))
+                if self.locate is not None:  # node states are kept only for the head
+                    locs.append(self._locate(x))
+            lg, val, gam, af = (torch.stack(z) for z in zip(*outs, strict=True))
             valid = flat.valid.view(n_t, b, -1)
-            loc = self._locate(xs)  # (T, B, K)
+            loc = torch.stack(locs) if locs else None  # (T, B, K)
         else:
             x, lstm_in, pooled, gamma, a_f = self._encode(flat, h.new_zeros(n_t * b, h.shape[1]))
             lstm_in = lstm_in.view(n_t, b, -1)

@@ -19,7 +19,6 @@ gamma^k.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -104,7 +103,8 @@ class ZoneTables:
         next_pose (P, 5) int64 global; vis (P, V) bool; pose_zone (P,) int64; pose_cell (P,)
         int64 local cell id; anchor_dist (P, K) int16 (to the anchors of the pose's scene);
         zone_cells (S, K, U) int64 local cell ids, -1 padded; features0, prior (S, K, V) float32;
-        proximity (S, K, K) float32; detections (P, V) uint16 report probabilities of the noise
+        proximity (S, K, K) float32; located (S, K, V) bool (``ZoneGraph.full_features > 0``, a
+        training label only); detections (P, V) uint16 report probabilities of the noise
         model (:class:`~loat_graph.sim.detector.DetectionTable`), None for the exact detector.
 
     The detector is the worlds' (``World.detector``): every scene must have the same noise model
@@ -174,6 +174,9 @@ class ZoneTables:
         self.features0 = np.stack([g.features for g, _ in gs]).astype(np.float32)
         self.prior = np.stack([p for _, p in gs]).astype(np.float32)
         self.proximity = np.stack([g.proximity for g, _ in gs]).astype(np.float32)
+        # Ground truth: some pose of zone k sees category v; the auxiliary loss's label
+        # (``algo.aux_coef``), never a policy input.
+        self.located = np.stack([g.full_features > 0 for g, _ in gs])
         self.max_steps = np.array([w.max_steps for w in self.worlds])
         self.detections: DetectionTable | None = None
         if self.noise is not None:
@@ -185,16 +188,6 @@ class ZoneTables:
             blocks = [cell_distances(w).reshape(-1) for w in self.worlds]
             self.cd_base = np.concatenate([[0], np.cumsum([len(b) for b in blocks])[:-1]])
             self.cell_dist = np.concatenate(blocks)
-
-    @functools.cached_property
-    def located(self) -> np.ndarray:
-        """(S, K, V) bool ground truth: some pose of zone k of scene s sees category v (true
-        visibility, as ``ZoneGraph.full_features > 0``). The label of the auxiliary
-        target-location loss on training scenes (``algo.aux_coef``); never a policy input."""
-        out = np.zeros((len(self.names), self.k, self.v), bool)
-        scene_of_pose = np.repeat(np.arange(len(self.names)), self.n_poses)
-        np.logical_or.at(out, (scene_of_pose, self.pose_zone), self.vis)
-        return out
 
 
 @dataclass
