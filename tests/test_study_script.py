@@ -57,3 +57,24 @@ def test_a_malformed_zone_setting_is_refused_before_training(tmp_path):
     assert p.returncode == 2
     assert "--zone-set 'algo.epochs': expected KEY=VALUE" in p.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_committed_results_md_is_the_report_of_results_json(tmp_path):
+    """docs/results.md is rendered by ``write_report`` from docs/results.json and
+    docs/robustness.md, and README's headline table by ``python -m loat_graph.study.report
+    docs/results.json``; editing a source without re-rendering (``write_report(json.loads(
+    Path("docs/results.json").read_text()), Path("docs"))``) leaves them stale, and this goes
+    red."""
+    import json
+    import shutil
+
+    from loat_graph.study.report import write_report
+
+    docs = REPO_ROOT / "docs"
+    shutil.copy(docs / "robustness.md", tmp_path / "robustness.md")
+    out = write_report(json.loads((docs / "results.json").read_text()), tmp_path)
+    assert out.read_text() == (docs / "results.md").read_text()
+    from loat_graph.study.report import readme_headline
+
+    headline = readme_headline(json.loads((docs / "results.json").read_text())).strip()
+    assert headline in (REPO_ROOT / "README.md").read_text()
