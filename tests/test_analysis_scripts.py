@@ -91,3 +91,40 @@ def test_locate_auc_scores_the_head_and_the_potential_model_on_the_same_zones(tm
     valid = batch.valid.numpy()
     assert script.aucs(-labels.astype(float), labels, valid)["auc"] == pytest.approx(0.0)
     assert script.aucs(labels.astype(float), labels, valid)["auc"] == pytest.approx(1.0)
+
+
+def test_belief_ceiling_blends_the_truth_into_the_potential_agent(tmp_path):
+    """scripts/belief_ceiling.py: w = 0 is ``agent=potential`` itself (the same outcomes as
+    loat-eval's agent); its labels are the first decisions' ground truth as locate_auc.py reads
+    it (``ZoneTables.located``); w = 1 ranks the valid zones by that truth (AUC 1) and finds the
+    target with fewer actions."""
+    from hydra.utils import instantiate
+
+    from loat_graph.conf.schema import compose
+
+    script = load_script("belief_ceiling")
+    out = tmp_path / "b.json"
+    args = ["--limit", "40", "--weights", "0", "1", "--json", str(out)]
+    assert script.main(args) == 0
+    rows = {r["weight"]: r for r in json.loads(out.read_text())["rows"]}
+    episodes = load_episodes(suite_episode_file("small", "val"))[:40]
+    agent = instantiate(compose("eval", ["agent=potential"]).agent)
+    ref = summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
+    assert rows[0.0]["spl"] == pytest.approx(ref["spl"]) and rows[0.0]["n"] == 40
+    assert rows[0.0]["auc"] < 0.95
+    assert rows[1.0]["auc"] == 1.0 and rows[1.0]["mean_episode_auc"] == 1.0
+    assert rows[1.0]["spl"] > rows[0.0]["spl"]
+    from loat_graph.policy.graphs import SceneGraphs
+    from loat_graph.policy.vec_zone_env import ZoneTables
+    from loat_graph.sim.world import load_world
+
+    worlds = [load_world(n) for n in sorted({e.scene for e in episodes})]
+    batch, labels = load_script("locate_auc").first_decisions(
+        episodes, ZoneTables(worlds, SceneGraphs())
+    )
+    valid = batch.valid.numpy()
+    for w in (0.0, 1.0):
+        assert rows[w]["zones_labelled"] == valid.sum()
+        assert rows[w]["positive_share"] == pytest.approx(labels[valid].mean())
+    with pytest.raises(ValueError, match="weight"):
+        script.BlendedBelief(agent, 1.5)
