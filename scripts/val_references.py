@@ -5,6 +5,9 @@ untrained policy of each seed, every training-free rule, the supervised potentia
 privileged oracle. Writes JSON that ``scripts/plot_curves.py`` draws as lines.
 
     python scripts/val_references.py --out docs/val_references.json --val-episodes 1000
+
+``--zones n_zones=16`` measures them all on other zone graphs (``ZoneSettings`` fields, the
+trainer's ``zones.*`` and the agents' ``agent.settings.*``).
 """
 
 from __future__ import annotations
@@ -17,9 +20,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import yaml  # noqa: E402
+
 from loat_graph.a3c.config import RunConfig  # noqa: E402
 from loat_graph.a3c.trainer import evaluate_policy, setup  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
+from loat_graph.graph import ZoneSettings  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import summarize  # noqa: E402
 from loat_graph.policy.build import PolicyConfig  # noqa: E402
@@ -28,12 +34,13 @@ from loat_graph.study.methods import ZONE_RULES  # noqa: E402
 RULES = (*ZONE_RULES, "oracle_zone")
 
 
-def rule_agent(name: str):  # noqa: ANN201 - an Agent
+def rule_agent(name: str, zones: list[str] = ()):  # noqa: ANN201 - an Agent
     from hydra.utils import instantiate
 
     from loat_graph.conf.schema import compose
 
-    return instantiate(compose("eval", [f"agent={name}"]).agent)
+    sets = [f"agent.settings.{z}" for z in zones]
+    return instantiate(compose("eval", [f"agent={name}", *sets]).agent)
 
 
 def main() -> None:
@@ -43,8 +50,17 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--affinities", nargs="+", default=["none", "ea", "ga", "loat"])
     ap.add_argument("--rules", nargs="+", default=list(RULES))
+    ap.add_argument(
+        "--zones", nargs="*", default=[], help="ZoneSettings KEY=VALUE, e.g. n_zones=16"
+    )
     args = ap.parse_args()
-    out: dict = {"val_episodes": args.val_episodes, "untrained": {}, "rules": {}}
+    zones = ZoneSettings(**{k: yaml.safe_load(v) for k, v in (z.split("=", 1) for z in args.zones)})
+    out: dict = {
+        "val_episodes": args.val_episodes,
+        "zones": args.zones,
+        "untrained": {},
+        "rules": {},
+    }
     for aff in args.affinities:
         for seed in args.seeds:
             cfg = RunConfig(
@@ -53,6 +69,7 @@ def main() -> None:
                 val_suites=("hoz22", "small"),
                 val_episodes=args.val_episodes,
                 policy=PolicyConfig(affinity=aff),
+                graph=zones,
             )
             import torch
 
@@ -66,7 +83,9 @@ def main() -> None:
     episodes = s.val_episodes
     for name in args.rules:
         t0 = time.time()
-        res = summarize(run_episodes(rule_agent(name), episodes, progress=False), n_boot=0)
+        res = summarize(
+            run_episodes(rule_agent(name, args.zones), episodes, progress=False), n_boot=0
+        )
         out["rules"][name] = {k: res[k] for k in ("sr", "spl", "sr_long", "spl_long")}
         print(f"{name}: SPL {res['spl']:.3f} ({time.time() - t0:.0f} s)", flush=True)
     atomic_write_json(args.out, out)

@@ -128,3 +128,11 @@ def test_belief_ceiling_blends_the_truth_into_the_potential_agent(tmp_path):
         assert rows[w]["positive_share"] == pytest.approx(labels[valid].mean())
     with pytest.raises(ValueError, match="weight"):
         script.BlendedBelief(agent, 1.5)
+
+
+def test_val_references_measure_the_rules_on_the_zones_asked_for():
+    """scripts/val_references.py --zones: the rules are built on those zone graphs (the default
+    ones without it), so a reference and a policy trained with ``zones.n_zones=K`` compare."""
+    script = load_script("val_references")
+    assert script.rule_agent("llm_greedy_weighted", ["n_zones=12"]).graphs.settings.n_zones == 12
+    assert script.rule_agent("llm_greedy_weighted").graphs.settings.n_zones == 8
