@@ -78,6 +78,7 @@ class ZoneMethod:
             "gnn_layers": len(model.gnn),
             **({"zone_memory": True} if model.zone_memory else {}),  # absent: the older inputs
             **({"locate_head": True} if model.locate is not None else {}),
+            **({"fresh_first": True} if model.fresh_first else {}),
         }
 
     def make_worker(self, rank: int, model: ZonePolicy, sampler: EpisodeSampler) -> A3CWorker:
@@ -108,6 +109,7 @@ class ZoneMethod:
             gnn_layers=arch["gnn_layers"],
             zone_memory=arch.get("zone_memory", False),
             locate_head=arch.get("locate_head", False),
+            fresh_first=arch.get("fresh_first", False),
         )
         model.load_state_dict(state)
         return model

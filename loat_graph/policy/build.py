@@ -34,6 +34,9 @@ class PolicyConfig:
             episode (``loat_graph.policy.model.N_MEMORY``; off in the released checkpoints).
         locate_head: add a per-zone target-location head on the node states, trained only by
             ``algo.aux_coef`` (an auxiliary loss; it does not change how the policy acts).
+        fresh_first: the actor chooses only among the zones the training-free rules consider
+            (unvisited first, then zones with cells left to search;
+            ``loat_graph.policy.model.fresh_first_mask``; off in the released checkpoints).
     """
 
     affinity: str = "none"
@@ -45,6 +48,7 @@ class PolicyConfig:
     fallback_threshold: float = 0.5
     zone_memory: bool = False
     locate_head: bool = False
+    fresh_first: bool = False
 
     def __post_init__(self) -> None:
         check_fields(
@@ -82,4 +86,5 @@ def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> Zon
         gnn_layers=cfg.gnn_layers,
         zone_memory=cfg.zone_memory,
         locate_head=cfg.locate_head,
+        fresh_first=cfg.fresh_first,
     )

@@ -75,6 +75,22 @@ class PolicyOutput:
     locate: Tensor | None = None
 
 
+def fresh_first_mask(obs: ZoneBatch) -> Tensor:
+    """(B, K) bool: the zones the training-free zone agents consider, in tensor form. The valid
+    zones not visited yet; once there are none, the valid zones with a cell not reached yet (a
+    local search finds news); once there are none, every valid zone. The same sets as
+    ``loat_graph.baselines.zone_agents``' ``fresh`` and ``search_fallback`` candidates, read
+    from the batch's visited scalar and its coverage (the first :data:`N_MEMORY` scalar)."""
+    valid = obs.valid
+    fresh = valid & (obs.scalars[..., 1] < 0.5)
+    search = valid & (obs.scalars[..., N_SCALARS] < 1.0)
+    return torch.where(
+        fresh.any(-1, keepdim=True),
+        fresh,
+        torch.where(search.any(-1, keepdim=True), search, valid),
+    )
+
+
 def _log_probs_entropy(logits: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
     """Log-probabilities (B, K) over valid zones and the entropy (B,) (invalid zones: p = 0)."""
     log_p = torch.log_softmax(logits, -1)
@@ -113,6 +129,9 @@ class ZonePolicy(nn.Module):
             "some pose of this zone sees the target", trained by the trainer's auxiliary loss
             (``algo.aux_coef``) on the training scenes' ground truth; the actor and critic do not
             read it, so it shapes the node states only through their shared gradient.
+        fresh_first: the actor chooses among the zones the training-free rules would consider
+            (:func:`fresh_first_mask`: unvisited zones first, then zones with cells left to
+            search), so it learns their order, not whether to go back (off: every valid zone).
     """
 
     def __init__(
@@ -125,6 +144,7 @@ class ZonePolicy(nn.Module):
         gnn_layers: int = 2,
         zone_memory: bool = False,
         locate_head: bool = False,
+        fresh_first: bool = False,
     ) -> None:
         super().__init__()
         if affinity not in AFFINITY_MODES:
@@ -138,6 +158,7 @@ class ZonePolicy(nn.Module):
             )
         self.affinity_mode, self.hidden_dim = affinity, hidden
         self.zone_memory = bool(zone_memory)
+        self.fresh_first = bool(fresh_first)
         self.n_scalars = N_SCALARS + (N_MEMORY if zone_memory else 0)
         self.register_buffer("embeddings", embeddings.float())
         self.register_buffer("relevance", relevance.float())
@@ -239,12 +260,17 @@ class ZonePolicy(nn.Module):
         value = self.critic(torch.cat([h, pooled], -1)).squeeze(-1)  # (B,)
         return logits, value
 
+    def choosable(self, obs: ZoneBatch) -> Tensor:
+        """(B, K) bool zones the actor may choose: ``obs.valid``, or with ``fresh_first``
+        :func:`fresh_first_mask` of it."""
+        return fresh_first_mask(obs) if self.fresh_first else obs.valid
+
     def _forward(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]):
         """Shapes: obs over B decisions, K zones, V categories; hidden (B, H) each ->
         logits (B, K), value (B,), (h, c) (B, H), gamma (B, 1), A_F (B, V), x (B, K, H)."""
         x, lstm_in, pooled, gamma, a_f = self._encode(obs, hidden[0])
         h, c = self.lstm(lstm_in, hidden)  # (B, H)
-        logits, value = self._heads(x, h, pooled, obs.valid)
+        logits, value = self._heads(x, h, pooled, self.choosable(obs))
         return logits, value, (h, c), gamma, a_f, x
 
     def _locate(self, x: Tensor) -> Tensor | None:
@@ -259,7 +285,7 @@ class ZonePolicy(nn.Module):
         generator: torch.Generator | None = None,
     ) -> PolicyOutput:
         logits, value, hidden, gamma, a_f, _ = self._forward(obs, hidden)
-        log_p, entropy = _log_probs_entropy(logits, obs.valid)
+        log_p, entropy = _log_probs_entropy(logits, self.choosable(obs))
         if deterministic:
             action = logits.argmax(-1)
         else:
@@ -315,7 +341,7 @@ class ZonePolicy(nn.Module):
                 if self.locate is not None:  # node states are kept only for the head
                     locs.append(self._locate(x))
             lg, val, gam, af = (torch.stack(z) for z in zip(*outs, strict=True))
-            valid = flat.valid.view(n_t, b, -1)
+            valid = self.choosable(flat).view(n_t, b, -1)
             loc = torch.stack(locs) if locs else None  # (T, B, K)
         else:
             x, lstm_in, pooled, gamma, a_f = self._encode(flat, h.new_zeros(n_t * b, h.shape[1]))
@@ -325,10 +351,11 @@ class ZonePolicy(nn.Module):
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = self.lstm(lstm_in[t], (h * keep, c * keep))
                 hs.append(h)
-            logits, value = self._heads(x, torch.cat(hs), pooled, flat.valid)
+            choosable = self.choosable(flat)  # (T * B, K)
+            logits, value = self._heads(x, torch.cat(hs), pooled, choosable)
             lg, val = logits.view(n_t, b, -1), value.view(n_t, b)
             gam, af = gamma.view(n_t, b, -1), a_f.view(n_t, b, -1)
-            valid = flat.valid.view(n_t, b, -1)
+            valid = choosable.view(n_t, b, -1)
             loc = self._locate(x)
             loc = None if loc is None else loc.view(n_t, b, -1)  # (T, B, K)
         log_p, ent = _log_probs_entropy(lg, valid)
