@@ -240,6 +240,12 @@ class RunConfig:
         map_dropout: training augmentation of the synchronous trainers (``algo=a2c|ppo``,
             zone method): each training episode's map prior hides each category with this
             probability (0 = off); validation and evaluation see the whole map.
+        zone_variants: training augmentation of the synchronous trainers (zone method): each
+            training episode's room is mapped by one of this many zone graphs, the run's own
+            (``zones``) and ones clustered with the seeds ``zones.seed + 1`` .. (other
+            partitions of the same room into the same number of zones, each with the
+            room-type prior of its own clustering); 1 = off. Validation and evaluation use
+            the run's own graphs.
         eval_every: decisions between validation runs.  val_suites: whose committed val
             episodes select the checkpoint (default: ``suite``'s).  val_episodes: how many of
             them, spread evenly over the lists (None = all).
@@ -262,6 +268,7 @@ class RunConfig:
     look_around: bool = False
     use_prior: bool = True
     map_dropout: float = 0.0
+    zone_variants: int = 1
     init_checkpoint: str | None = None
     train_only_fusion: bool = False
     eval_every: int = 5_000
@@ -283,6 +290,14 @@ class RunConfig:
         if self.map_dropout > 0 and (self.method != "zone" or not isinstance(self.algo, A2CConfig)):
             raise SettingError(
                 "map_dropout",
+                f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
+                f"{self.method} algo={self.algo.name}",
+            )
+        if self.zone_variants > 1 and (
+            self.method != "zone" or not isinstance(self.algo, A2CConfig)
+        ):
+            raise SettingError(
+                "zone_variants",
                 f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
                 f"{self.method} algo={self.algo.name}",
             )
@@ -368,4 +383,5 @@ RUN_RULES = {
     "checkpoint_every": at_least(1),
     "log_every_episodes": at_least(1),
     "map_dropout": between(0, 1, high_open=True),
+    "zone_variants": between(1, 16),
 }

@@ -44,7 +44,7 @@ from loat_graph.a3c.returns import gae, policy_value_loss, ppo_loss
 from loat_graph.batching import batch_rows, stack_batches
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.metrics import spl
-from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
+from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables, variant_key
 
 
 @dataclass
@@ -90,19 +90,31 @@ class TrainingEpisodes:
     pair uniformly, then a start uniformly among the poses that do not see the target (the
     distribution of ``EpisodeSampler``). With ``map_dropout`` p > 0 each episode's map prior
     hides each category with probability p (augmentation against memorising the training
-    scenes' maps; validation and evaluation always see the whole map)."""
+    scenes' maps; validation and evaluation always see the whole map). With ``zone_variants``
+    v > 1 each episode's room is mapped by one of v zone graphs, uniformly: the run's own or
+    one of the ``ZoneTables`` variants (``variant_key``)."""
 
-    def __init__(self, sampler: EpisodeSampler, seed: int, map_dropout: float = 0.0) -> None:
+    def __init__(
+        self,
+        sampler: EpisodeSampler,
+        seed: int,
+        map_dropout: float = 0.0,
+        zone_variants: int = 1,
+    ) -> None:
         self.pairs = [(w.scene.name, t, w.distances(t)) for w, t in sampler.pairs]
         self.starts = sampler.starts
         self.rng = np.random.default_rng(seed)
         self.map_dropout = float(map_dropout)
+        self.zone_variants = int(zone_variants)
 
     def fill(self, env: VecZoneEnv, slots: np.ndarray) -> None:
         for i in slots.tolist():
             p = int(self.rng.integers(len(self.pairs)))
             scene, target, dist = self.pairs[p]
             start = int(self.starts[p][self.rng.integers(len(self.starts[p]))])
+            if self.zone_variants > 1:  # drawn only then: 1 keeps the episode stream
+                j = int(self.rng.integers(self.zone_variants))
+                scene = variant_key(scene, j) if j else scene
             hide = None
             if self.map_dropout > 0:  # drawn only then: p = 0 keeps the episode stream
                 hide = self.rng.random(env.t.v) < self.map_dropout
@@ -121,10 +133,11 @@ class ZoneTask:
         seed: int,
         map_dropout: float = 0.0,
         locate_labels: bool = False,
+        zone_variants: int = 1,
     ) -> None:
         self.gamma, self.n, self.locate_labels = gamma, n, locate_labels
         self.env = VecZoneEnv(tables, n, step_gamma=gamma, seed=seed)
-        self.episodes = TrainingEpisodes(sampler, seed, map_dropout)
+        self.episodes = TrainingEpisodes(sampler, seed, map_dropout, zone_variants)
         self.episodes.fill(self.env, np.arange(n))
 
     def observe(self):  # noqa: ANN201 - a ZoneBatch

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from loat_graph.a3c.config import A2CConfig, RunConfig
@@ -34,7 +35,21 @@ class ZoneMethod:
             names = {w.scene.name for w in worlds}
             extra = sorted({ep.scene for ep in episodes} - names)
             det = self.cfg.detector  # the val scenes meet the run's detector too
-            self.tables = ZoneTables([*worlds, *(load_world(n, det) for n in extra)], self.graphs)
+            self.tables = ZoneTables(
+                [*worlds, *(load_world(n, det) for n in extra)],
+                self.graphs,
+                variants=self.variant_graphs(),
+                variant_scenes=names,
+            )
+
+    def variant_graphs(self) -> list[SceneGraphs]:
+        """The ``zone_variants`` - 1 other zone graphs of the training rooms: the run's zone
+        settings clustered with the seeds ``zones.seed + 1``, ..."""
+        g = self.cfg.graph
+        return [
+            SceneGraphs(replace(g, seed=g.seed + j), use_prior=self.cfg.use_prior)
+            for j in range(1, self.cfg.zone_variants)
+        ]
 
     def evaluate_batched(
         self, model: ZonePolicy, episodes: Sequence[EpisodeSpec], n: int = 128, seed: int = 0
@@ -64,6 +79,7 @@ class ZoneMethod:
             seed,
             self.cfg.map_dropout,
             locate_labels=a.aux_coef > 0,
+            zone_variants=self.cfg.zone_variants,
         )
 
     def build_model(self) -> ZonePolicy:

@@ -20,7 +20,7 @@ gamma^k.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -96,6 +96,11 @@ def cell_distances(world: World) -> np.ndarray:
     return out
 
 
+def variant_key(scene: str, j: int) -> str:
+    """The ``ZoneTables`` key of ``scene`` mapped by its j-th variant zone graph (j >= 1)."""
+    return f"{scene}@{j}"
+
+
 class ZoneTables:
     """Every scene's zone-level tables, concatenated (global pose ids ``offset[s] + p``).
 
@@ -111,15 +116,30 @@ class ZoneTables:
     (``noise``, None for the exact detector). The legacy per-call ``miss_prob`` and
     ``false_positive_prob`` draw from a per-episode random stream at every call and cannot be
     batched; they are refused.
+
+    ``variants``: more zone graphs of the same rooms (the ``zone_variants`` augmentation), each
+    a ``SceneGraphs`` of the same number of zones; variant j of the scenes in
+    ``variant_scenes`` (default: every world) is one more table row, keyed
+    :func:`variant_key` (scene, j), for ``VecZoneEnv.reset_one``.
     """
 
     def __init__(
-        self, worlds: Sequence[World], graphs: SceneGraphs, with_cell_dist: bool = True
+        self,
+        worlds: Sequence[World],
+        graphs: SceneGraphs,
+        with_cell_dist: bool = True,
+        variants: Sequence[SceneGraphs] = (),
+        variant_scenes: Collection[str] | None = None,
     ) -> None:
         self.worlds = list(worlds)
         self.names = [w.scene.name for w in self.worlds]
-        self.index = {n: i for i, n in enumerate(self.names)}
         gs = [graphs.get(n) for n in self.names]
+        mapped = [w for w in worlds if variant_scenes is None or w.scene.name in variant_scenes]
+        for j, more in enumerate(variants, 1):
+            self.worlds += mapped
+            self.names += [variant_key(w.scene.name, j) for w in mapped]
+            gs += [more.get(w.scene.name) for w in mapped]
+        self.index = {n: i for i, n in enumerate(self.names)}
         ks = {g.n_zones for g, _ in gs}
         if len(ks) != 1:
             raise ValueError(f"ZoneTables: every scene needs the same number of zones, got {ks}")

@@ -142,3 +142,65 @@ def test_zone_memory_checkpoint_round_trip(tmp_path):
     plain = read_checkpoint(data_dir() / "checkpoints" / "hoz.pt")  # released: no such key
     assert "zone_memory" not in plain["architecture"]
     assert not ZoneMethod.model_from_checkpoint(plain).zone_memory
+
+
+def test_zone_variants_map_training_rooms_by_other_clusterings(small_set):
+    """``zone_variants``: more rows in the tables, keyed scene@j, holding the zone graphs of the
+    same rooms clustered with other seeds (same K, other partitions); the episode stream is
+    unchanged with 1 and spread over the variants with more."""
+    from dataclasses import replace
+
+    from loat_graph.graph import ZoneSettings
+    from loat_graph.policy.vec_zone_env import variant_key
+
+    worlds, tables, targets = small_set
+    more = [SceneGraphs(replace(ZoneSettings(), seed=j)) for j in (1, 2)]
+    varied = ZoneTables(worlds, SceneGraphs(), variants=more)
+    assert varied.names == [*SCENES, *(variant_key(n, j) for j in (1, 2) for n in SCENES)]
+    only = ZoneTables(worlds, SceneGraphs(), variants=more, variant_scenes={SCENES[0]})
+    assert only.names == [*SCENES, variant_key(SCENES[0], 1), variant_key(SCENES[0], 2)]
+    for name in SCENES:  # the run's own rows are untouched
+        i, j = tables.index[name], varied.index[name]
+        assert np.array_equal(tables.features0[i], varied.features0[j])
+        assert np.array_equal(
+            tables.anchor_dist[tables.offset[i] : tables.offset[i] + 5],
+            varied.anchor_dist[varied.offset[j] : varied.offset[j] + 5],
+        )
+    for j, g in enumerate(more, 1):
+        row = varied.index[variant_key(SCENES[0], j)]
+        graph, prior = g.get(SCENES[0])
+        assert np.array_equal(varied.features0[row], graph.features)
+        assert np.array_equal(varied.prior[row], prior)
+        own = SceneGraphs().graph(SCENES[0]).pose_zone
+        assert not np.array_equal(graph.pose_zone, own)  # another partition of the room
+        assert graph.n_zones == varied.k
+
+    sampler = EpisodeSampler(worlds, targets, 0)
+    plain, one = VecZoneEnv(varied, 300), VecZoneEnv(varied, 300)
+    sync.TrainingEpisodes(sampler, 5).fill(plain, np.arange(300))
+    sync.TrainingEpisodes(sampler, 5, zone_variants=1).fill(one, np.arange(300))
+    assert np.array_equal(plain.scene, one.scene) and np.array_equal(plain.pose, one.pose)
+    spread = VecZoneEnv(varied, 300)
+    sync.TrainingEpisodes(sampler, 5, zone_variants=3).fill(spread, np.arange(300))
+    first = [varied.index[k] for k in (SCENES[0], *(variant_key(SCENES[0], j) for j in (1, 2)))]
+    rows = np.bincount(spread.scene, minlength=len(varied.names))[first]
+    assert (rows > 30).all(), rows  # about a third of the first room's episodes on each graph
+
+
+def test_zone_variants_are_refused_where_they_do_nothing(small_set):
+    with pytest.raises(ValueError, match=r"zone_variants: must be in \[1, 16\]"):
+        RunConfig(algo=PPOConfig(), zone_variants=0)
+    with pytest.raises(ValueError, match="zone_variants: is an augmentation"):
+        RunConfig(algo=A3CConfig(), zone_variants=2)
+    with pytest.raises(ValueError, match="zone_variants: is an augmentation"):
+        RunConfig(algo=PPOConfig(), method="lowlevel", zone_variants=2)
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.episodes import load_episodes, suite_episode_file
+
+    worlds, _, _ = small_set
+    method = ZoneMethod(RunConfig(algo=PPOConfig(), zone_variants=3))
+    val = load_episodes(suite_episode_file("hoz22", "val"))[:2]
+    method.prepare(worlds, val)
+    keys = set(method.tables.names)
+    assert {f"{n}@{j}" for n in SCENES for j in (1, 2)} <= keys  # the training rooms, twice more
+    assert not any("@" in k and k.split("@")[0] not in SCENES for k in keys)  # val rooms: once
