@@ -287,20 +287,17 @@ class RunConfig:
             object.__setattr__(self, "val_suites", tuple(self.val_suites))
         check_fields(self, "", RUN_RULES)
         object.__setattr__(self, "method", method_name(self.method))  # legacy paths: short names
-        if self.map_dropout > 0 and (self.method != "zone" or not isinstance(self.algo, A2CConfig)):
-            raise SettingError(
-                "map_dropout",
-                f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
-                f"{self.method} algo={self.algo.name}",
-            )
-        if self.zone_variants > 1 and (
-            self.method != "zone" or not isinstance(self.algo, A2CConfig)
+        synchronous_zone = self.method == "zone" and isinstance(self.algo, A2CConfig)
+        for key, on in (
+            ("map_dropout", self.map_dropout > 0),
+            ("zone_variants", self.zone_variants > 1),
         ):
-            raise SettingError(
-                "zone_variants",
-                f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
-                f"{self.method} algo={self.algo.name}",
-            )
+            if on and not synchronous_zone:
+                raise SettingError(
+                    key,
+                    f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
+                    f"{self.method} algo={self.algo.name}",
+                )
         aux = getattr(self.algo, "aux_coef", 0.0)
         if aux > 0 and (self.method != "zone" or not self.policy.locate_head):
             raise SettingError(

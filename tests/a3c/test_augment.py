@@ -107,14 +107,21 @@ def test_map_dropout_hides_categories_of_training_episodes_only(small_set):
     assert not (shown & ~rec & ~seen_at_start).any()  # nothing new appears in the map
 
 
-def test_map_dropout_is_refused_where_it_does_nothing():
-    with pytest.raises(ValueError, match=r"map_dropout: must be in \[0, 1\)"):
-        RunConfig(algo=PPOConfig(), map_dropout=1.0)
-    with pytest.raises(ValueError, match="map_dropout: is an augmentation"):
-        RunConfig(algo=A3CConfig(), map_dropout=0.2)
-    with pytest.raises(ValueError, match="map_dropout: is an augmentation"):
-        RunConfig(algo=PPOConfig(), method="lowlevel", map_dropout=0.2)
-    assert RunConfig(algo=PPOConfig(), map_dropout=0.2).map_dropout == 0.2
+@pytest.mark.parametrize(
+    ("key", "on", "out_of_range", "message"),
+    [
+        ("map_dropout", 0.2, 1.0, r"must be in \[0, 1\)"),
+        ("zone_variants", 2, 0, r"must be in \[1, 16\]"),
+    ],
+)
+def test_augmentations_are_refused_where_they_do_nothing(key, on, out_of_range, message):
+    with pytest.raises(ValueError, match=f"{key}: {message}"):
+        RunConfig(algo=PPOConfig(), **{key: out_of_range})
+    with pytest.raises(ValueError, match=f"{key}: is an augmentation"):
+        RunConfig(algo=A3CConfig(), **{key: on})
+    with pytest.raises(ValueError, match=f"{key}: is an augmentation"):
+        RunConfig(algo=PPOConfig(), method="lowlevel", **{key: on})
+    assert getattr(RunConfig(algo=PPOConfig(), **{key: on}), key) == on
 
 
 def test_zone_memory_checkpoint_round_trip(tmp_path):
@@ -187,13 +194,7 @@ def test_zone_variants_map_training_rooms_by_other_clusterings(small_set):
     assert (rows > 30).all(), rows  # about a third of the first room's episodes on each graph
 
 
-def test_zone_variants_are_refused_where_they_do_nothing(small_set):
-    with pytest.raises(ValueError, match=r"zone_variants: must be in \[1, 16\]"):
-        RunConfig(algo=PPOConfig(), zone_variants=0)
-    with pytest.raises(ValueError, match="zone_variants: is an augmentation"):
-        RunConfig(algo=A3CConfig(), zone_variants=2)
-    with pytest.raises(ValueError, match="zone_variants: is an augmentation"):
-        RunConfig(algo=PPOConfig(), method="lowlevel", zone_variants=2)
+def test_zone_variants_duplicate_the_training_rooms_only(small_set):
     from loat_graph.a3c.zone_method import ZoneMethod
     from loat_graph.episodes import load_episodes, suite_episode_file
 
