@@ -68,6 +68,16 @@ def eval_cfg(*overrides: str) -> None:
         (["algo.lr=abc"], "algo.lr: expected a finite number, got 'abc'"),
         (["algo.workers=abc"], "algo.workers: expected an integer, got 'abc'"),
         (["eval_every=0", "resume=true"], "eval_every: must be >= 1, got 0"),
+        (
+            ["algo=ppo", "zone_variants=2", "graphs=/no/such/graphs"],
+            "zone_variants: 2 clusters the training rooms anew with other seeds, which a "
+            "prebuilt graphs=/no/such/graphs folder does not hold; drop one of them",
+        ),
+        (
+            ["zone_variants=2"],
+            "zone_variants: is an augmentation of the zone method's algo=a2c|ppo, not of "
+            "method=zone algo=a3c",
+        ),
     ],
 )
 def test_loat_train_refuses_bad_settings_before_any_worker(args, expected, tmp_path):
