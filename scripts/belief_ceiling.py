@@ -15,6 +15,11 @@ does. For each w: the AUC of the first decision's p against y over the valid zon
 mean per episode, as ``scripts/locate_auc.py``), and SR / SPL on all and on long trials.
 Val split by default: analysis, not selection.
 
+``--walk-to-target`` (privileged too) also changes where a walk to a zone ends: at the zone's
+nearest pose that sees the target, where it has one, instead of its fixed anchor. It measures
+how much of the distance to ``oracle_zone`` lies in the zone-level action space (one anchor per
+zone, whatever the target) rather than in the choice of zone.
+
     .venv/bin/python scripts/belief_ceiling.py --suite small --split val \\
         --weights 0 0.1 0.2 0.3 0.5 1 --json docs/belief_ceiling.json
 """
@@ -36,24 +41,27 @@ from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import summarize  # noqa: E402
-from loat_graph.policy.zone_env import ZoneNavEnv, ZoneObs  # noqa: E402
+from loat_graph.policy.zone_env import ZoneNavEnv, ZoneObs, ZoneRules  # noqa: E402
+from loat_graph.sim.paths import distance_to_goals  # noqa: E402
 
 
 class BlendedBelief(PotentialAgent):
     """``agent=potential`` with its probabilities blended with the truth (privileged: analysis
     only). Records the first decision's (p, y) over the valid zones of every episode."""
 
-    def __init__(self, base: PotentialAgent, weight: float) -> None:
+    def __init__(self, base: PotentialAgent, weight: float, walk_to_target: bool = False) -> None:
         if not 0.0 <= weight <= 1.0:
             raise ValueError(f"BlendedBelief: weight={weight} must lie in [0, 1]")
         self.__dict__.update(base.__dict__)
-        self.weight = weight
+        self.weight, self.walk_to_target = weight, walk_to_target
         self.first: list[tuple[np.ndarray, np.ndarray]] = []
 
     def begin(self, env: ZoneNavEnv, seed: int) -> None:
         super().begin(env, seed)
         self._graph = env.graph
         self._recorded = False
+        if self.walk_to_target:
+            env.rules = target_walk_rules(env)
 
     def probabilities(self, obs: ZoneObs) -> np.ndarray:
         truth = (self._graph.full_features[:, obs.target] > 0).astype(np.float64)
@@ -62,6 +70,20 @@ class BlendedBelief(PotentialAgent):
             self.first.append((p[obs.valid], truth[obs.valid]))
             self._recorded = True
         return p
+
+
+def target_walk_rules(env: ZoneNavEnv) -> ZoneRules:
+    """The episode's rules with each zone's walk ending at its nearest pose that sees the target
+    (where the zone has one; else at its anchor). The observations keep the anchor distances."""
+    rules, world, goal = env.rules, env.env.world, env.env.goal
+    dist = rules.anchor_dist.copy()  # (K, P)
+    for z in range(rules.graph.n_zones):
+        sees = goal & (rules.graph.pose_zone == z)
+        if sees.any():
+            dist[z] = distance_to_goals(
+                world.graph.next_pose, sees, count_done=False, reverse=world.reverse
+            )
+    return ZoneRules(rules.graph, dist, rules.zone_cells)
 
 
 def aucs(first: list[tuple[np.ndarray, np.ndarray]]) -> dict:
@@ -88,6 +110,11 @@ def main(argv: list[str] | None = None) -> int:
         default=[],
         help="overrides of agent=potential, e.g. agent.search_cost=10 (default: its settings)",
     )
+    ap.add_argument(
+        "--walk-to-target",
+        action="store_true",
+        help="walks end at the zone's nearest pose that sees the target (privileged)",
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     episodes = load_episodes(suite_episode_file(args.suite, args.split))[: args.limit]
@@ -96,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| w | AUC | per-episode AUC | SR | SPL | SR (L>=5) | SPL (L>=5) |")
     print("|---|---|---|---|---|---|---|")
     for w in args.weights:
-        agent = BlendedBelief(base, w)
+        agent = BlendedBelief(base, w, args.walk_to_target)
         s = summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
         row = {"weight": w, **aucs(agent.first)}
         row.update({k: s[k] for k in ("n", "n_long", "sr", "spl", "sr_long", "spl_long")})

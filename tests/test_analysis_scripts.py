@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from loat_graph.a3c.method import load_agent
@@ -136,3 +137,34 @@ def test_val_references_measure_the_rules_on_the_zones_asked_for():
     script = load_script("val_references")
     assert script.rule_agent("llm_greedy_weighted", ["n_zones=12"]).graphs.settings.n_zones == 12
     assert script.rule_agent("llm_greedy_weighted").graphs.settings.n_zones == 8
+
+
+def test_belief_ceiling_walks_can_end_where_the_target_is_seen(tmp_path):
+    """--walk-to-target (privileged): a zone's walk field is 0 exactly at its poses that see
+    the target (where it has some; else the anchor's field), and on the same episodes the agent
+    that knows the zones and walks there beats the one that walks to the fixed anchors."""
+    from loat_graph.policy.zone_env import ZoneNavEnv
+    from loat_graph.sim.env import GridNavEnv
+    from loat_graph.sim.world import load_world
+
+    script = load_script("belief_ceiling")
+    ep = load_episodes(suite_episode_file("small", "val"))[0]
+    world = load_world(ep.scene)
+    env = GridNavEnv(world, ep.target, ep.start, seed=0)
+    env.reset()
+    graphs = script.instantiate(script.compose("eval", ["agent=potential"]).agent).graphs
+    zenv = ZoneNavEnv(*graphs.get(ep.scene))
+    zenv.reset(env)
+    rules = script.target_walk_rules(zenv)
+    for z in range(rules.graph.n_zones):
+        sees = env.goal & (rules.graph.pose_zone == z)
+        want = sees if sees.any() else zenv.rules.anchor_dist[z] == 0
+        assert np.array_equal(rules.anchor_dist[z] == 0, want), z
+    rows = {}
+    for walk in (False, True):
+        out = load_script("belief_ceiling")
+        args = ["--limit", "40", "--weights", "0.5"] + (["--walk-to-target"] if walk else [])
+        path = tmp_path / f"walk_{walk}.json"
+        assert out.main([*args, "--json", str(path)]) == 0
+        rows[walk] = json.loads(path.read_text())["rows"][0]
+    assert rows[True]["spl"] > rows[False]["spl"]
