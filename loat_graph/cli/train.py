@@ -53,7 +53,7 @@ def run_config(cfg: DictConfig) -> RunConfig:
     lowlevel = LowLevelConfig(**settings_of(LowLevelConfig, container["lowlevel"], "lowlevel."))
     detector = _instantiate(cfg.detector, "detector")  # conf/detector: exact by default
     suite = suite_from_config(cfg.suite)  # shipped, suite=FILE.yaml or on hydra.searchpath
-    if cfg.get("graphs") and plain.get("zone_variants", 1) > 1:
+    if cfg.get("graphs") and plain["zone_variants"] > 1:
         raise ValueError(
             f"zone_variants: {plain['zone_variants']} clusters the training rooms anew with other "
             f"seeds, which a prebuilt graphs={cfg.graphs} folder does not hold; drop one of them"

@@ -265,12 +265,17 @@ class ZonePolicy(nn.Module):
         :func:`fresh_first_mask` of it."""
         return fresh_first_mask(obs) if self.fresh_first else obs.valid
 
-    def _forward(self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor]):
-        """Shapes: obs over B decisions, K zones, V categories; hidden (B, H) each ->
-        logits (B, K), value (B,), (h, c) (B, H), gamma (B, 1), A_F (B, V), x (B, K, H)."""
+    def _forward(
+        self, obs: ZoneBatch, hidden: tuple[Tensor, Tensor], choosable: Tensor | None = None
+    ):
+        """Shapes: obs over B decisions, K zones, V categories; hidden (B, H) each; choosable
+        (B, K), :meth:`choosable` of obs when None -> logits (B, K), value (B,), (h, c) (B, H),
+        gamma (B, 1), A_F (B, V), x (B, K, H)."""
         x, lstm_in, pooled, gamma, a_f = self._encode(obs, hidden[0])
         h, c = self.lstm(lstm_in, hidden)  # (B, H)
-        logits, value = self._heads(x, h, pooled, self.choosable(obs))
+        if choosable is None:
+            choosable = self.choosable(obs)
+        logits, value = self._heads(x, h, pooled, choosable)
         return logits, value, (h, c), gamma, a_f, x
 
     def _locate(self, x: Tensor) -> Tensor | None:
@@ -284,8 +289,9 @@ class ZonePolicy(nn.Module):
         deterministic: bool = False,
         generator: torch.Generator | None = None,
     ) -> PolicyOutput:
-        logits, value, hidden, gamma, a_f, _ = self._forward(obs, hidden)
-        log_p, entropy = _log_probs_entropy(logits, self.choosable(obs))
+        choosable = self.choosable(obs)  # (B, K)
+        logits, value, hidden, gamma, a_f, _ = self._forward(obs, hidden, choosable)
+        log_p, entropy = _log_probs_entropy(logits, choosable)
         if deterministic:
             action = logits.argmax(-1)
         else:
@@ -332,16 +338,16 @@ class ZonePolicy(nn.Module):
         flat = ZoneBatch.stack(obs) if isinstance(obs, list) else obs  # T * B, time-major
         if self.affinity_mode == "loat":
             outs, locs = [], []
+            valid = self.choosable(flat).view(n_t, b, -1)  # (T, B, K)
             for t in range(n_t):
                 ob = flat.index(slice(t * b, (t + 1) * b))
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = h * keep, c * keep
-                logits, value, (h, c), gamma, a_f, x = self._forward(ob, (h, c))
+                logits, value, (h, c), gamma, a_f, x = self._forward(ob, (h, c), valid[t])
                 outs.append((logits, value, gamma, a_f))
                 if self.locate is not None:  # node states are kept only for the head
                     locs.append(self._locate(x))
             lg, val, gam, af = (torch.stack(z) for z in zip(*outs, strict=True))
-            valid = self.choosable(flat).view(n_t, b, -1)
             loc = torch.stack(locs) if locs else None  # (T, B, K)
         else:
             x, lstm_in, pooled, gamma, a_f = self._encode(flat, h.new_zeros(n_t * b, h.shape[1]))
