@@ -136,7 +136,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         atomic_write_json(
             args.json,
-            {"suite": args.suite, "split": args.split, "agent": "potential", "rows": rows},
+            {
+                "suite": args.suite,
+                "split": args.split,
+                "agent": "potential",
+                "overrides": args.set,
+                "walk_to_target": args.walk_to_target,
+                "rows": rows,
+            },
         )
     return 0
 

@@ -166,5 +166,7 @@ def test_belief_ceiling_walks_can_end_where_the_target_is_seen(tmp_path):
         args = ["--limit", "40", "--weights", "0.5"] + (["--walk-to-target"] if walk else [])
         path = tmp_path / f"walk_{walk}.json"
         assert out.main([*args, "--json", str(path)]) == 0
-        rows[walk] = json.loads(path.read_text())["rows"][0]
+        doc = json.loads(path.read_text())
+        assert doc["walk_to_target"] == walk and doc["overrides"] == []  # the run's settings
+        rows[walk] = doc["rows"][0]
     assert rows[True]["spl"] > rows[False]["spl"]
