@@ -174,10 +174,10 @@ def test_belief_ceiling_walks_can_end_where_the_target_is_seen(tmp_path):
 
 @pytest.mark.slow
 def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
-    """scripts/walk_goals.py: the pose model reads only the map (no category the map prior
-    leaves out); a zone's predicted walk field is 0 exactly at the
-    zone's pose of highest predicted probability; the anchor rows are loat-eval's own outcomes,
-    and the predicted rows differ from them on the same episodes."""
+    """scripts/walk_goals.py: a zone's predicted walk field is 0 exactly at the zone's pose of
+    highest predicted probability (the shipped pose model on the map's views); the anchor rows
+    are loat-eval's own outcomes, and the predicted rows differ from them on the same
+    episodes."""
     from hydra.utils import instantiate
 
     from loat_graph.conf.schema import compose
@@ -186,20 +186,16 @@ def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
     from loat_graph.sim.world import load_world
 
     script = load_script("walk_goals")
-    model, meta = script.train_pose_model(epochs=30, per_scene=20)
-    assert 0.5 < meta["val_pose_auc"] <= 1.0 and meta["pairs_train"] > 0
     ep = load_episodes(suite_episode_file("small", "val"))[0]
     world = load_world(ep.scene)
     env = GridNavEnv(world, ep.target, ep.start, seed=0)
     env.reset()
     agent = instantiate(compose("eval", ["agent=potential"]).agent)
-    g, prior = agent.graphs.get(ep.scene)
-    zenv = ZoneNavEnv(g, prior)
+    g, room = agent.graphs.get(ep.scene)
+    zenv = ZoneNavEnv(g, room)
     zenv.reset(env)
-    obs, _, _ = script.pose_inputs(g, prior, world, env.target_idx)
-    assert not obs[:, ~g.recorded].any()  # categories the map does not record never enter
-    p = script.pose_probabilities(model, g, prior, world, env.target_idx)
-    rules = script.predicted_walk_rules(zenv, model)
+    p = script.target_pose_probabilities(g, room, world, env.target_idx)
+    rules = script.predicted_walk_rules(zenv, room)
     moved = 0
     for z in range(g.n_zones):
         at = np.flatnonzero(rules.anchor_dist[z] == 0)
@@ -209,12 +205,16 @@ def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
         moved += at[0] != g.anchor_pose[z]
     assert moved > 0  # the goals are not simply the anchors
     out = tmp_path / "w.json"
-    args = ["--limit", "40", "--agents", "potential", "--epochs", "30", "--per-scene", "20"]
+    args = ["--limit", "40", "--agents", "potential", "potential_pose"]
     assert script.main([*args, "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
-    rows = {r["walks"]: r for r in doc["rows"]}
+    rows = {(r["agent"], r["walks"]): r for r in doc["rows"]}
     episodes = load_episodes(suite_episode_file("small", "val"))[:40]
-    ref = summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
-    assert rows["anchor"]["spl"] == pytest.approx(ref["spl"]) and rows["anchor"]["n"] == 40
-    assert rows["predicted"]["spl"] != rows["anchor"]["spl"]
-    assert 0.0 <= doc["hits"]["anchor"] <= 1.0 and 0.0 <= doc["hits"]["predicted"] <= 1.0
+    for name in ("potential", "potential_pose"):
+        ref = instantiate(compose("eval", [f"agent={name}"]).agent)
+        want = summarize(run_episodes(ref, episodes, progress=False), n_boot=0)
+        assert rows[name, "anchor"]["spl"] == pytest.approx(want["spl"]), name
+    assert rows["potential", "predicted"]["spl"] != rows["potential", "anchor"]["spl"]
+    b = doc["beliefs"]
+    assert 0.0 <= b["hit_anchor"] <= 1.0 and 0.0 <= b["hit_predicted"] <= 1.0
+    assert 0.5 < b["auc_pose_model"] <= 1.0

@@ -17,6 +17,7 @@ from loat_graph.validation import (
     check_fields,
     greater_than,
     non_empty,
+    one_of,
 )
 
 BACKENDS = ("single", "local", "ray")
@@ -237,6 +238,12 @@ class RunConfig:
         lowlevel: settings of the low-level methods (unused by the zone method).
         init_checkpoint: start from these weights (LOAT stage 2 starts from stage 1).
         train_only_fusion: freeze everything but the fusion layers (LOAT stage 2).
+        target_prior: what each zone's target-prior input (``ZoneObs.prior_target``) holds:
+            ``room`` (default; HOZ's), the matched room-type prior's frequency of the target, or
+            ``pose_model``, the mean over the zone's poses of the shipped pose model's
+            probability of seeing the target from the landmarks the map records there
+            (:mod:`loat_graph.baselines.pose_belief`; zone method, needs ``use_prior``).
+            Checkpoints written before the field existed are ``room``.
         map_dropout: training augmentation of the synchronous trainers (``algo=a2c|ppo``,
             zone method): each training episode's map prior hides each category with this
             probability (0 = off); validation and evaluation see the whole map.
@@ -267,6 +274,7 @@ class RunConfig:
     graph: ZoneSettings = field(default_factory=ZoneSettings)
     look_around: bool = False
     use_prior: bool = True
+    target_prior: str = "room"
     map_dropout: float = 0.0
     zone_variants: int = 1
     init_checkpoint: str | None = None
@@ -298,6 +306,13 @@ class RunConfig:
                     f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
                     f"{self.method} algo={self.algo.name}",
                 )
+        if self.target_prior == "pose_model" and (self.method != "zone" or not self.use_prior):
+            raise SettingError(
+                "target_prior",
+                f"pose_model is the zone method's target input and reads the room-type prior: "
+                f"it needs method=zone and use_prior=true (got method={self.method}, "
+                f"use_prior={self.use_prior})",
+            )
         aux = getattr(self.algo, "aux_coef", 0.0)
         if aux > 0 and (self.method != "zone" or not self.policy.locate_head):
             raise SettingError(
@@ -381,4 +396,5 @@ RUN_RULES = {
     "log_every_episodes": at_least(1),
     "map_dropout": between(0, 1, high_open=True),
     "zone_variants": between(1, 16),
+    "target_prior": one_of(("room", "pose_model")),
 }

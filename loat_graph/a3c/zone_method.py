@@ -23,7 +23,7 @@ from loat_graph.sim.world import load_world
 class ZoneMethod:
     def __init__(self, cfg: RunConfig) -> None:
         self.cfg = cfg
-        self.graphs = SceneGraphs(cfg.graph, use_prior=cfg.use_prior)
+        self.graphs = SceneGraphs(cfg.graph, use_prior=cfg.use_prior, target_prior=cfg.target_prior)
 
     def prepare(self, worlds: Sequence, episodes: Sequence[EpisodeSpec]) -> None:
         for w in worlds:
@@ -47,7 +47,11 @@ class ZoneMethod:
         settings clustered with the seeds ``zones.seed + 1``, ..."""
         g = self.cfg.graph
         return [
-            SceneGraphs(replace(g, seed=g.seed + j), use_prior=self.cfg.use_prior)
+            SceneGraphs(
+                replace(g, seed=g.seed + j),
+                use_prior=self.cfg.use_prior,
+                target_prior=self.cfg.target_prior,
+            )
             for j in range(1, self.cfg.zone_variants)
         ]
 

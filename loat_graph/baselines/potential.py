@@ -34,7 +34,7 @@ import torch
 from torch import nn
 
 from loat_graph.affinity import CachedEncoder
-from loat_graph.baselines.zone_agents import default_graphs, llm_relevance, search_fallback
+from loat_graph.baselines.zone_agents import llm_relevance, search_fallback
 from loat_graph.graph import ZoneSettings
 from loat_graph.io import atomic_write
 from loat_graph.paths import data_dir
@@ -45,6 +45,7 @@ from loat_graph.scenes import load_scenes, vocabulary
 
 FORMAT = "loat_graph.potential"
 N_ZONE_SCALARS = 4
+BELIEFS = ("zone_model", "pose_model")
 
 
 def default_model_path() -> Path:
@@ -206,6 +207,10 @@ class PotentialAgent(ZoneAgent):
             ranks zones by probability first, chosen on val; conf/agent/potential*.yaml).
         lookahead: 0 (greedy) or 1 (two-zone expected cost).
         failure_cost: H, the expected actions once the looked-ahead zones failed (200).
+        belief: where p_k comes from: ``zone_model`` (default), this module's model of the
+            zone's map entries, or ``pose_model``, the zone's target prior under
+            ``target_prior=pose_model`` (the mean over its poses of the pose model's
+            probability of seeing the target, :mod:`loat_graph.baselines.pose_belief`).
     """
 
     def __init__(
@@ -216,16 +221,26 @@ class PotentialAgent(ZoneAgent):
         search_cost: float = 1000.0,
         lookahead: int = 0,
         failure_cost: float = 200.0,
+        belief: str = "zone_model",
     ) -> None:
         if lookahead not in (0, 1):
             raise ValueError(f"PotentialAgent: lookahead={lookahead} must be 0 or 1")
-        super().__init__(default_graphs(settings, use_prior=True), look_around)
+        if belief not in BELIEFS:
+            raise ValueError(
+                f"PotentialAgent: belief={belief!r}: expected one of {', '.join(BELIEFS)}"
+            )
+        target_prior = "pose_model" if belief == "pose_model" else "room"
+        graphs = SceneGraphs(settings or ZoneSettings(), use_prior=True, target_prior=target_prior)
+        super().__init__(graphs, look_around)
+        self.belief = belief
         self.model = load_potential(model)
         self.search_cost, self.lookahead, self.failure_cost = search_cost, lookahead, failure_cost
 
     @torch.no_grad()
     def probabilities(self, obs: ZoneObs) -> np.ndarray:
         """(K,) p_k for this decision."""
+        if self.belief == "pose_model":
+            return np.asarray(obs.prior_target, np.float64).copy()
         logits = self.model(
             torch.from_numpy(np.asarray(obs.features, np.float32))[None],
             torch.from_numpy(obs.present)[None],

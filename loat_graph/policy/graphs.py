@@ -38,12 +38,14 @@ from loat_graph.scenes import (
     vocabulary,
 )
 from loat_graph.sim.visibility import DetectorConfig
-from loat_graph.sim.world import load_world
+from loat_graph.sim.world import World, load_world
 
 log = logging.getLogger(__name__)
 
 #: ``summary.json``'s format, written by ``loat-build-graphs``.
 BUILD_FORMAT = "loat_graph.graph_build"
+#: what ``SceneGraphs`` returns as the zones' target prior (``target_prior``).
+TARGET_PRIORS = ("room", "pose_model")
 
 
 @dataclass(frozen=True)
@@ -181,6 +183,10 @@ class SceneGraphs:
     Args:
         settings: how zone graphs are built (``conf/graph``).
         use_prior: match each scene to its room type's prior (else zeros).
+        target_prior: what the returned features hold, the per-zone target prior that zone
+            agents read as ``ZoneObs.prior_target`` (:meth:`target_features`): ``room``, the
+            matched room-type prior's frequencies (HOZ's), or ``pose_model``, the pose model's
+            zone means (:mod:`loat_graph.baselines.pose_belief`; needs ``use_prior``).
     """
 
     def __init__(
@@ -188,10 +194,20 @@ class SceneGraphs:
         settings: ZoneSettings | None = None,
         use_prior: bool = True,
         detector: DetectorConfig | None = None,
+        target_prior: str = "room",
     ) -> None:
+        if target_prior not in TARGET_PRIORS:
+            raise ValueError(
+                f"target_prior={target_prior!r}: expected one of {', '.join(TARGET_PRIORS)}"
+            )
+        if target_prior == "pose_model" and not use_prior:
+            raise ValueError(
+                "target_prior=pose_model reads the room-type prior: it needs use_prior=true"
+            )
         self.settings = settings or ZoneSettings()
         self.use_prior = use_prior
         self.detector = detector
+        self.target_prior = target_prior
         self._graphs: dict[str, ZoneGraph] = {}
         self._prior_feats: dict[str, np.ndarray] = {}
         self._priors = None
@@ -249,5 +265,26 @@ class SceneGraphs:
                 feats = prior.features[match_to_prior(g, prior)].astype(np.float32)
             else:
                 feats = np.zeros_like(g.features)
+            if self.target_prior != "room":
+                feats = self.target_features(g, feats, load_world(scene, self.detector))
             self._prior_feats[scene] = feats
         return g, self._prior_feats[scene]
+
+    def target_features(
+        self, graph: ZoneGraph, room: np.ndarray, world: World, cache: bool = True
+    ) -> np.ndarray:
+        """(K, V) the target prior of ``graph``'s zones under ``target_prior``, from the room-type
+        prior matched to them (``room``, (K, V)) and the scene's map (``world``: its views through
+        the map prior). The one place both the scenes here and the runtime's map get it from;
+        ``cache``: keep the pose model's result on disk (``cache_dir()/pose_belief``)."""
+        if self.target_prior == "room":
+            return room
+        from loat_graph.baselines.pose_belief import (
+            cached_zone_pose_belief,
+            load_pose_models,
+            zone_pose_belief,
+        )
+
+        if cache:
+            return cached_zone_pose_belief(graph, room, world)
+        return zone_pose_belief(load_pose_models().for_scene(graph.scene)[0], graph, room, world)

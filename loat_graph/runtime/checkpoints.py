@@ -34,16 +34,23 @@ def released_zone_checkpoints() -> list[Path]:
     return out
 
 
-def untrained_checkpoint(path: str | Path, affinity: str = "loat", seed: int = 0) -> Path:
+def untrained_checkpoint(
+    path: str | Path, affinity: str = "loat", seed: int = 0, target_prior: str = "room"
+) -> Path:
     """Write a freshly initialised ``ZonePolicy`` (``model.affinity=affinity``, the default
-    zone settings) as a ``loat-train`` checkpoint at ``path``."""
+    zone settings, the run setting ``target_prior``) as a ``loat-train`` checkpoint at
+    ``path``."""
     from loat_graph.a3c.config import RunConfig
     from loat_graph.a3c.method import load_method
     from loat_graph.policy.build import PolicyConfig
     from loat_graph.policy.checkpoint import save_checkpoint
 
     torch.manual_seed(seed)
-    cfg = RunConfig(name=f"untrained-{affinity}", policy=PolicyConfig(affinity=affinity))
+    cfg = RunConfig(
+        name=f"untrained-{affinity}",
+        policy=PolicyConfig(affinity=affinity),
+        target_prior=target_prior,
+    )
     method = load_method(cfg)
     model = method.build_model()
     return save_checkpoint(

@@ -205,6 +205,10 @@ class Navigator:
             self.detector,
             snap_distance,
         )
+        # the zones' target prior as the agent's scenes get it (``target_prior``), from this map
+        self.map.prior = agent.graphs.target_features(
+            self.map.graph, self.map.prior, self.map.world, cache=False
+        )
         self.look_around = bool(agent.look_around)
         self.rule = reperception or agent.reperception
         self.max_steps = int(max_steps) if max_steps is not None else max_steps_for(room_type)

@@ -205,3 +205,52 @@ def test_zone_variants_duplicate_the_training_rooms_only(small_set):
     keys = set(method.tables.names)
     assert {f"{n}@{j}" for n in SCENES for j in (1, 2)} <= keys  # the training rooms, twice more
     assert not any("@" in k and k.split("@")[0] not in SCENES for k in keys)  # val rooms: once
+
+
+def test_target_prior_pose_model_round_trip(tmp_path):
+    """``target_prior=pose_model``: the run's tables hold the pose model's zone means as the
+    target prior the policy reads (``ZoneBatch`` scalar), its checkpoint records the setting and
+    its evaluation agent gets the same graphs; checkpoints written before the field are
+    ``room``."""
+    from dataclasses import replace
+
+    from loat_graph.a3c import trainer
+    from loat_graph.a3c.method import load_agent
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.checkpoint import read_checkpoint
+    from tests.a3c.test_sync import _small
+
+    algo = PPOConfig(
+        backend="single",
+        workers=1,
+        envs_per_worker=8,
+        rollout=4,
+        minibatches=2,
+        total_decisions=300,
+    )
+    s = replace(_small(tmp_path, algo), target_prior="pose_model")
+    trainer.train(s)
+    doc = read_checkpoint(tmp_path / "run" / "best.pt")
+    assert doc["config"]["target_prior"] == "pose_model"
+    agent = load_agent(tmp_path / "run" / "best.pt")
+    assert agent.graphs.target_prior == "pose_model"
+    method = ZoneMethod(s)
+    world = load_world(SCENES[0])
+    method.prepare([world], [])
+    _, feats = SceneGraphs(target_prior="pose_model").get(SCENES[0])
+    row = method.tables.index[SCENES[0]]
+    assert np.array_equal(method.tables.prior[row], feats)
+    assert not np.array_equal(feats, SceneGraphs().get(SCENES[0])[1])
+    released = read_checkpoint(data_dir() / "checkpoints" / "hoz.pt")
+    assert "target_prior" not in released["config"]
+    assert load_agent(data_dir() / "checkpoints" / "hoz.pt").graphs.target_prior == "room"
+
+
+def test_target_prior_is_refused_where_it_does_not_apply():
+    with pytest.raises(ValueError, match=r"target_prior: expected one of \('room', 'pose_model'\)"):
+        RunConfig(target_prior="pose")
+    with pytest.raises(ValueError, match="target_prior: pose_model is the zone method's"):
+        RunConfig(target_prior="pose_model", use_prior=False)
+    with pytest.raises(ValueError, match="target_prior: pose_model is the zone method's"):
+        RunConfig(algo=PPOConfig(), method="lowlevel", target_prior="pose_model")
+    assert RunConfig(target_prior="pose_model").target_prior == "pose_model"

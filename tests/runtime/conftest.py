@@ -13,14 +13,20 @@ RELEASED = released_zone_checkpoints()
 @pytest.fixture(scope="session")
 def untrained(tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp("checkpoints")
-    return {
+    out = {
         a: untrained_checkpoint(folder / f"untrained-{a}.pt", affinity=a) for a in ("loat", "none")
     }
+    # the zones' target prior from the pose model (run setting target_prior=pose_model)
+    out["pose"] = untrained_checkpoint(
+        folder / "untrained-pose.pt", affinity="none", target_prior="pose_model"
+    )
+    return out
 
 
 def checkpoint_params() -> list:
     """pytest params: the untrained policies, then every released zone checkpoint that loads."""
-    return [pytest.param(f"untrained-{a}", id=f"untrained-{a}") for a in ("loat", "none")] + [
+    untrained = ("loat", "none", "pose")
+    return [pytest.param(f"untrained-{a}", id=f"untrained-{a}") for a in untrained] + [
         pytest.param(str(p), id=p.stem) for p in RELEASED
     ]
 

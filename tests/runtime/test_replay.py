@@ -117,3 +117,19 @@ def test_a_shifted_map_frame_gives_the_same_decisions(checkpoint):
     ).all()
     assert (nav.map.graph.pose_zone == graph.pose_zone).all()
     assert (nav.map.graph.anchor_pose == graph.anchor_pose).all()
+
+
+def test_the_runtime_map_gets_the_scenes_target_prior(untrained):
+    """``target_prior=pose_model``: the navigator's map, built from the landmarks alone, holds
+    the same zone beliefs as the simulated scene's (the one function both call), not the room
+    prior's frequencies."""
+    import numpy as np
+
+    from loat_graph.policy.graphs import SceneGraphs
+
+    agent = load_agent(untrained["pose"])
+    ep = _episodes()[0]
+    nav = navigator_for(record_episode(agent, ep, DetectorConfig()), untrained["pose"])
+    _, feats = agent.graphs.get(ep.scene)
+    assert np.allclose(nav.map.prior, feats, atol=1e-5)
+    assert not np.allclose(nav.map.prior, SceneGraphs().get(ep.scene)[1], atol=1e-3)

@@ -1,0 +1,332 @@
+"""A pose model: the probability that a pose sees a category, from what the map records there.
+
+The potential agent's network (:class:`~loat_graph.baselines.potential.PotentialModel`) applied
+to **poses** instead of zones: at every pose it reads the categories the mapping run recorded
+there (the pose's view through the map prior, ``ZoneGraph.recorded``: under ``landmarks`` no
+pickupable object) and the room-type prior of the pose's zone. It is trained on the **train**
+scenes' seen targets, with the poses' true visibility of the target as the label (ground truth
+of train scenes, a training label only).
+
+The file holds the model fit on every train scene and ``n_folds`` (3) models each fit without
+one fold of them; a train scene's beliefs come from the model that did not see it (out-of-fold,
+as in stacking), so a policy trained on train scenes meets beliefs as good as on a new room,
+and every other scene's from the full model.
+
+Its use (``target_prior=pose_model``, :meth:`loat_graph.policy.graphs.SceneGraphs.target_prior`):
+the zone's *target prior*, the per-zone scalar every zone agent reads as
+``ZoneObs.prior_target``, becomes the mean over the zone's poses of this probability
+(:func:`zone_pose_belief`) instead of the room-type prior's frequency of the target in the
+matched prior zone. Both read only the map and the training scenes.
+
+The model is shipped (``loat_graph/data/potential/pose.pt``) and rebuilt by
+``python -m loat_graph.baselines.pose_belief --out loat_graph/data/potential/pose.pt``
+(3.5 minutes on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from loat_graph.paths import data_dir
+
+#: categories scored per forward pass (bounds the activations: chunk x poses x 1157 floats).
+CHUNK = 16
+
+
+def default_pose_model_path() -> Path:
+    return data_dir() / "potential" / "pose.pt"
+
+
+def pose_views(graph, world) -> np.ndarray:  # noqa: ANN001 - ZoneGraph, World
+    """(P, V) float32 the categories the mapping run recorded at every pose (the map, no ground
+    truth beyond what the map prior records)."""
+    return (world.visibility.categories & graph.recorded).astype(np.float32)
+
+
+@torch.no_grad()
+def pose_probabilities(
+    model: nn.Module,
+    graph,  # noqa: ANN001 - ZoneGraph
+    prior: np.ndarray,
+    views: np.ndarray,
+    categories: np.ndarray,
+) -> np.ndarray:
+    """(C, P) the pose model's probability that each pose sees each of ``categories`` (C,).
+
+    Shapes: prior (K, V) the room-type prior matched to the graph's zones, views (P, V)
+    (:func:`pose_views`)."""
+    categories = np.asarray(categories, np.int64)
+    present = torch.from_numpy((graph.features > 0).any(0).copy())[None]  # (1, V)
+    x = torch.from_numpy(np.ascontiguousarray(views, np.float32))[None]  # (1, P, V)
+    out = np.empty((len(categories), graph.n_poses), np.float32)
+    for i in range(0, len(categories), CHUNK):
+        c = categories[i : i + CHUNK]
+        pt = torch.from_numpy(np.ascontiguousarray(prior[graph.pose_zone][:, c].T, np.float32))
+        logits = model(
+            x.expand(len(c), -1, -1), present.expand(len(c), -1), torch.from_numpy(c), pt
+        )
+        out[i : i + len(c)] = torch.sigmoid(logits).numpy()
+    return out
+
+
+def zone_means(graph, p: np.ndarray) -> np.ndarray:  # noqa: ANN001 - ZoneGraph
+    """(..., K) the mean of pose values ``p`` (..., P) over each zone's poses."""
+    onehot = np.zeros((graph.n_poses, graph.n_zones), np.float64)
+    onehot[np.arange(graph.n_poses), graph.pose_zone] = 1.0
+    return (p @ onehot) / onehot.sum(0)
+
+
+def zone_pose_belief(model: nn.Module, graph, prior: np.ndarray, world) -> np.ndarray:  # noqa: ANN001
+    """(K, V) float32 for every category the mean over each zone's poses of the pose model's
+    probability of seeing it: the ``pose_model`` target prior."""
+    cats = np.arange(len(graph.vocab))
+    p = pose_probabilities(model, graph, prior, pose_views(graph, world), cats)  # (V, P)
+    return zone_means(graph, p).T.astype(np.float32)
+
+
+FORMAT = "loat_graph.pose_model"
+
+
+class PoseModels:
+    """The shipped pose models: ``full`` and the out-of-fold ones (``folds``: train scene ->
+    the index of the model fit without its fold); ``digest`` the sha256 of the file."""
+
+    def __init__(self, full: nn.Module, fold_models: list[nn.Module], folds: dict, digest: str):
+        self.full, self.fold_models, self.folds, self.digest = full, fold_models, folds, digest
+
+    def for_scene(self, scene: str) -> tuple[nn.Module, str]:
+        """(the model whose beliefs ``scene`` gets, its name: ``full`` or ``fold<i>``)."""
+        f = self.folds.get(scene)
+        return (self.full, "full") if f is None else (self.fold_models[f], f"fold{f}")
+
+
+_MODELS: dict[str, PoseModels] = {}
+
+
+def save_pose_models(full: nn.Module, fold_models: list[nn.Module], folds: dict, path, meta):  # noqa: ANN001
+    from loat_graph.io import atomic_write
+
+    doc = {
+        "format": FORMAT,
+        "full": full.state_dict(),
+        "folds": [m.state_dict() for m in fold_models],
+        "fold_of": dict(folds),
+        "meta": meta,
+    }
+    return atomic_write(Path(path), lambda tmp: torch.save(doc, tmp))
+
+
+def load_pose_models(path: str | Path | None = None) -> PoseModels:
+    """The pose models loaded once per process (``weights_only``); a missing or foreign file is
+    an error naming it."""
+    from loat_graph.baselines.potential import PotentialModel
+
+    path = Path(path) if path is not None else default_pose_model_path()
+    key = str(path.resolve())
+    if key not in _MODELS:
+        if not path.exists():
+            raise FileNotFoundError(
+                f"pose model {path} not found; build it with "
+                "`python -m loat_graph.baselines.pose_belief --out PATH`"
+            )
+        doc = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            raise ValueError(f"{path}: not a loat_graph pose model file")
+
+        def model(state: dict) -> nn.Module:
+            m = PotentialModel(state["embeddings"], state["relevance"])
+            m.load_state_dict(state)
+            return m.eval()
+
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        folds = {str(k): int(v) for k, v in doc["fold_of"].items()}
+        _MODELS[key] = PoseModels(
+            model(doc["full"]), [model(d) for d in doc["folds"]], folds, digest
+        )
+    return _MODELS[key]
+
+
+def cached_zone_pose_belief(graph, prior: np.ndarray, world, model_path=None) -> np.ndarray:  # noqa: ANN001
+    """:func:`zone_pose_belief` with the shipped (or given) models (a train scene's out-of-fold
+    one, :meth:`PoseModels.for_scene`), cached on disk keyed by a digest of the model file and
+    which model, the map's views, the zones and the matched prior; a damaged or unreadable
+    cache file is rebuilt with one warning."""
+    from loat_graph.io import atomic_write
+    from loat_graph.paths import cache_dir
+
+    models = load_pose_models(model_path)
+    model, which = models.for_scene(graph.scene)
+    views = pose_views(graph, world)
+    h = hashlib.sha256(f"{models.digest}:{which}".encode())
+    for arr in (views, graph.pose_zone.astype(np.int64), np.asarray(prior, np.float32)):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    path = cache_dir() / "pose_belief" / f"{graph.scene}-{h.hexdigest()[:16]}.npz"
+    shape = (graph.n_zones, len(graph.vocab))
+    if path.exists():
+        try:
+            with np.load(path, allow_pickle=False) as doc:
+                out = doc["belief"]
+            if out.shape != shape or out.dtype != np.float32 or not np.isfinite(out).all():
+                raise ValueError("shape, type or values differ")
+            return out
+        except (OSError, ValueError, KeyError) as exc:
+            logging.getLogger(__name__).warning(
+                "pose-belief cache %s is unusable (%s); rebuilding it", path, exc
+            )
+    out = zone_pose_belief(model, graph, prior, world)
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez(f, belief=out)
+
+    atomic_write(path, write)
+    return out
+
+
+def pose_training_set(
+    graphs,  # noqa: ANN001 - SceneGraphs
+    split: str,
+    targets: tuple[str, ...],
+    per_scene: int,
+    seed: int,
+    keep=None,  # noqa: ANN001 - Container[str] | None
+):
+    """(views (M, n, V), present (M, V), target (M,), prior (M, n), label (M, n)) over every
+    (scene, eligible target) pair of ``split`` (only the scenes in ``keep`` when given),
+    n = ``per_scene`` poses drawn per scene; labels are the poses' true visibility of the target
+    (train scenes: a training label). The draws do not depend on ``keep``."""
+    from loat_graph.scenes import load_scenes, vocabulary
+    from loat_graph.sim.world import load_world
+
+    rng = np.random.default_rng(seed)
+    vocab = vocabulary()
+    cols: list[list] = [[], [], [], [], []]
+    for scene in load_scenes(split=split):
+        g, prior = graphs.get(scene.name)
+        world = load_world(scene.name)
+        views = pose_views(g, world)
+        present = (g.features > 0).any(0)
+        idx = rng.choice(g.n_poses, min(per_scene, g.n_poses), replace=False)
+        if keep is not None and scene.name not in keep:
+            continue
+        for t in world.eligible_categories():
+            if t not in targets:
+                continue
+            ti = vocab.index(t)
+            row = (views[idx], present, ti, prior[g.pose_zone[idx], ti], world.goal_mask(t)[idx])
+            for c, v in zip(cols, row, strict=True):
+                c.append(v)
+    dtypes = (torch.float32, torch.bool, torch.long, torch.float32, torch.float32)
+    return tuple(
+        torch.tensor(np.stack(c) if i != 2 else np.array(c), dtype=d)
+        for i, (c, d) in enumerate(zip(cols, dtypes, strict=True))
+    )
+
+
+def fold_assignment(n_folds: int) -> dict[str, int]:
+    """Train scene -> fold: the sorted train scene names dealt round-robin (every fold holds
+    every room type)."""
+    from loat_graph.scenes import load_scenes
+
+    names = sorted(s.name for s in load_scenes(split="train"))
+    return {n: i % n_folds for i, n in enumerate(names)}
+
+
+def train_pose_model(
+    epochs: int = 200,
+    per_scene: int = 120,
+    seed: int = 0,
+    suite: str = "study",
+    keep=None,  # noqa: ANN001 - Container[str] | None: the train scenes to fit on (None: all)
+) -> tuple[nn.Module, dict]:
+    """Fit the pose model on the train scenes' seen targets (full-batch Adam, BCE, as the
+    potential model); report the mean per-(scene, target) pose AUC on the val scenes."""
+    from loat_graph.affinity import CachedEncoder
+    from loat_graph.baselines.potential import PotentialModel, _auc
+    from loat_graph.baselines.zone_agents import llm_relevance
+    from loat_graph.graph import ZoneSettings
+    from loat_graph.policy.graphs import SceneGraphs
+    from loat_graph.scenes import vocabulary
+    from loat_graph.suites import load_suite
+
+    torch.manual_seed(seed)
+    graphs = SceneGraphs(ZoneSettings(), use_prior=True)
+    vocab = vocabulary()
+    emb = torch.from_numpy(CachedEncoder("all-MiniLM-L6-v2").embed(list(vocab)))
+    model = PotentialModel(emb, torch.from_numpy(llm_relevance(vocab)))
+    seen = load_suite(suite).seen
+    tr = pose_training_set(graphs, "train", seen, per_scene, seed, keep)
+    va = pose_training_set(graphs, "val", seen, per_scene, seed)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3, weight_decay=1e-5)
+    loss_fn = nn.BCEWithLogitsLoss()
+    for _ in range(epochs):
+        opt.zero_grad()
+        loss = loss_fn(model(*tr[:4]), tr[4])
+        loss.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        logits = model(*va[:4]).numpy()
+    labels = va[4].numpy()
+    per = [_auc(a, b) for a, b in zip(logits, labels, strict=True) if 0 < b.sum() < len(b)]
+    meta = {
+        "epochs": epochs,
+        "per_scene": per_scene,
+        "seed": seed,
+        "suite": suite,
+        "train_loss": loss.item(),
+        "pairs_train": len(tr[2]),
+        "pairs_val": len(va[2]),
+        "val_pose_auc": float(np.mean(per)),
+    }
+    return model, meta
+
+
+def build_pose_models(
+    epochs: int = 200, per_scene: int = 120, seed: int = 0, n_folds: int = 3
+) -> tuple[nn.Module, list[nn.Module], dict[str, int], dict]:
+    """The full model and the ``n_folds`` out-of-fold ones, with their fold assignment and
+    metadata (each model's val pose AUC)."""
+    folds = fold_assignment(n_folds)
+    full, meta = train_pose_model(epochs, per_scene, seed)
+    fold_models, fold_auc = [], []
+    for f in range(n_folds):
+        keep = {n for n, i in folds.items() if i != f}
+        m, mm = train_pose_model(epochs, per_scene, seed, keep=keep)
+        fold_models.append(m)
+        fold_auc.append(mm["val_pose_auc"])
+    meta.update(n_folds=n_folds, fold_val_pose_auc=fold_auc)
+    return full, fold_models, folds, meta
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="Train the pose models on the train scenes.")
+    ap.add_argument("--out", type=Path, default=default_pose_model_path())
+    ap.add_argument("--epochs", type=int, default=200)
+    ap.add_argument("--per-scene", type=int, default=120)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--folds", type=int, default=3)
+    args = ap.parse_args(argv)
+    if args.folds < 2:
+        ap.error(f"--folds {args.folds}: need at least 2")
+    t0 = time.time()
+    full, fold_models, folds, meta = build_pose_models(
+        args.epochs, args.per_scene, args.seed, args.folds
+    )
+    meta["seconds"] = round(time.time() - t0, 1)
+    save_pose_models(full, fold_models, folds, args.out, meta)
+    print(f"wrote {args.out}: " + ", ".join(f"{k} {v}" for k, v in meta.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
