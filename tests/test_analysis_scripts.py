@@ -218,3 +218,36 @@ def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
     b = doc["beliefs"]
     assert 0.0 <= b["hit_anchor"] <= 1.0 and 0.0 <= b["hit_predicted"] <= 1.0
     assert 0.5 < b["auc_pose_model"] <= 1.0
+
+
+def test_paired_test_compares_groups_episode_by_episode(tmp_path):
+    """scripts/paired_test.py: a group's summary is the study's seed summary of its sources'
+    own outcomes (a run folder's best.pt, a loat-eval agent), and the difference with the first
+    group is the mean of the per-episode SPL differences."""
+    import shutil
+
+    from hydra.utils import instantiate
+
+    from loat_graph.a3c.method import load_agent
+    from loat_graph.conf.schema import compose
+
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(data_dir() / "checkpoints" / "hoz.pt", run / "best.pt")
+    out = tmp_path / "p.json"
+    args = ["--limit", "30", "--n-boot", "50", "--json", str(out)]
+    groups = [f"hoz={run}", "potential=agent:potential"]
+    assert load_script("paired_test").main([*args, *groups]) == 0
+    doc = json.loads(out.read_text())
+    episodes = load_episodes(suite_episode_file("small", "test"))[:30]
+    hoz = run_episodes(load_agent(run / "best.pt"), episodes, progress=False)
+    pot = run_episodes(
+        instantiate(compose("eval", ["agent=potential"]).agent), episodes, progress=False
+    )
+    assert doc["summary"]["hoz"]["all"]["spl"] == pytest.approx(np.mean([r.spl for r in hoz]))
+    assert doc["summary"]["potential"]["all"]["n"] == 30
+    diff = np.mean([a.spl - b.spl for a, b in zip(hoz, pot, strict=True)])
+    assert doc["vs_first"]["potential"]["all"]["spl"] == pytest.approx(diff)
+    assert not (run / "test_small.json").exists()  # a limited evaluation is not kept
+    with pytest.raises(SystemExit, match="no best.pt"):
+        load_script("paired_test").main(["--limit", "3", f"x={tmp_path / 'none'}"])

@@ -1,0 +1,101 @@
+#!/usr/bin/env python
+"""Test-set outcomes of groups of runs or agents side by side, with paired clustered intervals of
+their differences (the study's statistics, ``loat_graph.study.aggregate``), for runs outside the
+study's own tables (a setting tried on val, measured once on test; nothing is selected here).
+
+A group is NAME=SOURCE[,SOURCE...]; a SOURCE is a run folder holding ``best.pt`` (evaluated
+greedily, outcomes kept in the folder as ``test_<suite>.json``, as scripts/study.py does and
+reuses) or ``agent:NAME`` (a loat-eval agent, its outcomes kept under ``--cache``). Each later
+group is compared with the first, episode by episode (seed means):
+
+    .venv/bin/python scripts/paired_test.py --suite small --json docs/pose_prior_test.json \\
+        pose=runs/pose_s0,runs/pose_s1,runs/pose_s2 \\
+        hoz=runs/study/hoz/seed0/hoz,runs/study/hoz/seed1/hoz,runs/study/hoz/seed2/hoz \\
+        potential_pose=agent:potential_pose llm_greedy_weighted=agent:llm_greedy_weighted
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from study import evaluate_agent, training_free_agent  # noqa: E402
+
+from loat_graph.a3c.method import load_agent  # noqa: E402
+from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
+from loat_graph.eval.evaluate import run_episodes  # noqa: E402
+from loat_graph.io import atomic_write_json  # noqa: E402
+from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
+
+
+def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> list:
+    """The test outcomes of one source (see the module docstring); with ``limit``, of the
+    first ``limit`` test episodes, evaluated afresh and not kept."""
+    if source.startswith("agent:"):
+        name = source.removeprefix("agent:")
+        make, out = (lambda: training_free_agent(name)), cache / name
+    else:
+        run = Path(source)
+        if not (run / "best.pt").exists() and not (run / f"test_{suite}.json").exists():
+            raise SystemExit(f"{run}: no best.pt and no test_{suite}.json")
+        make, out = (lambda: load_agent(run / "best.pt")), run
+    if limit is not None:
+        episodes = load_episodes(suite_episode_file(suite, "test"))[:limit]
+        return run_episodes(make(), episodes, progress=False)
+    out.mkdir(parents=True, exist_ok=True)
+    return evaluate_agent(make, source, suite, out)
+
+
+def parse_group(text: str) -> tuple[str, list[str]]:
+    name, sep, sources = text.partition("=")
+    if not sep or not name or not sources:
+        raise SystemExit(f"group {text!r}: expected NAME=SOURCE[,SOURCE...]")
+    return name, sources.split(",")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("groups", nargs="+", help="NAME=SOURCE[,SOURCE...]")
+    ap.add_argument("--suite", default="small")
+    ap.add_argument("--cache", type=Path, default=Path("runs") / "paired_test")
+    ap.add_argument("--n-boot", type=int, default=1000)
+    ap.add_argument("--limit", type=int, default=None, help="first N test episodes (not kept)")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    groups = dict(parse_group(g) for g in args.groups)
+    runs = {
+        n: [outcomes(s, args.suite, args.cache, args.limit) for s in src]
+        for n, src in groups.items()
+    }
+    doc: dict = {"suite": args.suite, "groups": groups, "summary": {}, "vs_first": {}}
+    print("| group | seeds | SR | SPL | SR (L>=5) | SPL (L>=5) |")
+    print("|---|---|---|---|---|---|")
+    for name, r in runs.items():
+        s = summarize_seeds(r, n_boot=args.n_boot)
+        doc["summary"][name] = {"all": s["all"], "long": s["long"]}
+        a, lo = s["all"], s["long"]
+        print(
+            f"| {name} | {len(r)} | {a['sr']:.3f} | {a['spl']:.3f} | {lo['sr']:.3f} | "
+            f"{lo['spl']:.3f} |"
+        )
+    first = next(iter(runs))
+    for name, r in list(runs.items())[1:]:
+        d = paired_seed_difference(runs[first], r, n_boot=args.n_boot)
+        doc["vs_first"][name] = d
+        lo = d["long"]
+        ci = lo["spl_ci"]
+        print(
+            f"{first} - {name}, long-trial SPL: {lo['spl']:+.3f} [{ci[0]:+.3f}, {ci[1]:+.3f}] "
+            f"({lo['n']} trials)"
+        )
+    if args.json:
+        atomic_write_json(args.json, doc)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
