@@ -127,25 +127,13 @@ def save_pose_models(full: nn.Module, fold_models: list[nn.Module], folds: dict,
 def load_pose_models(path: str | Path | None = None) -> PoseModels:
     """The pose models loaded once per process (``weights_only``); a missing or foreign file is
     an error naming it."""
-    from loat_graph.baselines.potential import PotentialModel
+    from loat_graph.baselines.potential import model_from_state as model
+    from loat_graph.baselines.potential import read_model_file
 
     path = Path(path) if path is not None else default_pose_model_path()
     key = str(path.resolve())
     if key not in _MODELS:
-        if not path.exists():
-            raise FileNotFoundError(
-                f"pose model {path} not found; build it with "
-                "`python -m loat_graph.baselines.pose_belief --out PATH`"
-            )
-        doc = torch.load(path, map_location="cpu", weights_only=True)
-        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-            raise ValueError(f"{path}: not a loat_graph pose model file")
-
-        def model(state: dict) -> nn.Module:
-            m = PotentialModel(state["embeddings"], state["relevance"])
-            m.load_state_dict(state)
-            return m.eval()
-
+        doc = read_model_file(path, FORMAT, "pose model file", "loat_graph.baselines.pose_belief")
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
         folds = {str(k): int(v) for k, v in doc["fold_of"].items()}
         _MODELS[key] = PoseModels(
@@ -251,7 +239,7 @@ def train_pose_model(
     """Fit the pose model on the train scenes' seen targets (full-batch Adam, BCE, as the
     potential model); report the mean per-(scene, target) pose AUC on the val scenes."""
     from loat_graph.affinity import CachedEncoder
-    from loat_graph.baselines.potential import PotentialModel, _auc
+    from loat_graph.baselines.potential import PotentialModel, _auc, fit_bce
     from loat_graph.baselines.zone_agents import llm_relevance
     from loat_graph.graph import ZoneSettings
     from loat_graph.policy.graphs import SceneGraphs
@@ -266,13 +254,7 @@ def train_pose_model(
     seen = load_suite(suite).seen
     tr = pose_training_set(graphs, "train", seen, per_scene, seed, keep)
     va = pose_training_set(graphs, "val", seen, per_scene, seed)
-    opt = torch.optim.Adam(model.parameters(), lr=3e-3, weight_decay=1e-5)
-    loss_fn = nn.BCEWithLogitsLoss()
-    for _ in range(epochs):
-        opt.zero_grad()
-        loss = loss_fn(model(*tr[:4]), tr[4])
-        loss.backward()
-        opt.step()
+    loss = fit_bce(model, tr[:4], tr[4], epochs)
     model.eval()
     with torch.no_grad():
         logits = model(*va[:4]).numpy()
@@ -283,7 +265,7 @@ def train_pose_model(
         "per_scene": per_scene,
         "seed": seed,
         "suite": suite,
-        "train_loss": loss.item(),
+        "train_loss": loss,
         "pairs_train": len(tr[2]),
         "pairs_val": len(va[2]),
         "val_pose_auc": float(np.mean(per)),

@@ -156,16 +156,11 @@ def train_potential(
     seen = load_suite(suite).seen
     tr = training_set(graphs, "train", seen)
     va = training_set(graphs, "val", seen)
-    opt = torch.optim.Adam(model.parameters(), lr=3e-3, weight_decay=1e-5)
+    loss = fit_bce(model, tr[:4], tr[4], epochs)
     loss_fn = nn.BCEWithLogitsLoss()
-    for _ in range(epochs):
-        opt.zero_grad()
-        loss = loss_fn(model(*tr[:4]), tr[4])
-        loss.backward()
-        opt.step()
     with torch.no_grad():
         out = {
-            "train_loss": float(loss),
+            "train_loss": loss,
             "pairs_train": len(tr[2]),
             "pairs_val": len(va[2]),
             "val_loss": float(loss_fn(model(*va[:4]), va[4])),
@@ -180,20 +175,43 @@ def save_potential(model: PotentialModel, path: str | Path, meta: dict) -> Path:
     return atomic_write(Path(path), lambda tmp: torch.save(doc, tmp))
 
 
-def load_potential(path: str | Path | None = None) -> PotentialModel:
-    path = Path(path) if path is not None else default_model_path()
+def read_model_file(path: Path, fmt: str, what: str, module: str) -> dict:
+    """The dict saved in a shipped model file (``weights_only``); a missing file or one of
+    another format is an error naming it and, for a missing one, the command that builds it."""
     if not path.exists():
         raise FileNotFoundError(
-            f"potential model {path} not found; build it with "
-            "`python -m loat_graph.baselines.potential --out PATH`"
+            f"{what} {path} not found; build it with `python -m {module} --out PATH`"
         )
     doc = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a loat_graph potential model")
-    state = doc["state"]
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        raise ValueError(f"{path}: not a loat_graph {what}")
+    return doc
+
+
+def model_from_state(state: dict) -> PotentialModel:
+    """A ``PotentialModel`` (eval mode) from its ``state_dict``."""
     model = PotentialModel(state["embeddings"], state["relevance"])
     model.load_state_dict(state)
     return model.eval()
+
+
+def fit_bce(model: nn.Module, inputs: tuple, labels: torch.Tensor, epochs: int) -> float:
+    """Full-batch Adam (lr 3e-3, weight decay 1e-5) on the BCE of ``model(*inputs)`` against
+    ``labels``; returns the last loss."""
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3, weight_decay=1e-5)
+    loss_fn = nn.BCEWithLogitsLoss()
+    for _ in range(epochs):
+        opt.zero_grad()
+        loss = loss_fn(model(*inputs), labels)
+        loss.backward()
+        opt.step()
+    return loss.item()
+
+
+def load_potential(path: str | Path | None = None) -> PotentialModel:
+    path = Path(path) if path is not None else default_model_path()
+    doc = read_model_file(path, FORMAT, "potential model", "loat_graph.baselines.potential")
+    return model_from_state(doc["state"])
 
 
 class PotentialAgent(ZoneAgent):

@@ -117,3 +117,13 @@ def test_potential_agent_with_the_pose_belief_reads_the_target_prior():
     assert PotentialAgent().graphs.target_prior == "room"
     with pytest.raises(ValueError, match="belief='pose'"):
         PotentialAgent(belief="pose")
+
+
+def test_missing_or_foreign_model_files_are_refused_naming_them(tmp_path):
+    with pytest.raises(FileNotFoundError, match="none.pt not found; build it with"):
+        load_pose_models(tmp_path / "none.pt")
+    from loat_graph.paths import data_dir
+
+    potential = data_dir() / "potential" / "potential.pt"  # another model's format
+    with pytest.raises(ValueError, match="potential.pt: not a loat_graph pose model file"):
+        load_pose_models(potential)
