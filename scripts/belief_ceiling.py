@@ -35,7 +35,7 @@ from hydra.utils import instantiate
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from loat_graph.baselines.potential import PotentialAgent, _auc  # noqa: E402
+from loat_graph.baselines.potential import PotentialAgent, rank_auc  # noqa: E402
 from loat_graph.conf.schema import compose  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
@@ -89,9 +89,9 @@ def target_walk_rules(env: ZoneNavEnv) -> ZoneRules:
 def aucs(first: list[tuple[np.ndarray, np.ndarray]]) -> dict:
     p = np.concatenate([a for a, _ in first])
     y = np.concatenate([b for _, b in first])
-    per = [_auc(a, b) for a, b in first if 0 < b.sum() < len(b)]
+    per = [rank_auc(a, b) for a, b in first if 0 < b.sum() < len(b)]
     return {
-        "auc": _auc(p, y),
+        "auc": rank_auc(p, y),
         "mean_episode_auc": float(np.mean(per)),
         "zones_labelled": len(y),
         "positive_share": float(y.mean()),

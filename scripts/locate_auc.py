@@ -23,7 +23,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from loat_graph.baselines.potential import _auc, load_potential  # noqa: E402
+from loat_graph.baselines.potential import load_potential, rank_auc  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import episode_seed  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
@@ -60,12 +60,12 @@ def scores(checkpoint: str | Path, batch, potential_path: str | None = None):
 
 def aucs(score: np.ndarray, labels: np.ndarray, valid: np.ndarray) -> dict:
     per = [
-        _auc(score[i][valid[i]], labels[i][valid[i]].astype(float))
+        rank_auc(score[i][valid[i]], labels[i][valid[i]].astype(float))
         for i in range(len(score))
         if 0 < labels[i][valid[i]].sum() < valid[i].sum()
     ]
     return {
-        "auc": _auc(score[valid], labels[valid].astype(float)),
+        "auc": rank_auc(score[valid], labels[valid].astype(float)),
         "mean_episode_auc": float(np.mean(per)),
         "episodes_with_both_labels": len(per),
     }

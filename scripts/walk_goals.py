@@ -40,7 +40,7 @@ from loat_graph.baselines.pose_belief import (  # noqa: E402
     pose_views,
     zone_means,
 )
-from loat_graph.baselines.potential import _auc, load_potential  # noqa: E402
+from loat_graph.baselines.potential import load_potential, rank_auc  # noqa: E402
 from loat_graph.conf.schema import compose  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
@@ -138,8 +138,8 @@ def beliefs(split: str, targets: tuple[str, ...]) -> dict:
                     torch.tensor([ti]),
                     torch.from_numpy(room[:, ti].astype(np.float32))[None],
                 )[0].numpy()
-            auc_zone.append(_auc(zp, y))
-            auc_pose.append(_auc(zone_means(g, p), y))
+            auc_zone.append(rank_auc(zp, y))
+            auc_pose.append(rank_auc(zone_means(g, p), y))
     return {
         "zones_seeing": len(anchor),
         "hit_anchor": float(np.mean(anchor)),

@@ -239,7 +239,7 @@ def train_pose_model(
     """Fit the pose model on the train scenes' seen targets (full-batch Adam, BCE, as the
     potential model); report the mean per-(scene, target) pose AUC on the val scenes."""
     from loat_graph.affinity import CachedEncoder
-    from loat_graph.baselines.potential import PotentialModel, _auc, fit_bce
+    from loat_graph.baselines.potential import PotentialModel, fit_bce, rank_auc
     from loat_graph.baselines.zone_agents import llm_relevance
     from loat_graph.graph import ZoneSettings
     from loat_graph.policy.graphs import SceneGraphs
@@ -259,7 +259,7 @@ def train_pose_model(
     with torch.no_grad():
         logits = model(*va[:4]).numpy()
     labels = va[4].numpy()
-    per = [_auc(a, b) for a, b in zip(logits, labels, strict=True) if 0 < b.sum() < len(b)]
+    per = [rank_auc(a, b) for a, b in zip(logits, labels, strict=True) if 0 < b.sum() < len(b)]
     meta = {
         "epochs": epochs,
         "per_scene": per_scene,

@@ -131,7 +131,9 @@ def training_set(graphs: SceneGraphs, split: str, targets: tuple[str, ...] | Non
     )
 
 
-def _auc(scores: np.ndarray, labels: np.ndarray) -> float:
+def rank_auc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """The ROC AUC of ``scores`` against binary ``labels`` by the rank-sum formula (ties by
+    order of appearance)."""
     order = np.argsort(scores)
     ranks = np.empty(len(scores))
     ranks[order] = np.arange(1, len(scores) + 1)
@@ -164,8 +166,8 @@ def train_potential(
             "pairs_train": len(tr[2]),
             "pairs_val": len(va[2]),
             "val_loss": float(loss_fn(model(*va[:4]), va[4])),
-            "val_auc": _auc(model(*va[:4]).reshape(-1).numpy(), va[4].reshape(-1).numpy()),
-            "train_auc": _auc(model(*tr[:4]).reshape(-1).numpy(), tr[4].reshape(-1).numpy()),
+            "val_auc": rank_auc(model(*va[:4]).reshape(-1).numpy(), va[4].reshape(-1).numpy()),
+            "train_auc": rank_auc(model(*tr[:4]).reshape(-1).numpy(), tr[4].reshape(-1).numpy()),
         }
     return model, out
 

@@ -19,7 +19,7 @@ from loat_graph.baselines.pose_belief import (
     zone_means,
     zone_pose_belief,
 )
-from loat_graph.baselines.potential import PotentialAgent, _auc
+from loat_graph.baselines.potential import PotentialAgent, rank_auc
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.scenes import load_scenes
@@ -45,7 +45,7 @@ def test_shipped_models_rank_the_poses_that_see_the_target(val_scene):
     assert len(cats) >= 3
     model = load_pose_models().full
     p = pose_probabilities(model, g, room, views, cats)
-    aucs = [_auc(p[i], vis[:, c]) for i, c in enumerate(cats)]
+    aucs = [rank_auc(p[i], vis[:, c]) for i, c in enumerate(cats)]
     assert np.mean(aucs) > 0.7, aucs
 
 

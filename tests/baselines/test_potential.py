@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from loat_graph.baselines.potential import PotentialAgent, _auc, load_potential, training_set
+from loat_graph.baselines.potential import PotentialAgent, load_potential, rank_auc, training_set
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
 from loat_graph.policy.graphs import SceneGraphs
@@ -22,7 +22,7 @@ def test_shipped_model_ranks_target_zones_first_on_val_scenes():
     )
     with torch.no_grad():
         scores = model(feats, present, target, prior).reshape(-1).numpy()
-    assert _auc(scores, label.reshape(-1).numpy()) > 0.8  # 0.5 would be chance
+    assert rank_auc(scores, label.reshape(-1).numpy()) > 0.8  # 0.5 would be chance
 
 
 @pytest.mark.parametrize("lookahead", [0, 1])
