@@ -12,7 +12,7 @@ one fold of them; a train scene's beliefs come from the model that did not see i
 as in stacking), so a policy trained on train scenes meets beliefs as good as on a new room,
 and every other scene's from the full model.
 
-Its use (``target_prior=pose_model``, :meth:`loat_graph.policy.graphs.SceneGraphs.target_prior`):
+Its use (``target_prior=pose_model``, :meth:`loat_graph.policy.graphs.SceneGraphs.target_features`):
 the zone's *target prior*, the per-zone scalar every zone agent reads as
 ``ZoneObs.prior_target``, becomes the mean over the zone's poses of this probability
 (:func:`zone_pose_belief`) instead of the room-type prior's frequency of the target in the
@@ -20,7 +20,7 @@ matched prior zone. Both read only the map and the training scenes.
 
 The model is shipped (``loat_graph/data/potential/pose.pt``) and rebuilt by
 ``python -m loat_graph.baselines.pose_belief --out loat_graph/data/potential/pose.pt``
-(3.5 minutes on 2 cores).
+(10 minutes on 2 cores: the full model and the 3 out-of-fold ones).
 """
 
 from __future__ import annotations
@@ -67,9 +67,10 @@ def pose_probabilities(
     present = torch.from_numpy((graph.features > 0).any(0).copy())[None]  # (1, V)
     x = torch.from_numpy(np.ascontiguousarray(views, np.float32))[None]  # (1, P, V)
     out = np.empty((len(categories), graph.n_poses), np.float32)
+    pose_prior = np.asarray(prior, np.float32)[graph.pose_zone]  # (P, V)
     for i in range(0, len(categories), CHUNK):
         c = categories[i : i + CHUNK]
-        pt = torch.from_numpy(np.ascontiguousarray(prior[graph.pose_zone][:, c].T, np.float32))
+        pt = torch.from_numpy(np.ascontiguousarray(pose_prior[:, c].T))
         logits = model(
             x.expand(len(c), -1, -1), present.expand(len(c), -1), torch.from_numpy(c), pt
         )
@@ -200,12 +201,12 @@ def pose_training_set(
     cols: list[list] = [[], [], [], [], []]
     for scene in load_scenes(split=split):
         g, prior = graphs.get(scene.name)
-        world = load_world(scene.name)
-        views = pose_views(g, world)
-        present = (g.features > 0).any(0)
         idx = rng.choice(g.n_poses, min(per_scene, g.n_poses), replace=False)
         if keep is not None and scene.name not in keep:
             continue
+        world = load_world(scene.name)
+        views = pose_views(g, world)
+        present = (g.features > 0).any(0)
         for t in world.eligible_categories():
             if t not in targets:
                 continue

@@ -253,7 +253,7 @@ class PotentialAgent(ZoneAgent):
         graphs = SceneGraphs(settings or ZoneSettings(), use_prior=True, target_prior=target_prior)
         super().__init__(graphs, look_around)
         self.belief = belief
-        self.model = load_potential(model)
+        self.model = load_potential(model) if belief == "zone_model" else None
         self.search_cost, self.lookahead, self.failure_cost = search_cost, lookahead, failure_cost
 
     @torch.no_grad()

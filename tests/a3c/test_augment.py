@@ -124,12 +124,12 @@ def test_augmentations_are_refused_where_they_do_nothing(key, on, out_of_range, 
     assert getattr(RunConfig(algo=PPOConfig(), **{key: on}), key) == on
 
 
-def test_zone_memory_checkpoint_round_trip(tmp_path):
+def _tiny_run(tmp_path, **changes) -> RunConfig:
+    """Train a 300-decision single-process PPO run of tests.a3c.test_sync's small settings with
+    ``changes`` into ``tmp_path / "run"``; returns its settings."""
     from dataclasses import replace
 
     from loat_graph.a3c import trainer
-    from loat_graph.a3c.zone_method import ZoneMethod
-    from loat_graph.policy.checkpoint import read_checkpoint
     from tests.a3c.test_sync import _small
 
     algo = PPOConfig(
@@ -140,8 +140,17 @@ def test_zone_memory_checkpoint_round_trip(tmp_path):
         minibatches=2,
         total_decisions=300,
     )
-    s = replace(_small(tmp_path, algo), policy=PolicyConfig(zone_memory=True))
+    s = replace(_small(tmp_path, algo), **changes)
     trainer.train(s)
+    return s
+
+
+def test_zone_memory_checkpoint_round_trip(tmp_path):
+
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.checkpoint import read_checkpoint
+
+    _tiny_run(tmp_path, policy=PolicyConfig(zone_memory=True))
     doc = read_checkpoint(tmp_path / "run" / "best.pt")
     assert doc["architecture"]["zone_memory"] is True
     model = ZoneMethod.model_from_checkpoint(doc)
@@ -212,24 +221,12 @@ def test_target_prior_pose_model_round_trip(tmp_path):
     target prior the policy reads (``ZoneBatch`` scalar), its checkpoint records the setting and
     its evaluation agent gets the same graphs; checkpoints written before the field are
     ``room``."""
-    from dataclasses import replace
 
-    from loat_graph.a3c import trainer
     from loat_graph.a3c.method import load_agent
     from loat_graph.a3c.zone_method import ZoneMethod
     from loat_graph.policy.checkpoint import read_checkpoint
-    from tests.a3c.test_sync import _small
 
-    algo = PPOConfig(
-        backend="single",
-        workers=1,
-        envs_per_worker=8,
-        rollout=4,
-        minibatches=2,
-        total_decisions=300,
-    )
-    s = replace(_small(tmp_path, algo), target_prior="pose_model")
-    trainer.train(s)
+    s = _tiny_run(tmp_path, target_prior="pose_model")
     doc = read_checkpoint(tmp_path / "run" / "best.pt")
     assert doc["config"]["target_prior"] == "pose_model"
     agent = load_agent(tmp_path / "run" / "best.pt")
