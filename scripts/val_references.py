@@ -7,7 +7,9 @@ privileged oracle. Writes JSON that ``scripts/plot_curves.py`` draws as lines.
     python scripts/val_references.py --out docs/val_references.json --val-episodes 1000
 
 ``--zones n_zones=16`` measures them all on other zone graphs (``ZoneSettings`` fields, the
-trainer's ``zones.*`` and the agents' ``agent.settings.*``).
+trainer's ``zones.*`` and the agents' ``agent.settings.*``). ``--target-prior pose_model`` and
+``--policy rule_prior=1.0`` (``PolicyConfig`` fields, the trainer's ``model.*``) build the
+untrained policies as a run with those settings would.
 """
 
 from __future__ import annotations
@@ -43,6 +45,11 @@ def rule_agent(name: str, zones: list[str] = ()):  # noqa: ANN201 - an Agent
     return instantiate(compose("eval", [f"agent={name}", *sets]).agent)
 
 
+def settings(pairs: list[str]) -> dict:
+    """KEY=VALUE strings as a dict of YAML-read values."""
+    return {k: yaml.safe_load(v) for k, v in (z.split("=", 1) for z in pairs)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", type=Path, required=True)
@@ -53,11 +60,16 @@ def main() -> None:
     ap.add_argument(
         "--zones", nargs="*", default=[], help="ZoneSettings KEY=VALUE, e.g. n_zones=16"
     )
+    ap.add_argument("--target-prior", default="room", help="the run's target_prior")
+    ap.add_argument("--policy", nargs="*", default=[], help="PolicyConfig KEY=VALUE")
     args = ap.parse_args()
-    zones = ZoneSettings(**{k: yaml.safe_load(v) for k, v in (z.split("=", 1) for z in args.zones)})
+    zones = ZoneSettings(**settings(args.zones))
+    policy = settings(args.policy)
     out: dict = {
         "val_episodes": args.val_episodes,
         "zones": args.zones,
+        "target_prior": args.target_prior,
+        "policy": args.policy,
         "untrained": {},
         "rules": {},
     }
@@ -68,8 +80,9 @@ def main() -> None:
                 suite="study",
                 val_suites=("hoz22", "small"),
                 val_episodes=args.val_episodes,
-                policy=PolicyConfig(affinity=aff),
+                policy=PolicyConfig(affinity=aff, **policy),
                 graph=zones,
+                target_prior=args.target_prior,
             )
             import torch
 

@@ -313,6 +313,13 @@ class RunConfig:
                 f"it needs method=zone and use_prior=true (got method={self.method}, "
                 f"use_prior={self.use_prior})",
             )
+        if self.policy.rule_prior > 0 and (self.method != "zone" or not self.use_prior):
+            raise SettingError(
+                "model.rule_prior",
+                f"{self.policy.rule_prior} > 0 puts the rule prior on the zone policy's actor, "
+                f"which reads each zone's target prior: it needs method=zone and use_prior=true "
+                f"(got method={self.method}, use_prior={self.use_prior})",
+            )
         aux = getattr(self.algo, "aux_coef", 0.0)
         if aux > 0 and (self.method != "zone" or not self.policy.locate_head):
             raise SettingError(

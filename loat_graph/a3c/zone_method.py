@@ -99,6 +99,7 @@ class ZoneMethod:
             **({"zone_memory": True} if model.zone_memory else {}),  # absent: the older inputs
             **({"locate_head": True} if model.locate is not None else {}),
             **({"fresh_first": True} if model.fresh_first else {}),
+            **({"rule_prior": model.rule_prior} if model.rule_prior > 0 else {}),
         }
 
     def make_worker(self, rank: int, model: ZonePolicy, sampler: EpisodeSampler) -> A3CWorker:
@@ -130,6 +131,7 @@ class ZoneMethod:
             zone_memory=arch.get("zone_memory", False),
             locate_head=arch.get("locate_head", False),
             fresh_first=arch.get("fresh_first", False),
+            rule_prior=arch.get("rule_prior", 0.0),
         )
         model.load_state_dict(state)
         return model

@@ -15,6 +15,11 @@ Agents (``loat-eval agent=potential`` / ``agent=potential_lookahead``):
 - ``potential``: the unvisited valid zone with the highest p_k / (d_k + c), d_k the actions to
   its anchor, c a constant cost of searching it (probability per expected action cost); once all
   are visited, the local search of the best zone (``search_fallback``).
+- ``potential_searched`` (``search_update``): the valid zone with the highest belief per
+  expected action cost, the belief updated by Bayes' rule on the episode's search of each zone
+  (``loat_graph.policy.model.searched_belief_score``, the rule a policy with
+  ``model.rule_prior`` starts from); no stage of unvisited zones first: a half-searched zone
+  competes with the unvisited ones on what is left of its belief.
 - ``potential_lookahead``: the first zone of the two-zone sequence (a, b) with the lowest
   expected cost d_a + (1 - p_a) (d_ab + (1 - p_b) H) (independent zones, H the expected cost
   once both failed), d_ab the anchor-to-anchor actions of the zone graph.
@@ -40,6 +45,7 @@ from loat_graph.io import atomic_write
 from loat_graph.paths import data_dir
 from loat_graph.policy.agent import ZoneAgent
 from loat_graph.policy.graphs import SceneGraphs
+from loat_graph.policy.model import RULE_SEARCH_COST, searched_belief_score
 from loat_graph.policy.zone_env import ZoneNavEnv, ZoneObs
 from loat_graph.scenes import load_scenes, vocabulary
 
@@ -231,6 +237,10 @@ class PotentialAgent(ZoneAgent):
             zone's map entries, or ``pose_model``, the zone's target prior under
             ``target_prior=pose_model`` (the mean over its poses of the pose model's
             probability of seeing the target, :mod:`loat_graph.baselines.pose_belief`).
+        search_update: score every valid zone by ``searched_belief_score`` (its belief updated
+            on the share of its cells already reached, per expected action cost; the search
+            cost is then the rule prior's ``RULE_SEARCH_COST``) instead of the unvisited zones
+            by p_k / (d_k + c) first (default off).
     """
 
     def __init__(
@@ -238,10 +248,11 @@ class PotentialAgent(ZoneAgent):
         settings: ZoneSettings | None = None,
         look_around: bool = False,
         model: str | None = None,
-        search_cost: float = 1000.0,
+        search_cost: float = RULE_SEARCH_COST,
         lookahead: int = 0,
         failure_cost: float = 200.0,
         belief: str = "zone_model",
+        search_update: bool = False,
     ) -> None:
         if lookahead not in (0, 1):
             raise ValueError(f"PotentialAgent: lookahead={lookahead} must be 0 or 1")
@@ -249,12 +260,19 @@ class PotentialAgent(ZoneAgent):
             raise ValueError(
                 f"PotentialAgent: belief={belief!r}: expected one of {', '.join(BELIEFS)}"
             )
+        if search_update and (lookahead or search_cost != RULE_SEARCH_COST):
+            raise ValueError(
+                f"PotentialAgent: search_update scores zones by the rule prior's own cost "
+                f"(search_cost={RULE_SEARCH_COST:g}, no lookahead); got lookahead={lookahead}, "
+                f"search_cost={search_cost:g}"
+            )
         target_prior = "pose_model" if belief == "pose_model" else "room"
         graphs = SceneGraphs(settings or ZoneSettings(), use_prior=True, target_prior=target_prior)
         super().__init__(graphs, look_around)
         self.belief = belief
         self.model = load_potential(model) if belief == "zone_model" else None
         self.search_cost, self.lookahead, self.failure_cost = search_cost, lookahead, failure_cost
+        self.search_update = bool(search_update)
 
     @torch.no_grad()
     def probabilities(self, obs: ZoneObs) -> np.ndarray:
@@ -274,6 +292,13 @@ class PotentialAgent(ZoneAgent):
         d = obs.anchor_dist * 100.0 + self.search_cost  # (K,) expected actions
         fresh = obs.valid & ~obs.visited
         self.info = {"p": p}
+        if self.search_update:
+            score = searched_belief_score(
+                torch.from_numpy(p.astype(np.float32)),
+                torch.from_numpy(np.asarray(obs.coverage, np.float32)),
+                torch.from_numpy(np.asarray(obs.anchor_dist, np.float32)),
+            ).masked_fill(~torch.from_numpy(obs.valid), float("-inf"))
+            return int(score.argmax())
         if not fresh.any():
             return search_fallback(obs, env, [-p])
         cand = np.flatnonzero(fresh)

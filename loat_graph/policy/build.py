@@ -37,6 +37,9 @@ class PolicyConfig:
         fresh_first: the actor chooses only among the zones the training-free rules consider
             (unvisited first, then zones with cells left to search;
             ``loat_graph.policy.model.fresh_first_mask``; off in the released checkpoints).
+        rule_prior: beta of the residual actor on the rule prior
+            (``loat_graph.policy.model.rule_logits``; 0, the default and the released
+            checkpoints': no rule term).
     """
 
     affinity: str = "none"
@@ -49,6 +52,7 @@ class PolicyConfig:
     zone_memory: bool = False
     locate_head: bool = False
     fresh_first: bool = False
+    rule_prior: float = 0.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -61,6 +65,7 @@ class PolicyConfig:
                 "text_model": non_empty,
                 "relevance_table": non_empty,
                 "fallback_threshold": between(-1, 1),
+                "rule_prior": at_least(0),
             },
         )
         if self.affinity not in AFFINITY_MODES:
@@ -87,4 +92,5 @@ def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> Zon
         zone_memory=cfg.zone_memory,
         locate_head=cfg.locate_head,
         fresh_first=cfg.fresh_first,
+        rule_prior=cfg.rule_prior,
     )

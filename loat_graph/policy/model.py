@@ -31,6 +31,11 @@ N_MEMORY = 2
 N_DERIVED = 2
 #: The layout of the network's parameters; checkpoints of another layout are refused.
 LAYOUT = 2
+#: c, the actions a zone's search is taken to cost in the rule prior (``rule_prior``): the
+#: potential agents' ``search_cost`` (``loat_graph.baselines.potential``), chosen there on val.
+RULE_SEARCH_COST = 1000.0
+#: The smallest belief the rule prior takes the log of.
+RULE_FLOOR = 1e-3
 
 
 @dataclass(frozen=True)
@@ -91,6 +96,30 @@ def fresh_first_mask(obs: ZoneBatch) -> Tensor:
     )
 
 
+def searched_belief_score(prior: Tensor, reached: Tensor, anchor_dist: Tensor) -> Tensor:
+    r"""The rule prior's log-score of each zone (any shape, element-wise): the log of its belief
+    per expected action cost, :math:`\log b_k - \log(1 + 100 d_k / c)`, with :math:`d_k` the
+    actions to its anchor / 100 and c :data:`RULE_SEARCH_COST`, the potential agents' score. The
+    belief is the zone's target prior :math:`p_k` updated by Bayes' rule on the episode's search
+    of it, :math:`b_k = p_k (1 - u_k) / (1 - p_k u_k)`, with :math:`u_k` the share of its cells
+    already reached (and not seen from, or the episode would have ended): an unvisited zone
+    keeps its prior, a searched one falls towards 0 as its cells run out. Clamped below at
+    :data:`RULE_FLOOR`. The one definition of the rule, read by the residual actor
+    (:func:`rule_logits`) and by ``agent=potential_searched``."""
+    p, u = prior.clamp(0.0, 1.0), reached.clamp(0.0, 1.0)
+    belief = p * (1.0 - u) / (1.0 - p * u).clamp_min(1e-6)
+    cost = torch.log1p(anchor_dist.clamp_min(0.0) * 100.0 / RULE_SEARCH_COST)
+    return torch.log(belief.clamp_min(RULE_FLOOR)) - cost
+
+
+def rule_logits(obs: ZoneBatch) -> Tensor:
+    """(B, K) :func:`searched_belief_score` of the batch's zones: its target prior (the
+    ``ZoneObs.prior_target`` scalar), coverage (the first :data:`N_MEMORY` scalar) and anchor
+    distance. It reads only the batch (no privileged input)."""
+    sc = obs.scalars
+    return searched_belief_score(sc[..., 3], sc[..., N_SCALARS], sc[..., 2])
+
+
 def _log_probs_entropy(logits: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
     """Log-probabilities (B, K) over valid zones and the entropy (B,) (invalid zones: p = 0)."""
     log_p = torch.log_softmax(logits, -1)
@@ -132,6 +161,11 @@ class ZonePolicy(nn.Module):
         fresh_first: the actor chooses among the zones the training-free rules would consider
             (:func:`fresh_first_mask`: unvisited zones first, then zones with cells left to
             search), so it learns their order, not whether to go back (off: every valid zone).
+        rule_prior: beta >= 0; with beta > 0 the actor is a residual on a rule: its logits are
+            the learned scores plus beta times :func:`rule_logits` (the target prior, updated on
+            the episode's search, per expected action cost), and the actor's last layer starts
+            at zero, so the untrained policy's greedy choice is the rule's and training learns
+            the correction (residual policy learning, Silver et al. 2018). 0: off.
     """
 
     def __init__(
@@ -145,6 +179,7 @@ class ZonePolicy(nn.Module):
         zone_memory: bool = False,
         locate_head: bool = False,
         fresh_first: bool = False,
+        rule_prior: float = 0.0,
     ) -> None:
         super().__init__()
         if affinity not in AFFINITY_MODES:
@@ -159,6 +194,9 @@ class ZonePolicy(nn.Module):
         self.affinity_mode, self.hidden_dim = affinity, hidden
         self.zone_memory = bool(zone_memory)
         self.fresh_first = bool(fresh_first)
+        if not rule_prior >= 0.0:
+            raise ValueError(f"ZonePolicy: rule_prior={rule_prior} must be >= 0")
+        self.rule_prior = float(rule_prior)
         self.n_scalars = N_SCALARS + (N_MEMORY if zone_memory else 0)
         self.register_buffer("embeddings", embeddings.float())
         self.register_buffer("relevance", relevance.float())
@@ -176,6 +214,9 @@ class ZonePolicy(nn.Module):
         self.actor = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
         self.critic = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
         self.locate = nn.Linear(hidden, 1) if locate_head else None
+        if self.rule_prior > 0:  # the untrained residual is the rule
+            nn.init.zeros_(self.actor[-1].weight)
+            nn.init.zeros_(self.actor[-1].bias)
 
     def initial_hidden(self, batch: int = 1) -> tuple[Tensor, Tensor]:
         z = torch.zeros(batch, self.hidden_dim, device=self.embeddings.device)
@@ -247,15 +288,19 @@ class ZonePolicy(nn.Module):
         pooled = torch.cat([mean, top], -1)  # (B, 2H)
         return x, torch.cat([pooled, t], -1), pooled, gamma, a_f
 
-    def _heads(self, x: Tensor, h: Tensor, pooled: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
-        """Actor and critic. Shapes: x (B, K, H), h (B, H), pooled (B, 2H), valid (B, K) ->
-        logits (B, K) (invalid zones -inf), value (B,)."""
+    def _heads(
+        self, x: Tensor, h: Tensor, pooled: Tensor, valid: Tensor, obs: ZoneBatch
+    ) -> tuple[Tensor, Tensor]:
+        """Actor and critic. Shapes: x (B, K, H), h (B, H), pooled (B, 2H), valid (B, K), obs
+        over the same B decisions -> logits (B, K) (invalid zones -inf), value (B,)."""
         # actor(cat[x_m, h]) with the first layer's weight split as [W_x, W_h]: W_h h is computed
         # once per decision, not once per zone (the same function as the concatenation).
         first, rest = self.actor[0], self.actor[1:]
         hd = self.hidden_dim
         pre = x @ first.weight[:, :hd].T + (h @ first.weight[:, hd:].T + first.bias)[:, None, :]
         logits = rest(pre).squeeze(-1)  # (B, K)
+        if self.rule_prior > 0:
+            logits = logits + self.rule_prior * rule_logits(obs)
         logits = logits.masked_fill(~valid, float("-inf"))  # (B, K)
         value = self.critic(torch.cat([h, pooled], -1)).squeeze(-1)  # (B,)
         return logits, value
@@ -275,7 +320,7 @@ class ZonePolicy(nn.Module):
         h, c = self.lstm(lstm_in, hidden)  # (B, H)
         if choosable is None:
             choosable = self.choosable(obs)
-        logits, value = self._heads(x, h, pooled, choosable)
+        logits, value = self._heads(x, h, pooled, choosable, obs)
         return logits, value, (h, c), gamma, a_f, x
 
     def _locate(self, x: Tensor) -> Tensor | None:
@@ -358,7 +403,7 @@ class ZonePolicy(nn.Module):
                 h, c = self.lstm(lstm_in[t], (h * keep, c * keep))
                 hs.append(h)
             choosable = self.choosable(flat)  # (T * B, K)
-            logits, value = self._heads(x, torch.cat(hs), pooled, choosable)
+            logits, value = self._heads(x, torch.cat(hs), pooled, choosable, flat)
             lg, val = logits.view(n_t, b, -1), value.view(n_t, b)
             gam, af = gamma.view(n_t, b, -1), a_f.view(n_t, b, -1)
             valid = choosable.view(n_t, b, -1)

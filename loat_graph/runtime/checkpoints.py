@@ -35,11 +35,15 @@ def released_zone_checkpoints() -> list[Path]:
 
 
 def untrained_checkpoint(
-    path: str | Path, affinity: str = "loat", seed: int = 0, target_prior: str = "room"
+    path: str | Path,
+    affinity: str = "loat",
+    seed: int = 0,
+    target_prior: str = "room",
+    rule_prior: float = 0.0,
 ) -> Path:
-    """Write a freshly initialised ``ZonePolicy`` (``model.affinity=affinity``, the default
-    zone settings, the run setting ``target_prior``) as a ``loat-train`` checkpoint at
-    ``path``."""
+    """Write a freshly initialised ``ZonePolicy`` (``model.affinity=affinity``,
+    ``model.rule_prior=rule_prior``, the default zone settings, the run setting
+    ``target_prior``) as a ``loat-train`` checkpoint at ``path``."""
     from loat_graph.a3c.config import RunConfig
     from loat_graph.a3c.method import load_method
     from loat_graph.policy.build import PolicyConfig
@@ -48,7 +52,7 @@ def untrained_checkpoint(
     torch.manual_seed(seed)
     cfg = RunConfig(
         name=f"untrained-{affinity}",
-        policy=PolicyConfig(affinity=affinity),
+        policy=PolicyConfig(affinity=affinity, rule_prior=rule_prior),
         target_prior=target_prior,
     )
     method = load_method(cfg)

@@ -113,7 +113,7 @@ def test_actor_scores_each_node_joined_with_the_lstm_state():
     pol = make_policy("none")
     x, h = torch.randn(2, K, 16), torch.randn(2, 16)
     valid = torch.ones(2, K, dtype=torch.bool)
-    logits, _ = pol._heads(x, h, torch.randn(2, 32), valid)
+    logits, _ = pol._heads(x, h, torch.randn(2, 32), valid, make_batch(2))
     joined = torch.cat([x, h[:, None, :].expand(-1, K, -1)], -1)
     assert torch.allclose(logits, pol.actor(joined).squeeze(-1), atol=1e-5)
 
