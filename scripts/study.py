@@ -53,10 +53,11 @@ LEARNED = {
 # LOW_LEVEL (loat_graph.study.methods): budget and eval_every in actions (--lowlevel-*)
 #: Default actions per low-level run and seed (PPO: about 4 minutes on this 2-core machine).
 LOWLEVEL_ACTIONS = 1_000_000
-#: The zone policies' settings beyond ``--algo``'s defaults, chosen on val (docs/training.md,
-#: "Fourth sweep"): PPO's 2 passes over each rollout instead of 4 (no late decline, half the
-#: update).
-ZONE_SETTINGS = ("algo.epochs=2",)
+#: The zone policies' settings beyond ``--algo``'s defaults, chosen on val (docs/training.md):
+#: PPO's 2 passes over each rollout instead of 4 ("Fourth sweep": no late decline, half the
+#: update), and the pose model's zone belief as the target prior ("Seventh sweep": +0.02-0.03
+#: val SPL on every seed).
+ZONE_SETTINGS = ("algo.epochs=2", "target_prior=pose_model")
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {
     "random": True,
@@ -66,11 +67,19 @@ TRAINING_FREE = {
     "llm_greedy_weighted": False,
     "potential": False,
     "potential_lookahead": False,
+    "potential_pose": False,
+    "potential_searched": False,
     "oracle_zone": False,
     "oracle": False,
 }
 #: The non-privileged rules every learned zone policy is compared with (paired differences).
-RULES = ("llm_greedy_weighted", "potential", "potential_lookahead")
+RULES = (
+    "llm_greedy_weighted",
+    "potential",
+    "potential_lookahead",
+    "potential_pose",
+    "potential_searched",
+)
 SUITES = ("hoz22", "small")
 
 

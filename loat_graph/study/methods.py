@@ -11,6 +11,8 @@ ZONE_RULES = (
     "llm_greedy_weighted",
     "potential",
     "potential_lookahead",
+    "potential_pose",
+    "potential_searched",
 )
 #: Learned low-level baselines (one action per decision).
 LOW_LEVEL = ("savn", "hoz_lowlevel")

@@ -15,6 +15,8 @@ LABELS = {
     "llm_greedy_weighted": "LLM-greedy zone, weighted score (no learning)",
     "potential": "supervised potential (PONI-style, no RL)",
     "potential_lookahead": "supervised potential + expected-cost lookahead",
+    "potential_pose": "supervised potential, pose-model belief (no RL)",
+    "potential_searched": "pose-model belief updated on search (no RL)",
     "savn": "SAVN low-level (non-adaptive)",
     "hoz_lowlevel": "HOZ low-level (sub-goal zone)",
     "hoz": "HOZ zone policy (no affinity)",
@@ -185,6 +187,7 @@ def plot_curves(doc: dict, path: Path) -> None:
     styles = {
         "llm_greedy_weighted": ("k", "--"),
         "potential_lookahead": ("grey", "-."),
+        "potential_searched": ("C7", "--"),
         "oracle_zone": ("k", ":"),
     }
     for name, (color, ls) in styles.items():
@@ -213,6 +216,13 @@ def plot_curves(doc: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
+
+
+def _reference_settings(doc: dict) -> str:
+    """The val references' own settings as ``scripts/val_references.py`` arguments."""
+    refs = doc.get("val_references") or {}
+    prior = refs.get("target_prior", "room")
+    return "" if prior == "room" else f" --target-prior {prior}"
 
 
 def _references(doc: dict) -> str:
@@ -318,7 +328,7 @@ affinity maps and gamma along an episode of the released LOAT checkpoint are in
 ![learning curves](img/results/curves.png)
 
 The references drawn in the figure, on the same val episodes (`docs/val_references.json`, by
-`scripts/val_references.py --out docs/val_references.json --val-episodes {doc.get("val_episodes")}`):
+`scripts/val_references.py --out docs/val_references.json --val-episodes {doc.get("val_episodes")}{_reference_settings(doc)}`):
 
 {_references(doc)}
 
