@@ -161,3 +161,55 @@ def check_format(
     if doc.get("version") != version:
         raise ValueError(other_version(doc.get("version")))
     return doc
+
+
+def array_digest(arr: Any) -> str:
+    """The sha256 of an array's bytes (C order)."""
+    import hashlib
+
+    import numpy as np
+
+    return hashlib.sha256(np.ascontiguousarray(arr).tobytes()).hexdigest()
+
+
+def cached_array(
+    path: Path,
+    build: Callable[[], Any],
+    shape: tuple[int, ...],
+    dtype: Any,
+    what: str,
+    key: str = "array",
+    checksum: bool = False,
+) -> Any:
+    """The array ``key`` of the ``.npz`` cache file ``path`` (read without pickle), else
+    ``build()`` written there atomically. A file that cannot be read, or whose array differs in
+    shape or dtype, holds a non-finite float, or (``checksum``: the file also stores the
+    array's sha256) fails its checksum, is logged once as unusable, naming ``what`` and the
+    file, and rebuilt; it is never used."""
+    import numpy as np
+
+    dtype = np.dtype(dtype)
+    if path.exists():
+        try:
+            with np.load(path, allow_pickle=False) as doc:
+                out = doc[key]
+                sha = str(doc["sha256"]) if checksum else None
+            if out.shape != tuple(shape) or out.dtype != dtype:
+                raise ValueError("shape or type differs")
+            if dtype.kind == "f" and not np.isfinite(out).all():
+                raise ValueError("values are not finite")
+            if checksum and array_digest(out) != sha:
+                raise ValueError("checksum differs")
+            return out
+        except (OSError, ValueError, KeyError) as exc:
+            log.warning("%s cache %s is unusable (%s); rebuilding it", what, path, exc)
+    out = np.asarray(build(), dtype)
+    extra = {"sha256": np.array(array_digest(out))} if checksum else {}
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez(f, **{key: out}, **extra)
+
+    atomic_write(path, write)
+    return out

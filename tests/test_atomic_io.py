@@ -92,3 +92,47 @@ def test_temps_of_running_processes_are_kept(tmp_path):
         child.kill()
         child.wait()
     assert clean_stale_temps(tmp_path) == [running] and not running.exists()
+
+
+def test_cached_array_builds_once_and_rebuilds_what_it_cannot_trust(tmp_path, caplog):
+    import numpy as np
+
+    from loat_graph.io import cached_array
+
+    calls = []
+
+    def build():
+        calls.append(1)
+        return np.arange(6, dtype=np.float32).reshape(2, 3)
+
+    path = tmp_path / "c" / "a.npz"
+    first = cached_array(path, build, (2, 3), np.float32, "test")
+    assert path.exists() and len(calls) == 1
+    assert np.array_equal(cached_array(path, build, (2, 3), np.float32, "test"), first)
+    assert len(calls) == 1  # read from the file
+    bad = {
+        "garbage": lambda: path.write_bytes(b"not npz"),
+        "shape": lambda: np.savez(open(path, "wb"), array=np.zeros((3, 2), np.float32)),
+        "nan": lambda: np.savez(open(path, "wb"), array=np.full((2, 3), np.nan, np.float32)),
+        "key": lambda: np.savez(open(path, "wb"), other=first),
+        "pickle": lambda: np.savez(open(path, "wb"), array=np.array([{}], dtype=object)),
+    }
+    for name, damage in bad.items():
+        damage()
+        caplog.clear()
+        with caplog.at_level("WARNING"):
+            again = cached_array(path, build, (2, 3), np.float32, "test")
+        assert np.array_equal(again, first), name
+        assert f"test cache {path} is unusable" in caplog.text, name
+    n = len(calls)
+    summed = tmp_path / "s.npz"
+    ints = lambda: np.arange(4, dtype=np.int16)  # noqa: E731
+    cached_array(summed, ints, (4,), np.int16, "sum", checksum=True)
+    with np.load(summed) as doc:
+        sha = str(doc["sha256"])
+    np.savez(open(summed, "wb"), array=np.zeros(4, np.int16), sha256=np.array(sha))
+    with caplog.at_level("WARNING"):
+        assert np.array_equal(
+            cached_array(summed, ints, (4,), np.int16, "sum", checksum=True), ints()
+        )
+    assert "checksum differs" in caplog.text and len(calls) == n

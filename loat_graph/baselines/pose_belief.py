@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import logging
 import time
 from pathlib import Path
 
@@ -148,7 +147,7 @@ def cached_zone_pose_belief(graph, prior: np.ndarray, world, model_path=None) ->
     one, :meth:`PoseModels.for_scene`), cached on disk keyed by a digest of the model file and
     which model, the map's views, the zones and the matched prior; a damaged or unreadable
     cache file is rebuilt with one warning."""
-    from loat_graph.io import atomic_write
+    from loat_graph.io import cached_array
     from loat_graph.paths import cache_dir
 
     models = load_pose_models(model_path)
@@ -158,27 +157,14 @@ def cached_zone_pose_belief(graph, prior: np.ndarray, world, model_path=None) ->
     for arr in (views, graph.pose_zone.astype(np.int64), np.asarray(prior, np.float32)):
         h.update(np.ascontiguousarray(arr).tobytes())
     path = cache_dir() / "pose_belief" / f"{graph.scene}-{h.hexdigest()[:16]}.npz"
-    shape = (graph.n_zones, len(graph.vocab))
-    if path.exists():
-        try:
-            with np.load(path, allow_pickle=False) as doc:
-                out = doc["belief"]
-            if out.shape != shape or out.dtype != np.float32 or not np.isfinite(out).all():
-                raise ValueError("shape, type or values differ")
-            return out
-        except (OSError, ValueError, KeyError) as exc:
-            logging.getLogger(__name__).warning(
-                "pose-belief cache %s is unusable (%s); rebuilding it", path, exc
-            )
-    out = zone_pose_belief(model, graph, prior, world)
-    path.parent.mkdir(parents=True, exist_ok=True)
-
-    def write(tmp: Path) -> None:
-        with open(tmp, "wb") as f:
-            np.savez(f, belief=out)
-
-    atomic_write(path, write)
-    return out
+    return cached_array(
+        path,
+        lambda: zone_pose_belief(model, graph, prior, world),
+        (graph.n_zones, len(graph.vocab)),
+        np.float32,
+        "pose-belief",
+        key="belief",
+    )
 
 
 def pose_training_set(

@@ -19,14 +19,13 @@ gamma^k.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 
+from loat_graph.io import array_digest, cached_array
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.model import ZoneBatch
 from loat_graph.policy.zone_env import anchor_distances
@@ -45,39 +44,20 @@ _CELL_DIST: dict[str, np.ndarray] = {}
 CELL_DIST_VERSION = 2
 
 
-def _digest(arr: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(arr).tobytes()).hexdigest()
-
-
 def cell_distances(world: World) -> np.ndarray:
     """(C, P) int16 actions (no Done) from every pose to the nearest pose of each cell; FAR
     where unreachable. Memoised per process, and on disk in the cache folder keyed by a digest
     of the pose graph; the file carries a sha256 of the table, and a stale, damaged or
     unreadable file is rebuilt with one warning."""
-    import logging
-
-    from loat_graph.io import atomic_write
     from loat_graph.paths import cache_dir
 
     g = world.graph
-    key = _digest(g.next_pose)[:16]
+    key = array_digest(g.next_pose)[:16]
     name = f"{world.scene.name}-{key}-v{CELL_DIST_VERSION}"
     if name in _CELL_DIST:
         return _CELL_DIST[name]
-    path = cache_dir() / "cell_dist" / f"{name}.npz"
-    out = None
-    if path.exists():
-        try:
-            with np.load(path, allow_pickle=False) as doc:
-                out, sha = doc["dist"], str(doc["sha256"])
-            if out.shape != (g.n_cells, g.n_poses) or out.dtype != np.int16 or _digest(out) != sha:
-                raise ValueError("shape, type or checksum differs")
-        except (OSError, ValueError, KeyError) as exc:
-            logging.getLogger(__name__).warning(
-                "cell-distance cache %s is unusable (%s); rebuilding it", path, exc
-            )
-            out = None
-    if out is None:
+
+    def build() -> np.ndarray:
         out = np.empty((g.n_cells, g.n_poses), np.int16)
         goal = np.zeros(g.n_poses, bool)
         for c in range(g.n_cells):
@@ -85,13 +65,17 @@ def cell_distances(world: World) -> np.ndarray:
             goal[c * POSES_PER_CELL : (c + 1) * POSES_PER_CELL] = True
             d = distance_to_goals(g.next_pose, goal, count_done=False, reverse=world.reverse)
             out[c] = np.where(d < 0, FAR, d)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        return out
 
-        def write(tmp: Path) -> None:
-            with open(tmp, "wb") as f:
-                np.savez(f, dist=out, sha256=np.array(_digest(out)))
-
-        atomic_write(path, write)
+    out = cached_array(
+        cache_dir() / "cell_dist" / f"{name}.npz",
+        build,
+        (g.n_cells, g.n_poses),
+        np.int16,
+        "cell-distance",
+        key="dist",
+        checksum=True,
+    )
     _CELL_DIST[name] = out
     return out
 
