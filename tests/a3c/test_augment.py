@@ -238,9 +238,13 @@ def test_target_prior_pose_model_round_trip(tmp_path):
     row = method.tables.index[SCENES[0]]
     assert np.array_equal(method.tables.prior[row], feats)
     assert not np.array_equal(feats, SceneGraphs().get(SCENES[0])[1])
-    released = read_checkpoint(data_dir() / "checkpoints" / "hoz.pt")
-    assert "target_prior" not in released["config"]
-    assert load_agent(data_dir() / "checkpoints" / "hoz.pt").graphs.target_prior == "room"
+    released = data_dir() / "checkpoints" / "hoz.pt"  # the study's: trained with the setting
+    assert read_checkpoint(released)["config"]["target_prior"] == "pose_model"
+    assert load_agent(released).graphs.target_prior == "pose_model"
+    old = torch.load(released, map_location="cpu", weights_only=True)
+    del old["config"]["target_prior"]  # a checkpoint from before the setting reads as room
+    torch.save(old, tmp_path / "old.pt")
+    assert load_agent(tmp_path / "old.pt").graphs.target_prior == "room"
 
 
 def test_target_prior_is_refused_where_it_does_not_apply():
