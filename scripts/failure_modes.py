@@ -36,10 +36,15 @@ from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec  # noqa: E40
 from loat_graph.sim.world import load_world  # noqa: E402
 
 
-def trace(model, episodes, sample: int | None = None) -> tuple[list, list[list[tuple]]]:
+def trace(
+    model, episodes, sample: int | None = None, target_prior: str = "room"
+) -> tuple[list, list[list[tuple]]]:
     """``evaluate_vec``'s outcomes of ``model`` on ``episodes`` (greedy, or sampling with seed
     ``sample``) and, per episode, its decisions as (zone, kind, actions)."""
-    tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], SceneGraphs())
+    tables = ZoneTables(
+        [load_world(n) for n in sorted({e.scene for e in episodes})],
+        SceneGraphs(target_prior=target_prior),
+    )
     log: list[list[tuple]] = [[] for _ in episodes]
 
     def record(ids, zones, searched, chosen_before, steps) -> None:
@@ -91,12 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    model = ZoneMethod.model_from_checkpoint(read_checkpoint(args.checkpoint)).eval()
+    doc = read_checkpoint(args.checkpoint)
+    model = ZoneMethod.model_from_checkpoint(doc).eval()
+    prior = doc["config"].get("target_prior", "room")  # the run's input, as load_agent reads it
     episodes = load_episodes(suite_episode_file(args.suite, args.split))
     if args.long_only:
         episodes = [e for e in episodes if e.shortest_path >= 5]
     episodes = episodes[: args.limit]
-    results, log = trace(model, episodes, args.sample)
+    results, log = trace(model, episodes, args.sample, prior)
     s = {
         "checkpoint": str(args.checkpoint),
         "suite": args.suite,
