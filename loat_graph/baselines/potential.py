@@ -289,8 +289,6 @@ class PotentialAgent(ZoneAgent):
 
     def choose(self, obs: ZoneObs, env: ZoneNavEnv) -> int:
         p = self.probabilities(obs)
-        d = obs.anchor_dist * 100.0 + self.search_cost  # (K,) expected actions
-        fresh = obs.valid & ~obs.visited
         self.info = {"p": p}
         if self.search_update:
             score = searched_belief_score(
@@ -299,6 +297,8 @@ class PotentialAgent(ZoneAgent):
                 torch.from_numpy(np.asarray(obs.anchor_dist, np.float32)),
             ).masked_fill(~torch.from_numpy(obs.valid), float("-inf"))
             return int(score.argmax())
+        d = obs.anchor_dist * 100.0 + self.search_cost  # (K,) expected actions
+        fresh = obs.valid & ~obs.visited
         if not fresh.any():
             return search_fallback(obs, env, [-p])
         cand = np.flatnonzero(fresh)
