@@ -42,18 +42,21 @@ def first_decisions(episodes, tables: ZoneTables):
     return env.batch(), env.located()
 
 
-def scores(checkpoint: str | Path, batch, potential_path: str | None = None):
-    """(N, K) logits of the checkpoint's location head and of the potential model."""
+def scores(checkpoint: str | Path, batch, potential_path: str | None = None, room_batch=None):
+    """(N, K) logits of the checkpoint's location head (on ``batch``, built with the run's own
+    ``target_prior``) and of the potential model (on ``room_batch``, the room-prior inputs it
+    was trained on; ``batch`` when None)."""
     from loat_graph.a3c.zone_method import ZoneMethod
 
     model = ZoneMethod.model_from_checkpoint(read_checkpoint(checkpoint)).eval()
+    room_batch = batch if room_batch is None else room_batch
     if model.locate is None:
         raise SystemExit(f"{checkpoint}: the policy has no location head (model.locate_head)")
     with torch.no_grad():
         x = model._encode(batch, model.initial_hidden(batch.target.shape[0])[0])[0]
         head = model._locate(x)
         pot = load_potential(potential_path)(
-            batch.features, batch.present, batch.target, batch.scalars[..., 3]
+            room_batch.features, room_batch.present, room_batch.target, room_batch.scalars[..., 3]
         )
     return head.numpy(), pot.numpy()
 
@@ -80,12 +83,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     episodes = load_episodes(suite_episode_file(args.suite, args.split))[: args.limit]
-    tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], SceneGraphs())
-    batch, labels = first_decisions(episodes, tables)
-    head, pot = scores(args.checkpoint, batch)
+    worlds = [load_world(n) for n in sorted({e.scene for e in episodes})]
+    # the head reads the run's own inputs (as load_agent builds them), the potential model the
+    # room prior it was trained on
+    prior = read_checkpoint(args.checkpoint)["config"].get("target_prior", "room")
+    batch, labels = first_decisions(episodes, ZoneTables(worlds, SceneGraphs(target_prior=prior)))
+    room_batch = batch
+    if prior != "room":
+        room_batch = first_decisions(episodes, ZoneTables(worlds, SceneGraphs()))[0]
+    head, pot = scores(args.checkpoint, batch, room_batch=room_batch)
     valid = batch.valid.numpy()
     out = {
         "checkpoint": str(args.checkpoint),
+        "target_prior": prior,
         "suite": args.suite,
         "split": args.split,
         "episodes": len(episodes),

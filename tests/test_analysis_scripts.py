@@ -94,6 +94,31 @@ def test_locate_auc_scores_the_head_and_the_potential_model_on_the_same_zones(tm
     assert script.aucs(labels.astype(float), labels, valid)["auc"] == pytest.approx(1.0)
 
 
+def test_locate_auc_reads_the_checkpoints_prior_and_feeds_the_potential_model_the_room_prior(
+    tmp_path,
+):
+    """A run trained with ``target_prior=pose_model``: its head is scored on that prior's inputs
+    (recorded in the JSON), while the potential model still reads the room prior it was trained
+    on, so its AUC equals the one of a room-prior run on the same episodes."""
+    from loat_graph.a3c.config import RunConfig
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.build import PolicyConfig, build_policy
+    from loat_graph.policy.checkpoint import save_checkpoint
+
+    script = load_script("locate_auc")
+    out = {}
+    for prior in ("room", "pose_model"):
+        cfg = RunConfig(policy=PolicyConfig(locate_head=True), target_prior=prior)
+        model = build_policy(cfg.policy)
+        arch = ZoneMethod.architecture(ZoneMethod.__new__(ZoneMethod), model)
+        ck = save_checkpoint(tmp_path / f"{prior}.pt", model, arch, cfg.to_dict(), {})
+        f = tmp_path / f"{prior}.json"
+        assert script.main(["--checkpoint", str(ck), "--limit", "40", "--json", str(f)]) == 0
+        out[prior] = json.loads(f.read_text())
+    assert out["pose_model"]["target_prior"] == "pose_model"
+    assert out["pose_model"]["potential_model"] == out["room"]["potential_model"]
+
+
 def test_belief_ceiling_blends_the_truth_into_the_potential_agent(tmp_path):
     """scripts/belief_ceiling.py: w = 0 is ``agent=potential`` itself (the same outcomes as
     loat-eval's agent); its labels are the first decisions' ground truth as locate_auc.py reads
