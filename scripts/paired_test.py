@@ -5,8 +5,10 @@ study's own tables (a setting tried on val, measured once on test; nothing is se
 
 A group is NAME=SOURCE[,SOURCE...]; a SOURCE is a run folder holding ``best.pt`` (evaluated
 greedily, outcomes kept in the folder as ``test_<suite>.json``, as scripts/study.py does and
-reuses) or ``agent:NAME`` (a loat-eval agent, its outcomes kept under ``--cache``). Each later
-group is compared with the first, episode by episode (seed means):
+reuses) or ``agent:NAME`` (a loat-eval agent, its outcomes kept under ``--cache``), with
+``+walk_goal=pose_model`` appended for that agent with its walks ending at the pose model's
+goals (``loat-eval walk_goal=``). Each later group is compared with the first, episode by
+episode (seed means):
 
     .venv/bin/python scripts/paired_test.py --suite small --json docs/pose_prior_test.json \\
         pose=runs/pose_s0,runs/pose_s1,runs/pose_s2 \\
@@ -36,8 +38,22 @@ def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> 
     """The test outcomes of one source (see the module docstring); with ``limit``, of the
     first ``limit`` test episodes, evaluated afresh and not kept."""
     if source.startswith("agent:"):
-        name = source.removeprefix("agent:")
-        make, out = (lambda: training_free_agent(name)), cache / name
+        spec = source.removeprefix("agent:")
+        name, *sets = spec.split("+")
+        walk_goal = None
+        for kv in sets:
+            key, _, value = kv.partition("=")
+            if key != "walk_goal" or not value:
+                raise SystemExit(f"{source}: expected agent:NAME[+walk_goal=VALUE], got {kv!r}")
+            walk_goal = value
+
+        def make():  # noqa: ANN202 - an Agent
+            agent = training_free_agent(name)
+            if walk_goal is not None:
+                agent.walk_goal = walk_goal
+            return agent
+
+        out = cache / spec
     else:
         run = Path(source)
         if not (run / "best.pt").exists() and not (run / f"test_{suite}.json").exists():

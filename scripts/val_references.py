@@ -9,7 +9,9 @@ privileged oracle. Writes JSON that ``scripts/plot_curves.py`` draws as lines.
 ``--zones n_zones=16`` measures them all on other zone graphs (``ZoneSettings`` fields, the
 trainer's ``zones.*`` and the agents' ``agent.settings.*``). ``--target-prior pose_model`` and
 ``--policy rule_prior=1.0`` (``PolicyConfig`` fields, the trainer's ``model.*``) build the
-untrained policies as a run with those settings would.
+untrained policies as a run with those settings would. ``--walk-goal pose_model`` ends every
+agent's walks to zones at the pose model's best pose of the zone (the run setting
+``walk_goal``, ``loat-eval walk_goal=``), the untrained policies' and the rules' alike.
 """
 
 from __future__ import annotations
@@ -36,13 +38,17 @@ from loat_graph.study.methods import ZONE_RULES  # noqa: E402
 RULES = (*ZONE_RULES, "oracle_zone")
 
 
-def rule_agent(name: str, zones: list[str] = ()):  # noqa: ANN201 - an Agent
+def rule_agent(name: str, zones: list[str] = (), walk_goal: str = "anchor"):  # noqa: ANN201
+    """The zone agent ``name`` (``conf/agent``) on zone settings ``zones``, walking to
+    ``walk_goal``'s goals."""
     from hydra.utils import instantiate
 
     from loat_graph.conf.schema import compose
 
     sets = [f"agent.settings.{z}" for z in zones]
-    return instantiate(compose("eval", [f"agent={name}", *sets]).agent)
+    agent = instantiate(compose("eval", [f"agent={name}", *sets]).agent)
+    agent.walk_goal = walk_goal
+    return agent
 
 
 def settings(pairs: list[str]) -> dict:
@@ -62,6 +68,7 @@ def main() -> None:
     )
     ap.add_argument("--target-prior", default="room", help="the run's target_prior")
     ap.add_argument("--policy", nargs="*", default=[], help="PolicyConfig KEY=VALUE")
+    ap.add_argument("--walk-goal", default="anchor", help="the run's walk_goal")
     args = ap.parse_args()
     zones = ZoneSettings(**settings(args.zones))
     policy = settings(args.policy)
@@ -69,6 +76,7 @@ def main() -> None:
         "val_episodes": args.val_episodes,
         "zones": args.zones,
         "target_prior": args.target_prior,
+        **({"walk_goal": args.walk_goal} if args.walk_goal != "anchor" else {}),
         "policy": args.policy,
         "untrained": {},
         "rules": {},
@@ -83,6 +91,7 @@ def main() -> None:
                 policy=PolicyConfig(affinity=aff, **policy),
                 graph=zones,
                 target_prior=args.target_prior,
+                walk_goal=args.walk_goal,
             )
             import torch
 
@@ -97,7 +106,8 @@ def main() -> None:
     for name in args.rules:
         t0 = time.time()
         res = summarize(
-            run_episodes(rule_agent(name, args.zones), episodes, progress=False), n_boot=0
+            run_episodes(rule_agent(name, args.zones, args.walk_goal), episodes, progress=False),
+            n_boot=0,
         )
         out["rules"][name] = {k: res[k] for k in ("sr", "spl", "sr_long", "spl_long")}
         print(f"{name}: SPL {res['spl']:.3f} ({time.time() - t0:.0f} s)", flush=True)

@@ -12,8 +12,9 @@ goal recovers.
 It uses the shipped pose model (:mod:`loat_graph.baselines.pose_belief`: the probability that a
 pose sees the target, from the landmarks the map records at the pose and the room-type prior;
 trained on the train scenes). Each zone's walk ends at the zone's pose of highest predicted
-probability (``predicted``) instead of its anchor (``anchor``); agents choose zones as before
-and observe the anchor distances. For each mode the script prints, on the split's
+probability (``predicted``: the benchmark setting ``walk_goal=pose_model``, ``loat-eval
+walk_goal=pose_model``) instead of its anchor (``anchor``); the agents choose zones by their own
+rules, reading the distances to the walk goals. For each mode the script prints, on the split's
 (scene, target, zone) triples whose zone sees the target, how often the walk's end pose sees it
 (``hit``), the mean per-(scene, target) AUC of two zone beliefs against the zones that see the
 target (the potential model's, and the pose model's zone means, ``target_prior=pose_model``),
@@ -44,15 +45,13 @@ from loat_graph.baselines.potential import load_potential, rank_auc  # noqa: E40
 from loat_graph.conf.schema import compose  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
-from loat_graph.graph import ZoneGraph, ZoneSettings  # noqa: E402
+from loat_graph.graph import ZoneSettings  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import summarize  # noqa: E402
 from loat_graph.policy.agent import ZoneAgent  # noqa: E402
 from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
-from loat_graph.policy.zone_env import ZoneNavEnv, ZoneRules  # noqa: E402
 from loat_graph.scenes import load_scenes, vocabulary  # noqa: E402
-from loat_graph.sim.paths import distance_to_goals  # noqa: E402
-from loat_graph.sim.world import World, load_world  # noqa: E402
+from loat_graph.sim.world import load_world  # noqa: E402
 from loat_graph.suites import load_suite  # noqa: E402
 
 #: the agents the script compares, by their loat-eval overrides.
@@ -63,51 +62,10 @@ AGENTS = {
 }
 
 
-def target_pose_probabilities(g: ZoneGraph, room: np.ndarray, world: World, target: int):
-    """(P,) the shipped pose model's probability that each pose sees ``target`` (the scene's
-    model: out-of-fold for a train scene)."""
-    model, _ = load_pose_models().for_scene(g.scene)
-    return pose_probabilities(model, g, room, pose_views(g, world), np.array([target]))[0]
-
-
-def walk_goal_poses(g: ZoneGraph, p: np.ndarray) -> np.ndarray:
-    """(K,) each zone's member pose of highest ``p`` (ties: the anchor, then the lowest id)."""
-    goals = np.empty(g.n_zones, np.int64)
-    for z in range(g.n_zones):
-        members = np.flatnonzero(g.pose_zone == z)
-        best = members[p[members] == p[members].max()]
-        goals[z] = g.anchor_pose[z] if g.anchor_pose[z] in best else best[0]
-    return goals
-
-
-def predicted_walk_rules(env: ZoneNavEnv, room: np.ndarray) -> ZoneRules:
-    """The episode's rules with each zone's walk ending at :func:`walk_goal_poses` of the pose
-    model's probabilities for the episode's target (non-privileged: map and prior only);
-    ``room`` the scene's room-type prior matched to its zones."""
-    rules, world, g = env.rules, env.env.world, env.graph
-    goals = walk_goal_poses(g, target_pose_probabilities(g, room, world, env.env.target_idx))
-    dist = rules.anchor_dist.copy()  # (K, P)
-    for z in np.flatnonzero(goals != g.anchor_pose):
-        goal = np.zeros(g.n_poses, bool)
-        goal[goals[z]] = True
-        dist[z] = distance_to_goals(
-            world.graph.next_pose, goal, count_done=False, reverse=world.reverse
-        )
-    return ZoneRules(g, dist, rules.zone_cells)
-
-
-def with_predicted_walks(agent: ZoneAgent) -> ZoneAgent:
-    """``agent`` (same settings and state) whose episodes use :func:`predicted_walk_rules`."""
-    rooms = SceneGraphs(agent.graphs.settings, use_prior=True)
-
-    class Walks(type(agent)):
-        def begin(self, env: ZoneNavEnv, seed: int) -> None:
-            super().begin(env, seed)
-            env.rules = predicted_walk_rules(env, rooms.get(env.graph.scene)[1])
-
-    out = Walks.__new__(Walks)
-    out.__dict__.update(agent.__dict__)
-    return out
+def predicted(agent: ZoneAgent) -> ZoneAgent:
+    """``agent`` with ``walk_goal=pose_model`` (as ``loat-eval walk_goal=pose_model``)."""
+    agent.walk_goal = "pose_model"
+    return agent
 
 
 def beliefs(split: str, targets: tuple[str, ...]) -> dict:
@@ -116,6 +74,7 @@ def beliefs(split: str, targets: tuple[str, ...]) -> dict:
     potential model's and the pose model's zone beliefs (from the map at an episode's start)."""
     graphs = SceneGraphs(ZoneSettings(), use_prior=True)
     vocab, zone_model = vocabulary(), load_potential()
+    models = load_pose_models()
     anchor, predicted, auc_zone, auc_pose = [], [], [], []
     for scene in load_scenes(split=split):
         g, room = graphs.get(scene.name)
@@ -125,8 +84,9 @@ def beliefs(split: str, targets: tuple[str, ...]) -> dict:
                 continue
             ti = vocab.index(t)
             sees, y = world.goal_mask(t), g.full_features[:, ti] > 0
-            p = target_pose_probabilities(g, room, world, ti)
-            goals = walk_goal_poses(g, p)
+            model = models.for_scene(g.scene)[0]
+            p = pose_probabilities(model, g, room, pose_views(g, world), np.array([ti]))[0]
+            goals = graphs.walk_goals(scene.name, "pose_model")[:, ti]
             anchor += [sees[g.anchor_pose[z]] for z in np.flatnonzero(y)]
             predicted += [sees[goals[z]] for z in np.flatnonzero(y)]
             if not 0 < y.sum() < len(y):
@@ -172,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|")
     for name in args.agents:
         base = instantiate(compose("eval", AGENTS[name]).agent)
-        for mode, agent in (("anchor", base), ("predicted", with_predicted_walks(base))):
+        other = predicted(instantiate(compose("eval", AGENTS[name]).agent))
+        for mode, agent in (("anchor", base), ("predicted", other)):
             s = summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
             row = {"agent": name, "walks": mode}
             row.update({k: s[k] for k in ("n", "n_long", "sr", "spl", "sr_long", "spl_long")})

@@ -199,12 +199,13 @@ def test_belief_ceiling_walks_can_end_where_the_target_is_seen(tmp_path):
 
 @pytest.mark.slow
 def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
-    """scripts/walk_goals.py: a zone's predicted walk field is 0 exactly at the zone's pose of
-    highest predicted probability (the shipped pose model on the map's views); the anchor rows
-    are loat-eval's own outcomes, and the predicted rows differ from them on the same
-    episodes."""
+    """``walk_goal=pose_model``: a zone's walk field is 0 exactly at the zone's pose of highest
+    predicted probability (the shipped pose model on the map's views), not always the anchor;
+    scripts/walk_goals.py's anchor rows are loat-eval's own outcomes and its predicted rows
+    loat-eval's with ``walk_goal=pose_model``."""
     from hydra.utils import instantiate
 
+    from loat_graph.baselines.pose_belief import load_pose_models, pose_probabilities, pose_views
     from loat_graph.conf.schema import compose
     from loat_graph.policy.zone_env import ZoneNavEnv
     from loat_graph.sim.env import GridNavEnv
@@ -217,13 +218,13 @@ def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
     env.reset()
     agent = instantiate(compose("eval", ["agent=potential"]).agent)
     g, room = agent.graphs.get(ep.scene)
-    zenv = ZoneNavEnv(g, room)
+    zenv = ZoneNavEnv(g, room, walk_goals=agent.graphs.walk_goals(ep.scene, "pose_model"))
     zenv.reset(env)
-    p = script.target_pose_probabilities(g, room, world, env.target_idx)
-    rules = script.predicted_walk_rules(zenv, room)
+    model = load_pose_models().for_scene(ep.scene)[0]
+    p = pose_probabilities(model, g, room, pose_views(g, world), [env.target_idx])[0]
     moved = 0
     for z in range(g.n_zones):
-        at = np.flatnonzero(rules.anchor_dist[z] == 0)
+        at = np.flatnonzero(zenv.rules.anchor_dist[z] == 0)
         members = g.pose_zone == z
         assert len(at) == 1 and members[at[0]], z
         assert p[at[0]] == p[members].max(), z
@@ -236,9 +237,12 @@ def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
     rows = {(r["agent"], r["walks"]): r for r in doc["rows"]}
     episodes = load_episodes(suite_episode_file("small", "val"))[:40]
     for name in ("potential", "potential_pose"):
-        ref = instantiate(compose("eval", [f"agent={name}"]).agent)
-        want = summarize(run_episodes(ref, episodes, progress=False), n_boot=0)
-        assert rows[name, "anchor"]["spl"] == pytest.approx(want["spl"]), name
+        for walks, goal in (("anchor", []), ("predicted", ["walk_goal=pose_model"])):
+            cfg = compose("eval", [f"agent={name}", *goal])
+            ref = instantiate(cfg.agent)
+            ref.walk_goal = cfg.walk_goal or "anchor"
+            want = summarize(run_episodes(ref, episodes, progress=False), n_boot=0)
+            assert rows[name, walks]["spl"] == pytest.approx(want["spl"]), (name, walks)
     assert rows["potential", "predicted"]["spl"] != rows["potential", "anchor"]["spl"]
     b = doc["beliefs"]
     assert 0.0 <= b["hit_anchor"] <= 1.0 and 0.0 <= b["hit_predicted"] <= 1.0

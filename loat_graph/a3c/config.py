@@ -8,6 +8,8 @@ from typing import Any
 from loat_graph.a3c.registry import method_name
 from loat_graph.graph import ZoneSettings
 from loat_graph.policy.build import PolicyConfig
+from loat_graph.policy.graphs import TARGET_PRIORS
+from loat_graph.policy.zone_env import WALK_GOALS
 from loat_graph.sim.detector import NoiseModel
 from loat_graph.sim.visibility import DetectorConfig
 from loat_graph.validation import (
@@ -244,6 +246,13 @@ class RunConfig:
             probability of seeing the target from the landmarks the map records there
             (:mod:`loat_graph.baselines.pose_belief`; zone method, needs ``use_prior``).
             Checkpoints written before the field existed are ``room``.
+        walk_goal: where a walk to a zone ends (:mod:`loat_graph.policy.zone_env`): ``anchor``
+            (default; HOZ's, the zone's one anchor pose whatever the target) or
+            ``pose_model``, the zone's pose the shipped pose model rates most likely to see the
+            target from the map and the room-type prior (zone method; the controller reads the
+            prior whatever ``use_prior`` says of the policy's inputs). Training, validation and
+            the checkpoint's ``loat-eval`` agent all walk so. Checkpoints written before the
+            field existed are ``anchor``.
         map_dropout: training augmentation of the synchronous trainers (``algo=a2c|ppo``,
             zone method): each training episode's map prior hides each category with this
             probability (0 = off); validation and evaluation see the whole map.
@@ -275,6 +284,7 @@ class RunConfig:
     look_around: bool = False
     use_prior: bool = True
     target_prior: str = "room"
+    walk_goal: str = "anchor"
     map_dropout: float = 0.0
     zone_variants: int = 1
     init_checkpoint: str | None = None
@@ -312,6 +322,12 @@ class RunConfig:
                 f"pose_model is the zone method's target input and reads the room-type prior: "
                 f"it needs method=zone and use_prior=true (got method={self.method}, "
                 f"use_prior={self.use_prior})",
+            )
+        if self.walk_goal != "anchor" and self.method != "zone":
+            raise SettingError(
+                "walk_goal",
+                f"{self.walk_goal} ends the zone method's walks to zones: it needs method=zone "
+                f"(got method={self.method})",
             )
         if self.policy.rule_prior > 0 and (self.method != "zone" or not self.use_prior):
             raise SettingError(
@@ -403,5 +419,6 @@ RUN_RULES = {
     "log_every_episodes": at_least(1),
     "map_dropout": between(0, 1, high_open=True),
     "zone_variants": between(1, 16),
-    "target_prior": one_of(("room", "pose_model")),
+    "target_prior": one_of(TARGET_PRIORS),
+    "walk_goal": one_of(WALK_GOALS),
 }

@@ -159,6 +159,14 @@ class Run:
                 f"resume asks for {_detector_text(self.cfg.detector)}; resume with the same "
                 "detector= or choose another out_dir"
             )
+        config = doc.get("config", {})
+        for key, before in (("target_prior", "room"), ("walk_goal", "anchor")):
+            trained, now = config.get(key, before), getattr(self.cfg, key, before)
+            if trained != now:
+                raise ValueError(
+                    f"{path}: {key}: the run was trained with {key}={trained}, this resume asks "
+                    f"for {key}={now}; resume with the same {key}= or choose another out_dir"
+                )
         if doc["architecture"] != self.s.method.architecture(self.s.model):
             raise ValueError(
                 f"{path}: checkpoint architecture {doc['architecture']} differs from "

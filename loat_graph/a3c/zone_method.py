@@ -40,6 +40,7 @@ class ZoneMethod:
                 self.graphs,
                 variants=self.variant_graphs(),
                 variant_scenes=names,
+                walk_goal=self.cfg.walk_goal,
             )
 
     def variant_graphs(self) -> list[SceneGraphs]:
@@ -106,12 +107,14 @@ class ZoneMethod:
         return A3CWorker(rank, self.cfg, model, sampler, self.graphs)
 
     def make_agent(self, model: ZonePolicy, deterministic: bool = True) -> PolicyAgent:
-        return PolicyAgent(
+        agent = PolicyAgent(
             copy.deepcopy(model),
             self.graphs,
             deterministic=deterministic,
             look_around=self.cfg.look_around,
         )
+        agent.walk_goal = self.cfg.walk_goal
+        return agent
 
     @staticmethod
     def model_from_checkpoint(doc: dict[str, Any]) -> ZonePolicy:

@@ -142,29 +142,100 @@ def load_pose_models(path: str | Path | None = None) -> PoseModels:
     return _MODELS[key]
 
 
-def cached_zone_pose_belief(graph, prior: np.ndarray, world, model_path=None) -> np.ndarray:  # noqa: ANN001
-    """:func:`zone_pose_belief` with the shipped (or given) models (a train scene's out-of-fold
-    one, :meth:`PoseModels.for_scene`), cached on disk keyed by a digest of the model file and
-    which model, the map's views, the zones and the matched prior; a damaged or unreadable
-    cache file is rebuilt with one warning."""
-    from loat_graph.io import cached_array
+def walk_goal_poses(graph, p: np.ndarray) -> np.ndarray:  # noqa: ANN001 - ZoneGraph
+    """(..., K) int64 each zone's member pose of highest pose value ``p`` (..., P), e.g. the pose
+    model's probabilities for one or more categories; ties go to the zone's anchor, then to the
+    lowest pose id."""
+    p = np.asarray(p)
+    lead = p.shape[:-1]
+    flat = p.reshape(-1, graph.n_poses)
+    goals = np.empty((len(flat), graph.n_zones), np.int64)
+    for z in range(graph.n_zones):
+        members = np.flatnonzero(graph.pose_zone == z)
+        anchor = int(graph.anchor_pose[z])
+        q = flat[:, members]  # (C, M)
+        best = q == q.max(1, keepdims=True)
+        first = members[best.argmax(1)]
+        at_anchor = best[:, np.flatnonzero(members == anchor)[0]] if anchor in members else False
+        goals[:, z] = np.where(at_anchor, anchor, first)
+    return goals.reshape(*lead, graph.n_zones)
+
+
+def pose_walk_goals(model: nn.Module, graph, prior: np.ndarray, world) -> np.ndarray:  # noqa: ANN001
+    """(K, V) int64 for every category the pose of each zone the pose model rates most likely to
+    see it (:func:`walk_goal_poses`): the ``walk_goal=pose_model`` walk goals."""
+    cats = np.arange(len(graph.vocab))
+    p = pose_probabilities(model, graph, prior, pose_views(graph, world), cats)  # (V, P)
+    return walk_goal_poses(graph, p).T.copy()
+
+
+def _cache_path(kind: str, graph, prior: np.ndarray, world, model_path) -> tuple[Path, nn.Module]:  # noqa: ANN001
+    """The cache file of one of this module's per-scene results, keyed by a digest of the model
+    file and which model, the map's views, the zones (and anchors) and the matched prior."""
     from loat_graph.paths import cache_dir
 
     models = load_pose_models(model_path)
     model, which = models.for_scene(graph.scene)
     views = pose_views(graph, world)
     h = hashlib.sha256(f"{models.digest}:{which}".encode())
-    for arr in (views, graph.pose_zone.astype(np.int64), np.asarray(prior, np.float32)):
+    arrays = [views, graph.pose_zone.astype(np.int64), np.asarray(prior, np.float32)]
+    if kind != "pose_belief":  # kept out of the belief's key, so its existing files stay valid
+        arrays.append(np.asarray(graph.anchor_pose, np.int64))
+    for arr in arrays:
         h.update(np.ascontiguousarray(arr).tobytes())
-    path = cache_dir() / "pose_belief" / f"{graph.scene}-{h.hexdigest()[:16]}.npz"
-    return cached_array(
-        path,
-        lambda: zone_pose_belief(model, graph, prior, world),
-        (graph.n_zones, len(graph.vocab)),
+    return cache_dir() / kind / f"{graph.scene}-{h.hexdigest()[:16]}.npz", model
+
+
+def _cached_pose_results(graph, prior: np.ndarray, world, model_path=None):  # noqa: ANN001
+    """(:func:`zone_pose_belief`, :func:`pose_walk_goals`) of the shipped (or given) models, each
+    cached on disk; a miss of either computes the pose probabilities once and writes both."""
+    from loat_graph.io import cached_array
+
+    path_b, model = _cache_path("pose_belief", graph, prior, world, model_path)
+    path_g, _ = _cache_path("walk_goals", graph, prior, world, model_path)
+    memo: dict[str, np.ndarray] = {}
+
+    def probs() -> np.ndarray:  # (V, P)
+        if "p" not in memo:
+            cats = np.arange(len(graph.vocab))
+            memo["p"] = pose_probabilities(model, graph, prior, pose_views(graph, world), cats)
+        return memo["p"]
+
+    shape = (graph.n_zones, len(graph.vocab))
+    belief = cached_array(
+        path_b,
+        lambda: zone_means(graph, probs()).T.astype(np.float32),
+        shape,
         np.float32,
         "pose-belief",
         key="belief",
     )
+    goals = cached_array(
+        path_g,
+        lambda: walk_goal_poses(graph, probs()).T.copy(),
+        shape,
+        np.int64,
+        "walk-goal",
+        key="goals",
+        checksum=True,  # pose ids are integers: a damaged file could still look valid
+    )
+    return belief, goals
+
+
+def cached_zone_pose_belief(graph, prior: np.ndarray, world, model_path=None) -> np.ndarray:  # noqa: ANN001
+    """:func:`zone_pose_belief` with the shipped (or given) models (a train scene's out-of-fold
+    one, :meth:`PoseModels.for_scene`), cached on disk keyed by a digest of the model file and
+    which model, the map's views, the zones and the matched prior; a damaged or unreadable
+    cache file is rebuilt with one warning. Computing it caches :func:`cached_pose_walk_goals`
+    too (the same pose probabilities)."""
+    return _cached_pose_results(graph, prior, world, model_path)[0]
+
+
+def cached_pose_walk_goals(graph, prior: np.ndarray, world, model_path=None) -> np.ndarray:  # noqa: ANN001
+    """:func:`pose_walk_goals` with the shipped (or given) models, cached on disk as
+    :func:`cached_zone_pose_belief` (its key also holds the anchors), with a sha256 of the
+    table; a damaged, stale or unreadable file is rebuilt with one warning."""
+    return _cached_pose_results(graph, prior, world, model_path)[1]
 
 
 def pose_training_set(

@@ -17,6 +17,7 @@ from loat_graph.eval.evaluate import evaluate, markdown_table
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
 from loat_graph.policy.graphs import use_graphs
+from loat_graph.policy.zone_env import WALK_GOALS
 from loat_graph.scenes import default_scene_file, scene_file_setting, use_scene_file
 from loat_graph.suites import suite_from_config
 from loat_graph.validation import at_least, check_call, check_value, one_of
@@ -63,6 +64,25 @@ def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN
     agent.reperception = rp
 
 
+def apply_walk_goal(agent, walk_goal: str | None) -> None:  # noqa: ANN001 - any Agent
+    """``walk_goal=anchor|pose_model`` (conf/eval.yaml, null: the agent's own, a checkpoint's
+    run setting or ``anchor``): where a zone agent's walks to zones end
+    (``loat_graph.policy.zone_env``). ``anchor`` is accepted for every agent, ``pose_model``
+    only for zone agents."""
+    if walk_goal is None:
+        return
+    from loat_graph.policy.agent import ZoneAgent
+
+    if not isinstance(agent, ZoneAgent):
+        if walk_goal == "anchor":
+            return
+        raise ValueError(
+            f"walk_goal={walk_goal}: zone agents only ({type(agent).__name__} does not walk to "
+            "zones)"
+        )
+    agent.walk_goal = walk_goal
+
+
 def check_settings(cfg: DictConfig) -> None:
     """The run's own settings, by type and range, before anything is loaded; a ``ValueError``
     whose message starts with the key (``limit: must be >= 1, got -3``)."""
@@ -72,6 +92,7 @@ def check_settings(cfg: DictConfig) -> None:
     check_value("seed", cfg.seed, int, at_least(0))
     check_value("progress", cfg.progress, bool)
     check_value("split", cfg.split, str, one_of(("val", "test")))
+    check_value("walk_goal", cfg.get("walk_goal"), str | None, one_of(WALK_GOALS))
 
 
 def run(cfg: DictConfig) -> dict:
@@ -100,6 +121,7 @@ def _run(cfg: DictConfig) -> dict:
         episodes = episodes[: cfg.limit]
     agent, name = build_agent(cfg)
     apply_reperception(agent, cfg.get("reperception"))
+    apply_walk_goal(agent, cfg.get("walk_goal"))
     detector = instantiate(cfg.detector)
     summary, results = evaluate(
         agent, episodes, seed=cfg.seed, detector=detector, n_boot=cfg.n_boot, progress=cfg.progress

@@ -20,6 +20,9 @@ class ZoneAgent(ABC):
 
     #: Re-perception settings of the zone environment (default off); settable on any zone agent.
     reperception: Reperception = Reperception()
+    #: Where a walk to a zone ends (``loat_graph.policy.zone_env.WALK_GOALS``; default its
+    #: anchor); settable on any zone agent (``loat-eval walk_goal=``).
+    walk_goal: str = "anchor"
 
     def __init__(
         self,
@@ -45,9 +48,17 @@ class ZoneAgent(ABC):
         """Run one episode; ``self.trace`` then holds one dict per decision: ``zone``, ``steps``,
         ``pose`` (after it), ``path`` (pose ids from the decision's start, one per low-level
         action, Done included), ``actions``, and whatever ``choose`` put in ``self.info``."""
-        graph, prior = self.graphs.get(env.world.scene.name)
+        scene = env.world.scene.name
+        graph, prior = self.graphs.get(scene)
+        goals = (
+            None if self.walk_goal == "anchor" else self.graphs.walk_goals(scene, self.walk_goal)
+        )
         zenv = ZoneNavEnv(
-            graph, prior, look_around=self.look_around, reperception=self.reperception
+            graph,
+            prior,
+            look_around=self.look_around,
+            reperception=self.reperception,
+            walk_goals=goals,
         )
         walk = _PathRecorder(env)
         obs = zenv.reset(walk)  # type: ignore[arg-type]  # a GridNavEnv in all but name

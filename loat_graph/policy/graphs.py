@@ -210,6 +210,8 @@ class SceneGraphs:
         self.target_prior = target_prior
         self._graphs: dict[str, ZoneGraph] = {}
         self._prior_feats: dict[str, np.ndarray] = {}
+        self._room_feats: dict[str, np.ndarray] = {}
+        self._walk_goals: dict[tuple[str, str], np.ndarray] = {}
         self._priors = None
 
     def graph(self, scene: str) -> ZoneGraph:
@@ -260,15 +262,62 @@ class SceneGraphs:
     def get(self, scene: str) -> tuple[ZoneGraph, np.ndarray]:
         g = self.graph(scene)
         if scene not in self._prior_feats:
-            if self.use_prior:
-                prior = self.priors()[g.room_type]
-                feats = prior.features[match_to_prior(g, prior)].astype(np.float32)
-            else:
-                feats = np.zeros_like(g.features)
+            feats = self.room_prior(scene) if self.use_prior else np.zeros_like(g.features)
             if self.target_prior != "room":
                 feats = self.target_features(g, feats, load_world(scene, self.detector))
             self._prior_feats[scene] = feats
         return g, self._prior_feats[scene]
+
+    def room_prior(self, scene: str) -> np.ndarray:
+        """(K, V) float32 the room-type prior's features matched to ``scene``'s zones, whatever
+        ``target_prior`` and ``use_prior`` are (what the agents read is :meth:`get`)."""
+        g = self.graph(scene)
+        if scene not in self._room_feats:
+            prior = self.priors()[g.room_type]
+            self._room_feats[scene] = prior.features[match_to_prior(g, prior)].astype(np.float32)
+        return self._room_feats[scene]
+
+    def walk_goals(self, scene: str, walk_goal: str = "anchor") -> np.ndarray:
+        """(K, V) int64 where a walk to each zone of ``scene`` ends, for every target category,
+        under ``walk_goal`` (:meth:`walk_goal_table`; memoised)."""
+        key = (scene, walk_goal)
+        if key not in self._walk_goals:
+            g = self.graph(scene)
+            room = self.room_prior(scene) if walk_goal != "anchor" else None
+            world = load_world(scene, self.detector) if walk_goal != "anchor" else None
+            self._walk_goals[key] = self.walk_goal_table(g, room, world, walk_goal)
+        return self._walk_goals[key]
+
+    def walk_goal_table(
+        self,
+        graph: ZoneGraph,
+        room: np.ndarray | None,
+        world: World | None,
+        walk_goal: str,
+        cache: bool = True,
+    ) -> np.ndarray:
+        """(K, V) int64 each zone's walk goal for every category: its anchor (``anchor``), or
+        the zone's pose the pose model rates most likely to see the category from the map
+        (``pose_model``, :func:`~loat_graph.baselines.pose_belief.pose_walk_goals`; reads the
+        matched room-type prior ``room`` (K, V), whatever the agent's ``use_prior``: the walk
+        goal is the controller's, the same for every agent). The one place the scenes here and
+        the runtime's map get them from; ``cache``: keep the result on disk."""
+        from loat_graph.policy.zone_env import WALK_GOALS
+
+        if walk_goal not in WALK_GOALS:
+            raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
+        k, v = graph.features.shape
+        if walk_goal == "anchor":
+            return np.repeat(np.asarray(graph.anchor_pose, np.int64)[:, None], v, axis=1)
+        from loat_graph.baselines.pose_belief import (
+            cached_pose_walk_goals,
+            load_pose_models,
+            pose_walk_goals,
+        )
+
+        if cache:
+            return cached_pose_walk_goals(graph, room, world)
+        return pose_walk_goals(load_pose_models().for_scene(graph.scene)[0], graph, room, world)
 
     def target_features(
         self, graph: ZoneGraph, room: np.ndarray, world: World, cache: bool = True

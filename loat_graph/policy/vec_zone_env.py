@@ -28,7 +28,7 @@ import torch
 from loat_graph.io import array_digest, cached_array
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.model import ZoneBatch
-from loat_graph.policy.zone_env import anchor_distances
+from loat_graph.policy.zone_env import anchor_distances, check_walk_goals, pose_distances
 from loat_graph.sim.detector import DetectionTable, detection_table, noisy_detections
 from loat_graph.sim.env import STEP_PENALTY, SUCCESS_REWARD
 from loat_graph.sim.grid import POSES_PER_CELL, Action
@@ -105,6 +105,12 @@ class ZoneTables:
     a ``SceneGraphs`` of the same number of zones; variant j of the scenes in
     ``variant_scenes`` (default: every world) is one more table row, keyed
     :func:`variant_key` (scene, j), for ``VecZoneEnv.reset_one``.
+
+    ``walk_goal``: where a walk to a zone ends (``loat_graph.policy.zone_env.WALK_GOALS``).
+    ``anchor`` (default): ``anchor_dist`` above. Otherwise each (scene, target, zone) has its own
+    walk goal (``SceneGraphs.walk_goals``), and the distances to them are rows of
+    ``goal_flat`` (int16, the distinct goal poses of each scene, one row of that scene's poses
+    each) starting at ``goal_rows`` (S, V, K) int64; :meth:`goal_dist` reads either.
     """
 
     def __init__(
@@ -114,15 +120,19 @@ class ZoneTables:
         with_cell_dist: bool = True,
         variants: Sequence[SceneGraphs] = (),
         variant_scenes: Collection[str] | None = None,
+        walk_goal: str = "anchor",
     ) -> None:
+        self.walk_goal = walk_goal
         self.worlds = list(worlds)
         self.names = [w.scene.name for w in self.worlds]
         gs = [graphs.get(n) for n in self.names]
         mapped = [w for w in worlds if variant_scenes is None or w.scene.name in variant_scenes]
+        sources = [graphs] * len(self.worlds)  # the SceneGraphs of each table row
         for j, more in enumerate(variants, 1):
             self.worlds += mapped
             self.names += [variant_key(w.scene.name, j) for w in mapped]
             gs += [more.get(w.scene.name) for w in mapped]
+            sources += [more] * len(mapped)
         self.index = {n: i for i, n in enumerate(self.names)}
         ks = {g.n_zones for g, _ in gs}
         if len(ks) != 1:
@@ -187,11 +197,49 @@ class ZoneTables:
             self.detections = DetectionTable.concatenate(
                 [detection_table(w, self.noise) for w in self.worlds]
             )
+        self.goal_rows: np.ndarray | None = None
+        if walk_goal != "anchor":
+            self._goal_tables(gs, sources, walk_goal)
         self.cell_dist = None
         if with_cell_dist:
             blocks = [cell_distances(w).reshape(-1) for w in self.worlds]
             self.cd_base = np.concatenate([[0], np.cumsum([len(b) for b in blocks])[:-1]])
             self.cell_dist = np.concatenate(blocks)
+
+    def _goal_tables(self, gs: list, sources: list[SceneGraphs], walk_goal: str) -> None:
+        """``goal_flat`` and ``goal_rows`` of the per-target walk goals (class docstring)."""
+        blocks, base = [], 0
+        self.goal_rows = np.empty((len(gs), self.k, self.v), np.int64)
+        for s, ((g, _), w, src) in enumerate(zip(gs, self.worlds, sources, strict=True)):
+            goals = check_walk_goals(g, src.walk_goals(w.scene.name, walk_goal))  # (K, V)
+            poses, inverse = np.unique(goals, return_inverse=True)
+            d = np.stack([pose_distances(g, w, q) for q in poses])  # (G, P_s)
+            blocks.append(np.clip(np.where(d < 0, FAR, d), 0, FAR).astype(np.int16).reshape(-1))
+            self.goal_rows[s] = base + inverse.reshape(goals.shape) * g.n_poses
+            base += d.size
+        self.goal_rows = np.ascontiguousarray(self.goal_rows.transpose(0, 2, 1))  # (S, V, K)
+        self.goal_flat = np.concatenate(blocks)
+
+    def goal_dist(
+        self, scene: np.ndarray, target: np.ndarray, pose: np.ndarray, zone: np.ndarray | None
+    ) -> np.ndarray:
+        """Actions (int16) from global poses ``pose`` to the walk goals of episodes in table rows
+        ``scene`` (n,) with targets ``target`` (n,): to every zone's, (n, K), when ``zone`` is
+        None and ``pose`` is (n,); else to zone ``zone`` (n,)'s, shaped as ``pose`` ((n,) or
+        (n, m), e.g. each episode's next poses)."""
+        if self.goal_rows is None:
+            if zone is None:
+                return self.anchor_dist[pose]
+            return self.anchor_dist[pose, zone.reshape(zone.shape + (1,) * (pose.ndim - 1))]
+        rows = self.goal_rows[scene, target]  # (n, K)
+        off = self.offset[scene]
+        if zone is None:
+            return self.goal_flat[rows + (pose - off)[:, None]]
+        start = rows[np.arange(len(zone)), zone]
+        lead = (1,) * (pose.ndim - 1)
+        return self.goal_flat[
+            start.reshape(start.shape + lead) + pose - off.reshape(off.shape + lead)
+        ]
 
 
 @dataclass
@@ -338,7 +386,7 @@ class VecZoneEnv:
         anchor the agent stands at; everything when that leaves none). ``exhausted``: the
         episodes' :meth:`exhausted`, when the caller has it already."""
         idx = np.arange(self.n) if idx is None else idx
-        dist = self.t.anchor_dist[self.pose[idx]]  # (n, K)
+        dist = self.t.goal_dist(self.scene[idx], self.target[idx], self.pose[idx], None)  # (n, K)
         exhausted = self.exhausted(idx) if exhausted is None else exhausted
         valid = ~(exhausted & (dist == 0))
         valid[~valid.any(1)] = True
@@ -350,7 +398,7 @@ class VecZoneEnv:
         before; otherwise it is a walk to the anchor."""
         idx = np.arange(self.n) if idx is None else idx
         here = self.pose[idx]
-        at_anchor = self.t.anchor_dist[here, zones] == 0
+        at_anchor = self.t.goal_dist(self.scene[idx], self.target[idx], here, zones) == 0
         return at_anchor | (self.visited[idx, zones] & (self.t.pose_zone[here] == zones))
 
     def batch(self) -> ZoneBatch:
@@ -360,7 +408,7 @@ class VecZoneEnv:
         zone = t.pose_zone[self.pose]
         in_zone = np.zeros((n, t.k), np.float32)
         in_zone[ar, zone] = 1.0
-        dist = t.anchor_dist[self.pose].astype(np.float32) / 100.0
+        dist = t.goal_dist(self.scene, self.target, self.pose, None).astype(np.float32) / 100.0
         prior_t = t.prior[self.scene, :, self.target]  # (n, K)
         feat_t = self.feats[ar, :, self.target]  # (n, K)
         reached, cells = self._cells_reached(None)  # once for the memory and the mask
@@ -490,11 +538,10 @@ class VecZoneEnv:
             s_mask = search[li]
             a_li = ~s_mask
             if a_li.any():
-                zz = zones[li[a_li]][:, None]
-                d_here[a_li] = t.anchor_dist[p[a_li], zones[li[a_li]]]
-                d_next[a_li] = np.take_along_axis(t.anchor_dist[nxt[a_li]], zz[:, :, None], 2)[
-                    ..., 0
-                ]
+                ja, za = j[a_li], zones[li[a_li]]
+                sa, ta = self.scene[ja], self.target[ja]
+                d_here[a_li] = t.goal_dist(sa, ta, p[a_li], za)
+                d_next[a_li] = t.goal_dist(sa, ta, nxt[a_li], za)
             if s_mask.any():
                 sl = li[s_mask]
                 g = goal[sl]  # (m, U)

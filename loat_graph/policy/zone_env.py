@@ -1,8 +1,12 @@
 """The zone-level environment: one decision picks a zone of the scene's zone graph and the grid
 controller walks there, action by action, stopping with Done when the target is detected.
 
-Choosing a zone walks to its anchor pose. Choosing the zone the agent already stands at the
-anchor of (or has reached before) starts a *local search*: the controller walks to the nearest
+Choosing a zone walks to its *walk goal*: its anchor pose (``walk_goal=anchor``, HOZ's and the
+default), or, with ``walk_goal=pose_model``, the zone's pose the shipped pose model rates most
+likely to see the episode's target from the map (:func:`~loat_graph.baselines.pose_belief.
+pose_walk_goals`; non-privileged). Everything below that says "anchor" means the walk goal.
+Choosing the zone the agent already stands at the walk goal of (or has reached before) starts a
+*local search*: the controller walks to the nearest
 cell of that zone not yet visited in the episode and turns a full circle there. This reaches
 targets that no anchor walk sees (the protocol's "zone-level agents" note). A decision's reward
 is the sum of its step rewards; SR and SPL count low-level actions, as for every agent.
@@ -29,23 +33,55 @@ from loat_graph.sim.grid import POSES_PER_CELL
 from loat_graph.sim.paths import distance_to_goals
 from loat_graph.sim.world import World
 
+#: where a walk to a zone ends (``walk_goal``): its anchor, or the pose model's best pose.
+WALK_GOALS = ("anchor", "pose_model")
+
+_POSE_DIST: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _ANCHOR_DIST: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def pose_distances(graph: ZoneGraph, world: World, pose_id: int) -> np.ndarray:
+    """(P,) int32 actions from every pose to ``pose_id`` (-1 where unreachable; memoised per
+    graph and pose, never to be mutated)."""
+    rows = _POSE_DIST.setdefault(graph, {})
+    d = rows.get(int(pose_id))
+    if d is None:
+        goal = np.zeros(graph.n_poses, dtype=bool)
+        goal[int(pose_id)] = True
+        d = distance_to_goals(world.graph.next_pose, goal, count_done=False, reverse=world.reverse)
+        d.setflags(write=False)
+        rows[int(pose_id)] = d
+    return d
+
+
+def goal_distances(graph: ZoneGraph, world: World, goals: np.ndarray) -> np.ndarray:
+    """(K, P) int32 actions from every pose to each zone's walk goal ``goals`` (K,) pose ids."""
+    return np.stack([pose_distances(graph, world, g) for g in np.asarray(goals)])
 
 
 def anchor_distances(graph: ZoneGraph, world: World) -> np.ndarray:
     """(K, P) int32 actions from every pose to each zone's anchor pose (memoised per graph)."""
     dist = _ANCHOR_DIST.get(graph)
     if dist is None:
-        goals = np.zeros((graph.n_zones, graph.n_poses), dtype=bool)
-        goals[np.arange(graph.n_zones), graph.anchor_pose] = True
-        dist = np.stack(
-            [
-                distance_to_goals(world.graph.next_pose, g, count_done=False, reverse=world.reverse)
-                for g in goals
-            ]
-        )
+        dist = goal_distances(graph, world, graph.anchor_pose)
         _ANCHOR_DIST[graph] = dist
     return dist
+
+
+def check_walk_goals(graph: ZoneGraph, goals: np.ndarray) -> np.ndarray:
+    """``goals`` (K, V) int64, each zone's walk goal for every category, checked: one pose of
+    that zone per entry (a ``ValueError`` naming the scene otherwise)."""
+    goals = np.asarray(goals)
+    k, v = graph.features.shape
+    if goals.shape != (k, v) or goals.dtype.kind not in "iu":
+        raise ValueError(
+            f"walk goals of {graph.scene}: expected ({k}, {v}) pose ids, got "
+            f"{goals.shape} {goals.dtype}"
+        )
+    inside = (goals >= 0) & (goals < graph.n_poses)
+    if not inside.all() or (graph.pose_zone[goals] != np.arange(k)[:, None]).any():
+        raise ValueError(f"walk goals of {graph.scene}: a goal is not a pose of its zone")
+    return goals
 
 
 def zone_cells(graph: ZoneGraph) -> tuple[np.ndarray, ...]:
@@ -69,17 +105,29 @@ class ZoneRules:
 
     Attributes:
         graph: the scene's offline zone graph.
-        anchor_dist: (K, P) actions from every pose to each zone's anchor (:func:`anchor_distances`).
+        anchor_dist: (K, P) actions from every pose to each zone's walk goal (its anchor by
+            default, :func:`anchor_distances`; :func:`goal_distances`).
         zone_cells: the cell ids of each zone.
+        goal_pose: (K,) each zone's walk goal (None: the anchors, ``graph.anchor_pose``).
     """
 
     graph: ZoneGraph
     anchor_dist: np.ndarray
     zone_cells: tuple[np.ndarray, ...]
+    goal_pose: np.ndarray | None = None
 
     @staticmethod
-    def of(graph: ZoneGraph, world: World) -> ZoneRules:
-        return ZoneRules(graph, anchor_distances(graph, world), zone_cells(graph))
+    def of(graph: ZoneGraph, world: World, goals: np.ndarray | None = None) -> ZoneRules:
+        """The rules of ``graph`` with walks ending at ``goals`` (K,) pose ids (None: anchors)."""
+        if goals is None:
+            return ZoneRules(graph, anchor_distances(graph, world), zone_cells(graph))
+        goals = np.asarray(goals, np.int64)
+        return ZoneRules(graph, goal_distances(graph, world, goals), zone_cells(graph), goals)
+
+    def goal(self, zone: int) -> int:
+        """The pose a walk to ``zone`` ends at."""
+        goals = self.graph.anchor_pose if self.goal_pose is None else self.goal_pose
+        return int(goals[zone])
 
     def coverage(self, visited_cells: np.ndarray) -> np.ndarray:
         """(K,) float32 share of each zone's cells reached (1 for a zone without cells)."""
@@ -203,6 +251,8 @@ class ZoneNavEnv:
         alpha: HOZ's online update rate.
         reperception: confirm a target report before Done and forget reports that later views
             contradict (:class:`~loat_graph.sim.detector_confirm.Reperception`; default off).
+        walk_goals: (K, V) each zone's walk goal for every target category
+            (:meth:`~loat_graph.policy.graphs.SceneGraphs.walk_goals`); None: the anchors.
     """
 
     def __init__(
@@ -212,8 +262,10 @@ class ZoneNavEnv:
         look_around: bool = False,
         alpha: float = 0.5,
         reperception: Reperception | None = None,
+        walk_goals: np.ndarray | None = None,
     ) -> None:
         self.graph = graph
+        self.walk_goals = None if walk_goals is None else check_walk_goals(graph, walk_goals)
         self.reperception = reperception or Reperception()
         self.online = OnlineZoneGraph(
             graph, alpha=alpha, forget_after=self.reperception.forget_after
@@ -239,7 +291,14 @@ class ZoneNavEnv:
         self.online.reset()
         if self.confirm is not None:
             self.confirm.reset()
-        self.rules = ZoneRules(self.graph, anchor_distances(self.graph, env.world), self.zone_cells)
+        if self.walk_goals is None:
+            self.rules = ZoneRules(
+                self.graph, anchor_distances(self.graph, env.world), self.zone_cells
+            )
+        else:
+            goals = self.walk_goals[:, env.target_idx]
+            dist = goal_distances(self.graph, env.world, goals)
+            self.rules = ZoneRules(self.graph, dist, self.zone_cells, goals)
         self._dist = self.rules.anchor_dist  # (K, P)
         self.visited_cells = np.zeros(len(self.graph.cells), dtype=bool)
         self.visited = np.zeros(self.graph.n_zones, dtype=bool)

@@ -40,10 +40,11 @@ def untrained_checkpoint(
     seed: int = 0,
     target_prior: str = "room",
     rule_prior: float = 0.0,
+    walk_goal: str = "anchor",
 ) -> Path:
     """Write a freshly initialised ``ZonePolicy`` (``model.affinity=affinity``,
-    ``model.rule_prior=rule_prior``, the default zone settings, the run setting
-    ``target_prior``) as a ``loat-train`` checkpoint at ``path``."""
+    ``model.rule_prior=rule_prior``, the default zone settings, the run settings
+    ``target_prior`` and ``walk_goal``) as a ``loat-train`` checkpoint at ``path``."""
     from loat_graph.a3c.config import RunConfig
     from loat_graph.a3c.method import load_method
     from loat_graph.policy.build import PolicyConfig
@@ -54,6 +55,7 @@ def untrained_checkpoint(
         name=f"untrained-{affinity}",
         policy=PolicyConfig(affinity=affinity, rule_prior=rule_prior),
         target_prior=target_prior,
+        walk_goal=walk_goal,
     )
     method = load_method(cfg)
     model = method.build_model()

@@ -24,7 +24,7 @@ import torch
 from loat_graph.graph import OnlineZoneGraph
 from loat_graph.policy.agent import PolicyAgent
 from loat_graph.policy.inputs import zone_batch
-from loat_graph.policy.zone_env import ZoneObs, ZoneRules, zone_cells
+from loat_graph.policy.zone_env import ZoneObs, ZoneRules, goal_distances, zone_cells
 from loat_graph.runtime.inputs import (
     CategoryResolver,
     Detection,
@@ -205,7 +205,14 @@ class Navigator:
             self.detector,
             snap_distance,
         )
-        # the zones' target prior as the agent's scenes get it (``target_prior``), from this map
+        # where walks to zones end (the run's ``walk_goal``) and the zones' target prior as the
+        # agent's scenes get them (``target_prior``), from this map and its matched room prior
+        self.walk_goal = agent.walk_goal
+        self._walk_goals = None
+        if self.walk_goal != "anchor":
+            self._walk_goals = agent.graphs.walk_goal_table(
+                self.map.graph, self.map.prior, self.map.world, self.walk_goal, cache=False
+            )
         self.map.prior = agent.graphs.target_features(
             self.map.graph, self.map.prior, self.map.world, cache=False
         )
@@ -226,6 +233,10 @@ class Navigator:
         t = self.resolver.resolve(target, "target")
         g = self.map.graph
         self._target = t
+        if self._walk_goals is not None:  # the env's rules for this target's walk goals
+            goals = self._walk_goals[:, t]
+            dist = goal_distances(g, self.map.world, goals)
+            self._rules = ZoneRules(g, dist, self._rules.zone_cells, goals)
         self.online = OnlineZoneGraph(
             g,
             forget_after=self.rule.forget_after,
@@ -411,7 +422,7 @@ class Navigator:
         if self._pose is None:
             raise RuntimeError("Navigator: call update(pose, detections) before next_goal()")
         g, pid = self.map.graph, self._pose
-        dist = self.map.anchor_dist[:, pid].astype(np.float32)
+        dist = self._rules.anchor_dist[:, pid].astype(np.float32)
         valid = self._rules.valid(pid, self._visited_cells)
         feats = self.online.features
         return ZoneObs(
@@ -456,10 +467,8 @@ class Navigator:
                 zone, "turn", None, int(self._next[pid, Action.ROTATE_RIGHT]), spin=False
             )
         else:
-            dist = self.map.anchor_dist[zone]
-            self._walk = _Walk(
-                zone, "anchor", dist, int(g.anchor_pose[zone]), spin=self.look_around
-            )
+            dist = self._rules.anchor_dist[zone]
+            self._walk = _Walk(zone, "anchor", dist, self._rules.goal(zone), spin=self.look_around)
         if self._walk.kind != "turn" or self.rule.confirms:  # the controller's check on starting
             self._check(pid, *self._last, at_start=True)
             if self._probe is None and not self._stop:

@@ -247,6 +247,48 @@ def test_target_prior_pose_model_round_trip(tmp_path):
     assert load_agent(tmp_path / "old.pt").graphs.target_prior == "room"
 
 
+def test_walk_goal_pose_model_round_trip(tmp_path):
+    """``walk_goal=pose_model``: the run trains and validates on tables whose walks end at the
+    scenes' per-target walk goals, its checkpoint records the setting and its evaluation agent
+    walks so; checkpoints written before the field are ``anchor``; a resume that changes it (or
+    ``target_prior``) is refused naming the key."""
+    from dataclasses import replace
+
+    from loat_graph.a3c import trainer
+    from loat_graph.a3c.method import load_agent
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.checkpoint import read_checkpoint
+
+    s = _tiny_run(tmp_path, walk_goal="pose_model")
+    best = tmp_path / "run" / "best.pt"
+    assert read_checkpoint(best)["config"]["walk_goal"] == "pose_model"
+    assert load_agent(best).walk_goal == "pose_model"
+    method = ZoneMethod(s)
+    method.prepare([load_world(SCENES[0])], [])
+    t = method.tables
+    row = t.index[SCENES[0]]
+    goals = SceneGraphs().walk_goals(SCENES[0], "pose_model")  # (K, V)
+    g, _ = SceneGraphs().get(SCENES[0])
+    for v in (0, 7, 30):  # each zone's distance field is 0 at its goal pose only
+        d = t.goal_flat[t.goal_rows[row, v][:, None] + np.arange(g.n_poses)]  # (K, P)
+        assert [np.flatnonzero(x == 0).tolist() for x in d] == [[q] for q in goals[:, v]]
+    old = torch.load(best, map_location="cpu", weights_only=True)
+    del old["config"]["walk_goal"]
+    torch.save(old, tmp_path / "old.pt")
+    assert load_agent(tmp_path / "old.pt").walk_goal == "anchor"
+    for key, value in (("walk_goal", "anchor"), ("target_prior", "pose_model")):
+        with pytest.raises(ValueError, match=f"last.pt: {key}: the run was trained with"):
+            trainer.train(replace(s, resume=True, **{key: value}))
+
+
+def test_walk_goal_is_refused_where_it_does_not_apply():
+    with pytest.raises(ValueError, match=r"walk_goal: expected one of \('anchor', 'pose_model'\)"):
+        RunConfig(walk_goal="goal")
+    with pytest.raises(ValueError, match="walk_goal: pose_model ends the zone method's walks"):
+        RunConfig(algo=PPOConfig(), method="lowlevel", walk_goal="pose_model")
+    assert RunConfig(walk_goal="pose_model", use_prior=False).walk_goal == "pose_model"
+
+
 def test_target_prior_is_refused_where_it_does_not_apply():
     with pytest.raises(ValueError, match=r"target_prior: expected one of \('room', 'pose_model'\)"):
         RunConfig(target_prior="pose")

@@ -19,15 +19,20 @@ from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec
 from loat_graph.sim.world import load_world
 
 
-@pytest.mark.parametrize("affinity", ["none", "loat"])
-def test_batched_evaluation_equals_the_agent(affinity):
+@pytest.mark.parametrize(
+    ("affinity", "walk_goal"), [("none", "anchor"), ("loat", "anchor"), ("none", "pose_model")]
+)
+def test_batched_evaluation_equals_the_agent(affinity, walk_goal):
     episodes = load_episodes(suite_episode_file("small", "val"))[::25]
     torch.manual_seed(3)
     model = build_policy(PolicyConfig(affinity=affinity)).eval()
     graphs = SceneGraphs()
-    tables = ZoneTables([load_world(n) for n in sorted({e.scene for e in episodes})], graphs)
+    worlds = [load_world(n) for n in sorted({e.scene for e in episodes})]
+    tables = ZoneTables(worlds, graphs, walk_goal=walk_goal)
     batched = evaluate_vec(model, tables, episodes, n=16)
-    agent = run_episodes(PolicyAgent(model, graphs), episodes, progress=False)
+    agent = PolicyAgent(model, graphs)
+    agent.walk_goal = walk_goal
+    agent = run_episodes(agent, episodes, progress=False)
     assert [(r.id, r.success, r.steps) for r in batched] == [
         (r.id, r.success, r.steps) for r in agent
     ]

@@ -94,6 +94,44 @@ def test_scene_graphs_serve_the_pose_belief_as_the_target_prior(
     assert np.array_equal(cached_zone_pose_belief(g, room, world), feats)  # now from the file
 
 
+def test_walk_goals_are_each_zones_most_likely_pose(val_scene, tmp_path, monkeypatch, caplog):
+    """``walk_goal=pose_model``: each zone's walk goal for a category is its pose of highest
+    pose-model probability (ties: the anchor, then the lowest id); ``anchor`` gives the anchors
+    for every category; a damaged cache file (bytes changed, still a valid table) is caught by
+    its checksum and rebuilt with one warning."""
+    from loat_graph.baselines.pose_belief import cached_pose_walk_goals, walk_goal_poses
+
+    monkeypatch.setattr("loat_graph.paths.cache_dir", lambda: tmp_path)  # this cache only
+    g, room, world = val_scene
+    goals = SceneGraphs().walk_goals(g.scene, "pose_model")
+    assert goals.shape == g.features.shape and goals.dtype == np.int64
+    assert (g.pose_zone[goals] == np.arange(g.n_zones)[:, None]).all()
+    cats = np.array([0, 7, 50, len(g.vocab) - 1])
+    p = pose_probabilities(load_pose_models().full, g, room, pose_views(g, world), cats)
+    for i, c in enumerate(cats):
+        for z in range(g.n_zones):
+            assert p[i, goals[z, c]] == p[i, g.pose_zone == z].max()
+    assert (goals != np.asarray(g.anchor_pose)[:, None]).mean() > 0.5  # mostly not the anchors
+    flat = np.zeros((2, g.n_poses))  # all tied: the anchors; one pose raised: that pose
+    flat[1, int(np.flatnonzero(g.pose_zone == 0)[-1])] = 1.0
+    tied = walk_goal_poses(g, flat)
+    assert (tied[0] == g.anchor_pose).all() and tied[1, 0] == np.flatnonzero(g.pose_zone == 0)[-1]
+    assert (SceneGraphs().walk_goals(g.scene) == np.asarray(g.anchor_pose)[:, None]).all()
+    (cached,) = (tmp_path / "walk_goals").glob(f"{g.scene}-*.npz")
+    with np.load(cached) as doc:
+        bad = {k: doc[k] for k in doc.files}
+    bad["goals"] = bad["goals"].copy()
+    bad["goals"][0, 0] = g.anchor_pose[0] if goals[0, 0] != g.anchor_pose[0] else goals[0, 1]
+    with cached.open("wb") as f:
+        np.savez(f, **bad)
+    with caplog.at_level(logging.WARNING):
+        again = cached_pose_walk_goals(g, room, world)
+    assert "walk-goal cache" in caplog.text and "checksum" in caplog.text
+    assert np.array_equal(again, goals)
+    with pytest.raises(ValueError, match="walk_goal='middle': expected one of anchor, pose_model"):
+        SceneGraphs().walk_goals(g.scene, "middle")
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [

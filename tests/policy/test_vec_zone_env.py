@@ -35,30 +35,38 @@ def graphs():
     return SceneGraphs()
 
 
-def _tables(graphs, detector: str):
+def _tables(graphs, detector: str, walk_goal: str = "anchor"):
     names = {s.name for s in load_scenes()}
     cfg = detector_config(detector)
     worlds = [load_world(n, cfg) for n in SCENES if n in names]
-    return worlds, ZoneTables(worlds, graphs)
+    return worlds, ZoneTables(worlds, graphs, walk_goal=walk_goal)
 
 
-@pytest.mark.parametrize("detector", DETECTORS)
-def test_matches_zone_env_on_random_choices(graphs, detector):
-    worlds, tables = _tables(graphs, detector)
+@pytest.mark.parametrize(
+    ("detector", "walk_goal"),
+    [*((d, "anchor") for d in DETECTORS), ("exact", "pose_model"), ("realistic", "pose_model")],
+)
+def test_matches_zone_env_on_random_choices(graphs, detector, walk_goal):
+    """Random zone choices (re-choosing the current zone often, so local searches run) give the
+    same poses, steps, rewards and inputs in both; with ``walk_goal=pose_model`` the walks end
+    at per-target goals, most of them not the anchors."""
+    worlds, tables = _tables(graphs, detector, walk_goal)
     assert (tables.detections is None) == (detector == "exact")
     n = 48
     sampler = EpisodeSampler(worlds, load_suite("study").seen, seed=3)
     rng = np.random.default_rng(0)
     vec = VecZoneEnv(tables, n, step_gamma=0.9)
-    ref = []
+    ref, moved = [], 0
     for i in range(n):
         world, target, start = sampler.sample()
         seed = 1000 + i
         env = GridNavEnv(world, target, start, seed=seed)
         env.reset()
         graph, prior = graphs.get(world.scene.name)
-        zenv = ZoneNavEnv(graph, prior)
+        goals = None if walk_goal == "anchor" else graphs.walk_goals(world.scene.name, walk_goal)
+        zenv = ZoneNavEnv(graph, prior, walk_goals=goals)
         obs = zenv.reset(env)
+        moved += int((zenv.rules.goal_pose != graph.anchor_pose).sum()) if goals is not None else 0
         vec.reset_one(
             i, world.scene.name, target, world.graph.pose_id(start), env.shortest_path, seed=seed
         )
@@ -112,6 +120,7 @@ def test_matches_zone_env_on_random_choices(graphs, detector):
                 (0.9 ** np.arange(res.steps) * r_j).sum()
             )
     assert decisions > 100 and searches > 10
+    assert (moved > n * 2) == (walk_goal != "anchor"), moved  # goals away from the anchors
     assert (differing > 0) == (detector != "exact")
     false_dones = sum(r[0].called_done and not r[0].success for r in ref)
     assert (false_dones > 0) == (detector != "exact"), false_dones  # Dones on false reports

@@ -20,12 +20,19 @@ def untrained(tmp_path_factory) -> dict:
     out["pose"] = untrained_checkpoint(
         folder / "untrained-pose.pt", affinity="none", target_prior="pose_model"
     )
+    # and walks that end at the pose model's best pose of each zone (walk_goal=pose_model)
+    out["walk"] = untrained_checkpoint(
+        folder / "untrained-walk.pt",
+        affinity="none",
+        target_prior="pose_model",
+        walk_goal="pose_model",
+    )
     return out
 
 
 def checkpoint_params() -> list:
     """pytest params: the untrained policies, then every released zone checkpoint that loads."""
-    untrained = ("loat", "none", "pose")
+    untrained = ("loat", "none", "pose", "walk")
     return [pytest.param(f"untrained-{a}", id=f"untrained-{a}") for a in untrained] + [
         pytest.param(str(p), id=p.stem) for p in RELEASED
     ]

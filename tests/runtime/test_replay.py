@@ -133,3 +133,31 @@ def test_the_runtime_map_gets_the_scenes_target_prior(untrained):
     _, feats = agent.graphs.get(ep.scene)
     assert np.allclose(nav.map.prior, feats, atol=1e-5)
     assert not np.allclose(nav.map.prior, SceneGraphs().get(ep.scene)[1], atol=1e-3)
+
+
+def test_the_runtime_walks_end_at_the_scenes_walk_goals(untrained):
+    """``walk_goal=pose_model``: the navigator's map gets the simulated scene's walk goals (the
+    one function both call), its walks to zones end there, and it takes the simulated agent's
+    decisions on episodes whose walks differ from the anchor walks."""
+    import numpy as np
+
+    agent = load_agent(untrained["walk"])
+    assert agent.walk_goal == "pose_model"
+    differ = 0
+    for ep in _episodes(8):
+        traj = record_episode(agent, ep, DetectorConfig())
+        agent.walk_goal = "anchor"
+        anchored = record_episode(agent, ep, DetectorConfig())
+        agent.walk_goal = "pose_model"
+        differ += len(traj.steps) != len(anchored.steps)
+        nav = navigator_for(traj, untrained["walk"])
+        g = nav.map.graph
+        want = agent.graphs.walk_goals(ep.scene, "pose_model")
+        assert (nav._walk_goals == want).all()
+        nav.reset(ep.target)
+        assert (nav._rules.goal_pose == want[:, nav._target]).all()
+        assert (nav._rules.goal_pose != g.anchor_pose).any()
+        for z in range(g.n_zones):  # each walk's distance field is 0 at its goal only
+            assert np.flatnonzero(nav._rules.anchor_dist[z] == 0).tolist() == [want[z, nav._target]]
+        _check(traj, navigator_for(traj, untrained["walk"]))
+    assert differ >= 2, differ
