@@ -176,12 +176,24 @@ def evaluate_agent(make_agent, name: str, suite: str, out: Path, seed: int = 0) 
     return results
 
 
-def training_free_agent(name: str):
+def training_free_agent(name: str, walk_goal: str = "anchor"):
+    """The loat-eval agent ``name``; a zone agent walks to ``walk_goal``'s goals (the zone
+    policies' ``walk_goal`` setting, so rules and policies walk alike)."""
     from hydra.utils import instantiate
 
     from loat_graph.conf.schema import compose
+    from loat_graph.policy.agent import ZoneAgent
 
-    return instantiate(compose("eval", [f"agent={name}"]).agent)
+    agent = instantiate(compose("eval", [f"agent={name}"]).agent)
+    if isinstance(agent, ZoneAgent):
+        agent.walk_goal = walk_goal
+    return agent
+
+
+def zone_setting(zone_set: list[str], key: str, default: str) -> str:
+    """The value of ``key`` among the ``--zone-set`` KEY=VALUE settings (``default`` if absent)."""
+    values = [kv.split("=", 1)[1] for kv in zone_set if kv.split("=", 1)[0] == key]
+    return values[-1] if values else default
 
 
 def release(method: str, run: Path, dest: Path, results: dict[str, list]) -> dict:
@@ -225,7 +237,7 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="more loat-train settings of the zone policies' runs, the same for all four "
         f"(default: {' '.join(ZONE_SETTINGS)}, chosen on val: docs/training.md; none: plain "
-        "--zone-set)",
+        "--zone-set); walk_goal=VALUE applies to the training-free zone agents too",
     )
     ap.add_argument("--eval-every", type=int, default=250_000, help="decisions between validations")
     ap.add_argument("--val-episodes", type=int, default=1000)
@@ -289,14 +301,17 @@ def main() -> None:
                     lambda run=run: load_agent(run / "best.pt"), method, suite, run
                 )
                 results.setdefault(method, {}).setdefault(suite, []).append(res)
+    # the rules walk where the zone policies do (``--zone-set walk_goal=...``), kept apart on disk
+    walk = zone_setting(args.zone_set, "walk_goal", "anchor")
     for name, is_random in TRAINING_FREE.items():
         seeds = args.seeds if is_random else [0]
+        folder = name if walk == "anchor" else f"{name}@walk_goal={walk}"
         for seed in seeds:
-            out = args.root / "training_free" / name / f"seed{seed}"
+            out = args.root / "training_free" / folder / f"seed{seed}"
             out.mkdir(parents=True, exist_ok=True)
             for suite in SUITES:
                 res = evaluate_agent(
-                    lambda name=name: training_free_agent(name), name, suite, out, seed=seed
+                    lambda name=name: training_free_agent(name, walk), name, suite, out, seed=seed
                 )
                 results.setdefault(name, {}).setdefault(suite, []).append(res)
     summary = {

@@ -47,6 +47,18 @@ def test_zone_settings_reach_every_zone_stage_and_no_low_level_run(tmp_path):
     assert "init_checkpoint=a/best.pt" in loat and "seed=1" in loat
 
 
+def test_a_walk_goal_zone_setting_reaches_the_rules_too():
+    """``--zone-set walk_goal=pose_model``: the training-free zone agents walk to the same goals
+    as the zone policies (a non-zone agent is left as it is); without it they walk to anchors."""
+    study = load_script("study")
+    sets = ["algo.epochs=2", "walk_goal=pose_model"]
+    assert study.zone_setting(sets, "walk_goal", "anchor") == "pose_model"
+    assert study.zone_setting(["algo.epochs=2"], "walk_goal", "anchor") == "anchor"
+    assert study.training_free_agent("potential_pose", "pose_model").walk_goal == "pose_model"
+    assert study.training_free_agent("potential_pose").walk_goal == "anchor"
+    assert not hasattr(study.training_free_agent("random", "pose_model"), "walk_goal")
+
+
 def test_a_malformed_zone_setting_is_refused_before_training(tmp_path):
     p = subprocess.run(
         [sys.executable, "scripts/study.py", "--zone-set", "algo.epochs", "--root", str(tmp_path)],

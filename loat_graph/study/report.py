@@ -221,8 +221,9 @@ def plot_curves(doc: dict, path: Path) -> None:
 def _reference_settings(doc: dict) -> str:
     """The val references' own settings as ``scripts/val_references.py`` arguments."""
     refs = doc.get("val_references") or {}
-    prior = refs.get("target_prior", "room")
-    return "" if prior == "room" else f" --target-prior {prior}"
+    prior, walk = refs.get("target_prior", "room"), refs.get("walk_goal", "anchor")
+    out = "" if prior == "room" else f" --target-prior {prior}"
+    return out + ("" if walk == "anchor" else f" --walk-goal {walk}")
 
 
 def _references(doc: dict) -> str:
