@@ -238,6 +238,18 @@ def cached_pose_walk_goals(graph, prior: np.ndarray, world, model_path=None) -> 
     return _cached_pose_results(graph, prior, world, model_path)[1]
 
 
+def scene_pose_result(what: str, graph, prior: np.ndarray, world, cache: bool = True):  # noqa: ANN001, ANN201
+    """The scene's ``belief`` (:func:`zone_pose_belief`) or ``goals`` (:func:`pose_walk_goals`)
+    from the shipped models (a train scene's out-of-fold one); ``cache``: through the disk
+    cache (:func:`cached_zone_pose_belief`, :func:`cached_pose_walk_goals`)."""
+    if what not in ("belief", "goals"):
+        raise ValueError(f"scene_pose_result: what={what!r}, expected belief or goals")
+    if cache:
+        return _cached_pose_results(graph, prior, world)[0 if what == "belief" else 1]
+    model = load_pose_models().for_scene(graph.scene)[0]
+    return (zone_pose_belief if what == "belief" else pose_walk_goals)(model, graph, prior, world)
+
+
 def pose_training_set(
     graphs,  # noqa: ANN001 - SceneGraphs
     split: str,

@@ -306,18 +306,12 @@ class SceneGraphs:
 
         if walk_goal not in WALK_GOALS:
             raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
-        k, v = graph.features.shape
         if walk_goal == "anchor":
+            v = graph.features.shape[1]
             return np.repeat(np.asarray(graph.anchor_pose, np.int64)[:, None], v, axis=1)
-        from loat_graph.baselines.pose_belief import (
-            cached_pose_walk_goals,
-            load_pose_models,
-            pose_walk_goals,
-        )
+        from loat_graph.baselines.pose_belief import scene_pose_result
 
-        if cache:
-            return cached_pose_walk_goals(graph, room, world)
-        return pose_walk_goals(load_pose_models().for_scene(graph.scene)[0], graph, room, world)
+        return scene_pose_result("goals", graph, room, world, cache)
 
     def target_features(
         self, graph: ZoneGraph, room: np.ndarray, world: World, cache: bool = True
@@ -328,12 +322,6 @@ class SceneGraphs:
         ``cache``: keep the pose model's result on disk (``cache_dir()/pose_belief``)."""
         if self.target_prior == "room":
             return room
-        from loat_graph.baselines.pose_belief import (
-            cached_zone_pose_belief,
-            load_pose_models,
-            zone_pose_belief,
-        )
+        from loat_graph.baselines.pose_belief import scene_pose_result
 
-        if cache:
-            return cached_zone_pose_belief(graph, room, world)
-        return zone_pose_belief(load_pose_models().for_scene(graph.scene)[0], graph, room, world)
+        return scene_pose_result("belief", graph, room, world, cache)
