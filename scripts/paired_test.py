@@ -6,9 +6,9 @@ study's own tables (a setting tried on val, measured once on test; nothing is se
 A group is NAME=SOURCE[,SOURCE...]; a SOURCE is a run folder holding ``best.pt`` (evaluated
 greedily, outcomes kept in the folder as ``test_<suite>.json``, as scripts/study.py does and
 reuses) or ``agent:NAME`` (a loat-eval agent, its outcomes kept under ``--cache``), with
-``+walk_goal=pose_model`` appended for that agent with its walks ending at the pose model's
-goals (``loat-eval walk_goal=``). Each later group is compared with the first, episode by
-episode (seed means):
+``+KEY=VALUE`` loat-eval overrides appended (``agent:potential_pose+walk_goal=pose_model+agent.
+settings.n_zones=16``: its walks ending at the pose model's goals, on 16-zone graphs). Each
+later group is compared with the first, episode by episode (seed means):
 
     .venv/bin/python scripts/paired_test.py --suite small --json docs/pose_prior_test.json \\
         pose=runs/pose_s0,runs/pose_s1,runs/pose_s2 \\
@@ -25,7 +25,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from study import evaluate_agent, training_free_agent  # noqa: E402
+from study import evaluate_agent  # noqa: E402
 
 from loat_graph.a3c.method import load_agent  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
@@ -40,18 +40,11 @@ def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> 
     if source.startswith("agent:"):
         spec = source.removeprefix("agent:")
         name, *sets = spec.split("+")
-        walk_goal = None
-        for kv in sets:
-            key, _, value = kv.partition("=")
-            if key != "walk_goal" or not value:
-                raise SystemExit(f"{source}: expected agent:NAME[+walk_goal=VALUE], got {kv!r}")
-            walk_goal = value
+        if any("=" not in kv or kv.startswith("=") for kv in sets):
+            raise SystemExit(f"{source}: expected agent:NAME[+KEY=VALUE...]")
 
         def make():  # noqa: ANN202 - an Agent
-            agent = training_free_agent(name)
-            if walk_goal is not None:
-                agent.walk_goal = walk_goal
-            return agent
+            return eval_agent(name, sets)
 
         out = cache / spec
     else:
@@ -64,6 +57,19 @@ def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> 
         return run_episodes(make(), episodes, progress=False)
     out.mkdir(parents=True, exist_ok=True)
     return evaluate_agent(make, source, suite, out)
+
+
+def eval_agent(name: str, sets: list[str]):  # noqa: ANN201 - an Agent
+    """``loat-eval agent=NAME KEY=VALUE...``'s agent (``walk_goal`` applied as loat-eval does)."""
+    from hydra.utils import instantiate
+
+    from loat_graph.cli.evaluate import apply_walk_goal
+    from loat_graph.conf.schema import compose
+
+    cfg = compose("eval", [f"agent={name}", *sets])
+    agent = instantiate(cfg.agent)
+    apply_walk_goal(agent, cfg.walk_goal)
+    return agent
 
 
 def parse_group(text: str) -> tuple[str, list[str]]:

@@ -280,3 +280,11 @@ def test_paired_test_compares_groups_episode_by_episode(tmp_path):
     assert not (run / "test_small.json").exists()  # a limited evaluation is not kept
     with pytest.raises(SystemExit, match="no best.pt"):
         load_script("paired_test").main(["--limit", "3", f"x={tmp_path / 'none'}"])
+    # an agent source with loat-eval overrides: the walk goals and the zone settings reach it
+    script = load_script("paired_test")
+    agent = script.eval_agent(
+        "potential_pose", ["walk_goal=pose_model", "agent.settings.n_zones=12"]
+    )
+    assert agent.walk_goal == "pose_model" and agent.graphs.settings.n_zones == 12
+    with pytest.raises(SystemExit, match=r"expected agent:NAME\[\+KEY=VALUE"):
+        script.main(["--limit", "3", "x=agent:potential+walk_goal"])
