@@ -117,12 +117,19 @@ class ZoneRules:
     goal_pose: np.ndarray | None = None
 
     @staticmethod
-    def of(graph: ZoneGraph, world: World, goals: np.ndarray | None = None) -> ZoneRules:
-        """The rules of ``graph`` with walks ending at ``goals`` (K,) pose ids (None: anchors)."""
+    def of(
+        graph: ZoneGraph,
+        world: World,
+        goals: np.ndarray | None = None,
+        cells: tuple[np.ndarray, ...] | None = None,
+    ) -> ZoneRules:
+        """The rules of ``graph`` with walks ending at ``goals`` (K,) pose ids (None: anchors);
+        ``cells``: the graph's :func:`zone_cells`, when the caller has them already."""
+        cells = zone_cells(graph) if cells is None else cells
         if goals is None:
-            return ZoneRules(graph, anchor_distances(graph, world), zone_cells(graph))
+            return ZoneRules(graph, anchor_distances(graph, world), cells)
         goals = np.asarray(goals, np.int64)
-        return ZoneRules(graph, goal_distances(graph, world, goals), zone_cells(graph), goals)
+        return ZoneRules(graph, goal_distances(graph, world, goals), cells, goals)
 
     def goal(self, zone: int) -> int:
         """The pose a walk to ``zone`` ends at."""
@@ -291,14 +298,8 @@ class ZoneNavEnv:
         self.online.reset()
         if self.confirm is not None:
             self.confirm.reset()
-        if self.walk_goals is None:
-            self.rules = ZoneRules(
-                self.graph, anchor_distances(self.graph, env.world), self.zone_cells
-            )
-        else:
-            goals = self.walk_goals[:, env.target_idx]
-            dist = goal_distances(self.graph, env.world, goals)
-            self.rules = ZoneRules(self.graph, dist, self.zone_cells, goals)
+        goals = None if self.walk_goals is None else self.walk_goals[:, env.target_idx]
+        self.rules = ZoneRules.of(self.graph, env.world, goals, self.zone_cells)
         self._dist = self.rules.anchor_dist  # (K, P)
         self.visited_cells = np.zeros(len(self.graph.cells), dtype=bool)
         self.visited = np.zeros(self.graph.n_zones, dtype=bool)

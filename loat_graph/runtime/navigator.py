@@ -24,7 +24,7 @@ import torch
 from loat_graph.graph import OnlineZoneGraph
 from loat_graph.policy.agent import PolicyAgent
 from loat_graph.policy.inputs import zone_batch
-from loat_graph.policy.zone_env import ZoneObs, ZoneRules, goal_distances, zone_cells
+from loat_graph.policy.zone_env import ZoneObs, ZoneRules, zone_cells
 from loat_graph.runtime.inputs import (
     CategoryResolver,
     Detection,
@@ -235,8 +235,7 @@ class Navigator:
         self._target = t
         if self._walk_goals is not None:  # the env's rules for this target's walk goals
             goals = self._walk_goals[:, t]
-            dist = goal_distances(g, self.map.world, goals)
-            self._rules = ZoneRules(g, dist, self._rules.zone_cells, goals)
+            self._rules = ZoneRules.of(g, self.map.world, goals, self._rules.zone_cells)
         self.online = OnlineZoneGraph(
             g,
             forget_after=self.rule.forget_after,
