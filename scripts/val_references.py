@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import yaml  # noqa: E402
 
 from loat_graph.a3c.config import RunConfig  # noqa: E402
-from loat_graph.a3c.trainer import evaluate_policy, setup  # noqa: E402
+from loat_graph.a3c.trainer import evaluate_policy, setup, validation_episodes  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.graph import ZoneSettings  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
@@ -56,12 +56,12 @@ def settings(pairs: list[str]) -> dict:
     return {k: yaml.safe_load(v) for k, v in (z.split("=", 1) for z in pairs)}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--val-episodes", type=int, default=1000)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--affinities", nargs="+", default=["none", "ea", "ga", "loat"])
+    ap.add_argument("--affinities", nargs="*", default=["none", "ea", "ga", "loat"])
     ap.add_argument("--rules", nargs="+", default=list(RULES))
     ap.add_argument(
         "--zones", nargs="*", default=[], help="ZoneSettings KEY=VALUE, e.g. n_zones=16"
@@ -69,7 +69,7 @@ def main() -> None:
     ap.add_argument("--target-prior", default="room", help="the run's target_prior")
     ap.add_argument("--policy", nargs="*", default=[], help="PolicyConfig KEY=VALUE")
     ap.add_argument("--walk-goal", default="anchor", help="the run's walk_goal")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     zones = ZoneSettings(**settings(args.zones))
     policy = settings(args.policy)
     out: dict = {
@@ -81,28 +81,30 @@ def main() -> None:
         "untrained": {},
         "rules": {},
     }
+    import torch
+
+    def run_config(aff: str = "none", seed: int = 0) -> RunConfig:
+        return RunConfig(
+            seed=seed,
+            suite="study",
+            val_suites=("hoz22", "small"),
+            val_episodes=args.val_episodes,
+            policy=PolicyConfig(affinity=aff, **policy),
+            graph=zones,
+            target_prior=args.target_prior,
+            walk_goal=args.walk_goal,
+        )
+
     for aff in args.affinities:
         for seed in args.seeds:
-            cfg = RunConfig(
-                seed=seed,
-                suite="study",
-                val_suites=("hoz22", "small"),
-                val_episodes=args.val_episodes,
-                policy=PolicyConfig(affinity=aff, **policy),
-                graph=zones,
-                target_prior=args.target_prior,
-                walk_goal=args.walk_goal,
-            )
-            import torch
-
             torch.manual_seed(seed)
-            s = setup(cfg)
+            s = setup(run_config(aff, seed))
             res = evaluate_policy(s.method, s.model, s.val_episodes)
             out["untrained"].setdefault(aff, {})[str(seed)] = {
                 k: res[k] for k in ("sr", "spl", "sr_long", "spl_long")
             }
             print(f"untrained {aff} seed {seed}: SPL {res['spl']:.3f}", flush=True)
-    episodes = s.val_episodes
+    episodes = validation_episodes(run_config())
     for name in args.rules:
         t0 = time.time()
         res = summarize(

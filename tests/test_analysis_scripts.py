@@ -288,3 +288,20 @@ def test_paired_test_compares_groups_episode_by_episode(tmp_path):
     assert agent.walk_goal == "pose_model" and agent.graphs.settings.n_zones == 12
     with pytest.raises(SystemExit, match=r"expected agent:NAME\[\+KEY=VALUE"):
         script.main(["--limit", "3", "x=agent:potential+walk_goal"])
+
+
+def test_pose_screen_aggregates_each_zones_poses_as_asked():
+    from types import SimpleNamespace
+
+    from loat_graph.baselines.pose_belief import zone_means
+
+    script = load_script("pose_screen")
+    graph = SimpleNamespace(n_zones=2, n_poses=5, pose_zone=np.array([0, 1, 0, 1, 0]))
+    p = np.array([[0.1, 0.9, 0.5, 0.2, 0.3], [0.0, 0.4, 0.8, 0.6, 0.7]])  # (C, P)
+    np.testing.assert_allclose(script.aggregate("max")(graph, p), [[0.5, 0.9], [0.8, 0.6]])
+    np.testing.assert_allclose(script.aggregate("top2")(graph, p), [[0.4, 0.55], [0.75, 0.5]])
+    np.testing.assert_allclose(script.aggregate("top9")(graph, p), zone_means(graph, p))
+    assert script.aggregate("mean") is zone_means
+    for bad in ("top0", "median", "topx"):
+        with pytest.raises(SystemExit, match="--aggregate"):
+            script.aggregate(bad)

@@ -68,17 +68,22 @@ def setup(cfg: RunConfig) -> TrainSetup:
     suite = load_suite(cfg.suite)
     method = load_method(cfg)
     worlds = [load_world(s.name, cfg.detector) for s in load_scenes(split="train")]
-    val = [
-        e
-        for name in (cfg.val_suites or (suite.name,))
-        for e in load_episodes(suite_episode_file(name, "val"))
-    ]
-    if cfg.val_episodes:
-        val = _spread(val, cfg.val_episodes)
+    val = validation_episodes(cfg)
     method.prepare(worlds, val)
     model = method.build_model()
     EpisodeSampler(worlds, suite.seen)  # raises now if no pair is eligible
     return TrainSetup(cfg, method, model, worlds, suite.seen, val)
+
+
+def validation_episodes(cfg: RunConfig) -> list:
+    """The run's val episodes: ``val_suites``' val lists (the run's suite's by default), thinned
+    to ``val_episodes`` spread over them."""
+    val = [
+        e
+        for name in (cfg.val_suites or (load_suite(cfg.suite).name,))
+        for e in load_episodes(suite_episode_file(name, "val"))
+    ]
+    return _spread(val, cfg.val_episodes) if cfg.val_episodes else val
 
 
 def _detector_text(d: DetectorConfig) -> str:
