@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import torch  # noqa: E402
 import yaml  # noqa: E402
 
 from loat_graph.a3c.config import RunConfig  # noqa: E402
@@ -81,7 +82,6 @@ def main(argv: list[str] | None = None) -> None:
         "untrained": {},
         "rules": {},
     }
-    import torch
 
     def run_config(aff: str = "none", seed: int = 0) -> RunConfig:
         return RunConfig(
