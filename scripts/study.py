@@ -38,7 +38,7 @@ from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
 from loat_graph.paths import REPO_ROOT, data_dir  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
-from loat_graph.study.methods import LOW_LEVEL  # noqa: E402
+from loat_graph.study.methods import LOW_LEVEL, training_free_agent  # noqa: E402
 from loat_graph.study.report import write_report  # noqa: E402
 
 #: Learned methods: (experiment, share of the budget) per stage.
@@ -176,24 +176,45 @@ def evaluate_agent(make_agent, name: str, suite: str, out: Path, seed: int = 0) 
     return results
 
 
-def training_free_agent(name: str, walk_goal: str = "anchor"):
-    """The loat-eval agent ``name``; a zone agent walks to ``walk_goal``'s goals (the zone
-    policies' ``walk_goal`` setting, so rules and policies walk alike)."""
-    from hydra.utils import instantiate
-
-    from loat_graph.conf.schema import compose
-    from loat_graph.policy.agent import ZoneAgent
-
-    agent = instantiate(compose("eval", [f"agent={name}"]).agent)
-    if isinstance(agent, ZoneAgent):
-        agent.walk_goal = walk_goal
-    return agent
-
-
 def zone_setting(zone_set: list[str], key: str, default: str) -> str:
     """The value of ``key`` among the ``--zone-set`` KEY=VALUE settings (``default`` if absent)."""
     values = [kv.split("=", 1)[1] for kv in zone_set if kv.split("=", 1)[0] == key]
     return values[-1] if values else default
+
+
+def rule_zone_settings(zone_set: list[str]) -> list[str]:
+    """The ``zones.KEY=VALUE`` settings among ``--zone-set`` as ``KEY=VALUE`` (``ZoneSettings``
+    fields): the zone graphs the training-free zone agents are built on, the policies' own."""
+    return [kv.removeprefix("zones.") for kv in zone_set if kv.startswith("zones.")]
+
+
+def rule_folder(name: str, walk_goal: str, zones: list[str]) -> str:
+    """A training-free agent's folder under ``root/training_free``: its name, and its settings
+    when they differ from the defaults (so results of other settings are never reused)."""
+    extra = ([f"walk_goal={walk_goal}"] if walk_goal != "anchor" else []) + [
+        f"zones.{z}" for z in zones
+    ]
+    return name if not extra else f"{name}@{'+'.join(extra)}"
+
+
+def reference_mismatch(refs: dict, zone_set: list[str]) -> str | None:
+    """Why ``docs/val_references.json``'s settings are not the study's (None when they are):
+    its zones, target prior, walk goal and policy settings against ``--zone-set``'s."""
+    policy = [kv.removeprefix("model.") for kv in zone_set if kv.startswith("model.")]
+    want = {
+        "zones": sorted(rule_zone_settings(zone_set)),
+        "target_prior": zone_setting(zone_set, "target_prior", "room"),
+        "walk_goal": zone_setting(zone_set, "walk_goal", "anchor"),
+        "policy": sorted(policy),
+    }
+    have = {
+        "zones": sorted(refs.get("zones", [])),
+        "target_prior": refs.get("target_prior", "room"),
+        "walk_goal": refs.get("walk_goal", "anchor"),
+        "policy": sorted(refs.get("policy", [])),
+    }
+    bad = [f"{k}: {have[k]} (the study's: {want[k]})" for k in want if have[k] != want[k]]
+    return "; ".join(bad) or None
 
 
 def release(method: str, run: Path, dest: Path, results: dict[str, list]) -> dict:
@@ -221,6 +242,27 @@ def release(method: str, run: Path, dest: Path, results: dict[str, list]) -> dic
     return {"file": str(rel), "bytes": path.stat().st_size}
 
 
+def references(args: argparse.Namespace) -> dict | None:
+    """``docs/val_references.json`` when its settings are the study's (the curves' lines must
+    come from the same zone graphs, target prior, walk goals and policy settings); else a
+    warning that says how to measure them, and None (the report then says they are missing)."""
+    path = args.docs / "val_references.json"
+    if not path.exists():
+        return None
+    refs = read_json(path)
+    why = reference_mismatch(refs, args.zone_set)
+    if why is None:
+        return refs
+    print(
+        f"[study] warning: {path} was measured with other settings ({why}); the report leaves "
+        "it out. Measure it with scripts/val_references.py --out docs/val_references.json "
+        "and the study's --zones, --target-prior, --walk-goal and --policy settings",
+        file=sys.stderr,
+        flush=True,
+    )
+    return None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument(
@@ -237,7 +279,8 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="more loat-train settings of the zone policies' runs, the same for all four "
         f"(default: {' '.join(ZONE_SETTINGS)}, chosen on val: docs/training.md; none: plain "
-        "--zone-set); walk_goal=VALUE applies to the training-free zone agents too",
+        "--zone-set); walk_goal=VALUE and zones.KEY=VALUE apply to the training-free zone "
+        "agents too (they walk alike and read the same zone graphs)",
     )
     ap.add_argument("--eval-every", type=int, default=250_000, help="decisions between validations")
     ap.add_argument("--val-episodes", type=int, default=1000)
@@ -280,6 +323,7 @@ def main() -> None:
     bad = [kv for kv in args.zone_set if "=" not in kv or kv.startswith("=")]
     if bad:
         ap.error(f"--zone-set {bad[0]!r}: expected KEY=VALUE (a loat-train setting)")
+    references(args)  # its warning before anything trains
     t_start = time.time()
     results: dict[str, dict[str, list]] = {}
     runs: dict[str, list[Path]] = {}
@@ -301,17 +345,23 @@ def main() -> None:
                     lambda run=run: load_agent(run / "best.pt"), method, suite, run
                 )
                 results.setdefault(method, {}).setdefault(suite, []).append(res)
-    # the rules walk where the zone policies do (``--zone-set walk_goal=...``), kept apart on disk
+    # the rules read the zone policies' graphs and walk where they do (``--zone-set
+    # zones.*=... walk_goal=...``), kept apart on disk
     walk = zone_setting(args.zone_set, "walk_goal", "anchor")
+    rule_zones = rule_zone_settings(args.zone_set)
     for name, is_random in TRAINING_FREE.items():
         seeds = args.seeds if is_random else [0]
-        folder = name if walk == "anchor" else f"{name}@walk_goal={walk}"
+        folder = rule_folder(name, walk, rule_zones)
         for seed in seeds:
             out = args.root / "training_free" / folder / f"seed{seed}"
             out.mkdir(parents=True, exist_ok=True)
             for suite in SUITES:
                 res = evaluate_agent(
-                    lambda name=name: training_free_agent(name, walk), name, suite, out, seed=seed
+                    lambda name=name: training_free_agent(name, rule_zones, walk),
+                    name,
+                    suite,
+                    out,
+                    seed=seed,
                 )
                 results.setdefault(name, {}).setdefault(suite, []).append(res)
     summary = {
@@ -327,8 +377,7 @@ def main() -> None:
                 s: paired_seed_difference(results[a][s], results[b][s], n_boot=args.n_boot)
                 for s in SUITES
             }
-    refs = args.docs / "val_references.json"
-    val_refs = read_json(refs) if refs.exists() else None
+    val_refs = references(args)
     budget = {}
     for method, paths in runs.items():
         budget[method] = []

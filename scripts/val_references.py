@@ -34,22 +34,9 @@ from loat_graph.graph import ZoneSettings  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import summarize  # noqa: E402
 from loat_graph.policy.build import PolicyConfig  # noqa: E402
-from loat_graph.study.methods import ZONE_RULES  # noqa: E402
+from loat_graph.study.methods import ZONE_RULES, training_free_agent  # noqa: E402
 
 RULES = (*ZONE_RULES, "oracle_zone")
-
-
-def rule_agent(name: str, zones: list[str] = (), walk_goal: str = "anchor"):  # noqa: ANN201
-    """The zone agent ``name`` (``conf/agent``) on zone settings ``zones``, walking to
-    ``walk_goal``'s goals."""
-    from hydra.utils import instantiate
-
-    from loat_graph.conf.schema import compose
-
-    sets = [f"agent.settings.{z}" for z in zones]
-    agent = instantiate(compose("eval", [f"agent={name}", *sets]).agent)
-    agent.walk_goal = walk_goal
-    return agent
 
 
 def settings(pairs: list[str]) -> dict:
@@ -108,7 +95,9 @@ def main(argv: list[str] | None = None) -> None:
     for name in args.rules:
         t0 = time.time()
         res = summarize(
-            run_episodes(rule_agent(name, args.zones, args.walk_goal), episodes, progress=False),
+            run_episodes(
+                training_free_agent(name, args.zones, args.walk_goal), episodes, progress=False
+            ),
             n_boot=0,
         )
         out["rules"][name] = {k: res[k] for k in ("sr", "spl", "sr_long", "spl_long")}

@@ -160,8 +160,9 @@ def test_val_references_measure_the_rules_on_the_zones_asked_for():
     """scripts/val_references.py --zones: the rules are built on those zone graphs (the default
     ones without it), so a reference and a policy trained with ``zones.n_zones=K`` compare."""
     script = load_script("val_references")
-    assert script.rule_agent("llm_greedy_weighted", ["n_zones=12"]).graphs.settings.n_zones == 12
-    assert script.rule_agent("llm_greedy_weighted").graphs.settings.n_zones == 8
+    agent = script.training_free_agent("llm_greedy_weighted", ["n_zones=12"])
+    assert agent.graphs.settings.n_zones == 12
+    assert script.training_free_agent("llm_greedy_weighted").graphs.settings.n_zones == 8
 
 
 def test_belief_ceiling_walks_can_end_where_the_target_is_seen(tmp_path):

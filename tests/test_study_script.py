@@ -4,6 +4,7 @@ settings reach all four zone methods' runs (every stage) and no low-level baseli
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -54,9 +55,53 @@ def test_a_walk_goal_zone_setting_reaches_the_rules_too():
     sets = ["algo.epochs=2", "walk_goal=pose_model"]
     assert study.zone_setting(sets, "walk_goal", "anchor") == "pose_model"
     assert study.zone_setting(["algo.epochs=2"], "walk_goal", "anchor") == "anchor"
-    assert study.training_free_agent("potential_pose", "pose_model").walk_goal == "pose_model"
+    assert study.training_free_agent("potential_pose", [], "pose_model").walk_goal == "pose_model"
     assert study.training_free_agent("potential_pose").walk_goal == "anchor"
-    assert not hasattr(study.training_free_agent("random", "pose_model"), "walk_goal")
+    assert not hasattr(study.training_free_agent("random", [], "pose_model"), "walk_goal")
+
+
+def test_zone_graph_settings_reach_the_rules_and_their_folders():
+    """``--zone-set zones.n_zones=16``: the training-free zone agents are built on the policies'
+    zone graphs (a non-zone agent is built as it is), and their results are kept in a folder of
+    their own, never reused for other settings (the default folders keep their names)."""
+    study = load_script("study")
+    sets = ["algo.epochs=2", "zones.n_zones=16", "walk_goal=pose_model", "model.hidden=32"]
+    zones = study.rule_zone_settings(sets)
+    assert zones == ["n_zones=16"]
+    agent = study.training_free_agent("potential_pose", zones, "pose_model")
+    assert agent.graphs.settings.n_zones == 16 and agent.walk_goal == "pose_model"
+    assert study.training_free_agent("potential_pose").graphs.settings.n_zones == 8
+    study.training_free_agent("oracle", zones, "pose_model")  # no zone settings: built as is
+    assert study.rule_folder("potential", "anchor", []) == "potential"
+    assert study.rule_folder("potential", "pose_model", []) == "potential@walk_goal=pose_model"
+    assert (
+        study.rule_folder("potential", "pose_model", zones)
+        == "potential@walk_goal=pose_model+zones.n_zones=16"
+    )
+    assert study.rule_folder("potential", "anchor", zones) == "potential@zones.n_zones=16"
+
+
+def test_val_references_of_other_settings_are_named_and_left_out(tmp_path, capsys):
+    """The curves' reference lines must come from the study's settings: a
+    docs/val_references.json measured on other zones, target prior, walk goals or policy
+    settings is named in a warning and left out of the report; a matching one is kept."""
+    study = load_script("study")
+    sets = ["algo.epochs=2", "target_prior=pose_model", "walk_goal=pose_model", "zones.n_zones=16"]
+    refs = {"zones": ["n_zones=16"], "target_prior": "pose_model", "walk_goal": "pose_model"}
+    assert study.reference_mismatch({**refs, "policy": []}, sets) is None
+    assert "zones: []" in study.reference_mismatch({**refs, "zones": []}, sets)
+    assert "walk_goal: anchor" in study.reference_mismatch(
+        {k: v for k, v in refs.items() if k != "walk_goal"}, sets
+    )
+    assert "target_prior: pose_model (the study's: room)" in study.reference_mismatch(
+        refs, ["zones.n_zones=16"]
+    )
+    assert "policy" in study.reference_mismatch(refs, [*sets, "model.rule_prior=1.0"])
+    (tmp_path / "val_references.json").write_text(json.dumps(refs))
+    assert study.references(argparse.Namespace(docs=tmp_path, zone_set=sets)) == refs
+    assert study.references(argparse.Namespace(docs=tmp_path, zone_set=["algo.epochs=2"])) is None
+    assert "was measured with other settings" in capsys.readouterr().err
+    assert study.references(argparse.Namespace(docs=tmp_path / "none", zone_set=sets)) is None
 
 
 def test_a_malformed_zone_setting_is_refused_before_training(tmp_path):

@@ -20,3 +20,25 @@ LOW_LEVEL = ("savn", "hoz_lowlevel")
 LEARNED_ZONE = ("hoz", "hoz_ea", "hoz_ga", "loat")
 #: Every method of the study's tables, in their order.
 ORDER = ("random", *ZONE_RULES, *LOW_LEVEL, *LEARNED_ZONE, "oracle_zone", "oracle")
+
+
+def training_free_agent(
+    name: str, zones: tuple[str, ...] | list[str] = (), walk_goal: str = "anchor"
+):  # noqa: ANN201 - an Agent
+    """The ``loat-eval agent=NAME`` agent (``conf/agent``). A zone agent (one with zone-graph
+    settings) is built on the zone settings ``zones`` (``ZoneSettings`` KEY=VALUE strings, the
+    trainer's ``zones.*``, e.g. ``n_zones=16``) and walks to ``walk_goal``'s goals, so that rules
+    and zone policies read the same graphs and walk alike; any other agent is built as it is.
+    The one place the study and ``scripts/val_references.py`` build their rules."""
+    from hydra.utils import instantiate
+
+    from loat_graph.conf.schema import compose
+    from loat_graph.policy.agent import ZoneAgent
+
+    cfg = compose("eval", [f"agent={name}"])
+    if "settings" in cfg.agent:
+        cfg = compose("eval", [f"agent={name}", *(f"agent.settings.{z}" for z in zones)])
+    agent = instantiate(cfg.agent)
+    if isinstance(agent, ZoneAgent):
+        agent.walk_goal = walk_goal
+    return agent
