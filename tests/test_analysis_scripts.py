@@ -306,3 +306,31 @@ def test_pose_screen_aggregates_each_zones_poses_as_asked():
     for bad in ("top0", "median", "topx"):
         with pytest.raises(SystemExit, match="--aggregate"):
             script.aggregate(bad)
+
+
+def test_zone_stats_auc_reads_the_zone_means_the_policies_read(tmp_path):
+    """scripts/zone_stats_auc.py: a zone's "mean" statistic is the ``target_prior=pose_model``
+    input of that zone and target (the pose model fed the room-type prior, as the package feeds
+    it), the max is at least the mean, and a regression on the mean alone ranks the zones as the
+    mean does (same val AUC)."""
+    from loat_graph.policy.graphs import SceneGraphs
+    from loat_graph.scenes import load_scenes, vocabulary
+    from loat_graph.sim.world import load_world
+
+    script = load_script("zone_stats_auc")
+    scene = load_scenes(split="val")[0].name
+    data = script.pairs("val", SceneGraphs(), limit=1)
+    graph, belief = SceneGraphs(target_prior="pose_model").get(scene)
+    targets = load_world(scene).eligible_categories()
+    assert len(data) == len(targets)
+    zones = [z for z in range(graph.n_zones) if (graph.pose_zone == z).any()]
+    for (x, y), target in zip(data, targets, strict=True):
+        np.testing.assert_allclose(x[:, 0], belief[zones, vocabulary().index(target)], atol=1e-5)
+        assert (x[:, 1] >= x[:, 0] - 1e-9).all() and set(np.unique(y)) <= {0.0, 1.0}
+    out = tmp_path / "stats.json"
+    assert script.main(["--limit-scenes", "2", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    alone = next(r for r in rows if r["features"] == ["mean"] and not r["fit"])
+    fit = next(r for r in rows if r["features"] == ["mean"] and r["fit"])
+    assert fit["val_auc"] == pytest.approx(alone["val_auc"])
+    assert all(0.0 <= r["val_auc"] <= 1.0 for r in rows)
