@@ -55,9 +55,16 @@ LEARNED = {
 LOWLEVEL_ACTIONS = 1_000_000
 #: The zone policies' settings beyond ``--algo``'s defaults, chosen on val (docs/training.md):
 #: PPO's 2 passes over each rollout instead of 4 ("Fourth sweep": no late decline, half the
-#: update), and the pose model's zone belief as the target prior ("Seventh sweep": +0.02-0.03
-#: val SPL on every seed).
-ZONE_SETTINGS = ("algo.epochs=2", "target_prior=pose_model")
+#: update), the pose model's zone belief as the target prior ("Seventh sweep": +0.02-0.03
+#: val SPL on every seed), and walks that end at the pose model's best pose of a zone on 16 zones
+#: ("Ninth sweep": HOZ's val best 0.715 / 0.717 / 0.707 against 0.682 / 0.690 / 0.683 with 8
+#: zones and anchor walks). The training-free zone agents get the last two as well.
+ZONE_SETTINGS = (
+    "algo.epochs=2",
+    "target_prior=pose_model",
+    "walk_goal=pose_model",
+    "zones.n_zones=16",
+)
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {
     "random": True,

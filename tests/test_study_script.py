@@ -135,3 +135,17 @@ def test_committed_results_md_is_the_report_of_results_json(tmp_path):
 
     headline = readme_headline(json.loads((docs / "results.json").read_text())).strip()
     assert headline in (REPO_ROOT / "README.md").read_text()
+
+
+def test_the_report_names_every_setting_of_the_val_references():
+    """results.md's command for the curves' reference lines repeats their settings (zones,
+    target prior, walk goals, policy), so it measures the same references again."""
+    from loat_graph.study.report import _reference_settings
+
+    refs = {"zones": ["n_zones=16"], "target_prior": "pose_model", "walk_goal": "pose_model"}
+    line = _reference_settings({"val_references": {**refs, "policy": ["rule_prior=1.0"]}})
+    assert line == (
+        " --target-prior pose_model --walk-goal pose_model --zones n_zones=16"
+        " --policy rule_prior=1.0"
+    )
+    assert _reference_settings({"val_references": {"zones": [], "policy": []}}) == ""

@@ -223,7 +223,10 @@ def _reference_settings(doc: dict) -> str:
     refs = doc.get("val_references") or {}
     prior, walk = refs.get("target_prior", "room"), refs.get("walk_goal", "anchor")
     out = "" if prior == "room" else f" --target-prior {prior}"
-    return out + ("" if walk == "anchor" else f" --walk-goal {walk}")
+    out += "" if walk == "anchor" else f" --walk-goal {walk}"
+    for flag, key in (("--zones", "zones"), ("--policy", "policy")):
+        out += f" {flag} {' '.join(refs[key])}" if refs.get(key) else ""
+    return out
 
 
 def _references(doc: dict) -> str:
