@@ -61,15 +61,9 @@ def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> 
 
 def eval_agent(name: str, sets: list[str]):  # noqa: ANN201 - an Agent
     """``loat-eval agent=NAME KEY=VALUE...``'s agent (``walk_goal`` applied as loat-eval does)."""
-    from hydra.utils import instantiate
+    from loat_graph.cli.evaluate import agent_from_overrides
 
-    from loat_graph.cli.evaluate import apply_walk_goal
-    from loat_graph.conf.schema import compose
-
-    cfg = compose("eval", [f"agent={name}", *sets])
-    agent = instantiate(cfg.agent)
-    apply_walk_goal(agent, cfg.walk_goal)
-    return agent
+    return agent_from_overrides([f"agent={name}", *sets])
 
 
 def parse_group(text: str) -> tuple[str, list[str]]:

@@ -4,8 +4,9 @@ SR, SPL, long-trial SR/SPL (clustered 95% intervals), the false-Done rate and pa
     .venv/bin/python scripts/robustness.py --methods rules oracle --fresh --jobs 2
     .venv/bin/python scripts/robustness.py --methods learned          # merged into the table
 
-A method is ``NAME=agent:CONF`` (``conf/agent/CONF.yaml``), ``NAME=checkpoint:PATH`` (the name
-may be left out), or a group: ``rules`` (random_zone, nearest_unvisited, llm_greedy,
+A method is ``NAME=agent:CONF`` (``conf/agent/CONF.yaml``; ``+KEY=VALUE`` loat-eval overrides may
+follow, e.g. ``agent:potential_pose+walk_goal=pose_model+agent.settings.n_zones=16``),
+``NAME=checkpoint:PATH`` (the name may be left out), or a group: ``rules`` (random_zone, nearest_unvisited, llm_greedy,
 llm_greedy_weighted, potential, potential_lookahead), ``learned`` (the released zone policies
 hoz, hoz_ea, hoz_ga, loat in ``loat_graph/data/checkpoints/``), ``oracle`` (oracle_zone),
 ``lowlevel`` (the released savn and hoz_lowlevel checkpoints, not in ``all``) and ``all`` (the
@@ -70,15 +71,28 @@ def groups() -> dict[str, list[str]]:
 
 
 def parse_method(spec: str) -> tuple[str, str, str]:
-    """(name, kind, value) of ``[NAME=]agent:CONF`` or ``[NAME=]checkpoint:PATH``."""
-    name, _, rest = spec.rpartition("=")
-    kind, sep, value = rest.partition(":")
-    if not sep or kind not in ("agent", "checkpoint") or not value:
+    """(name, kind, value) of ``[NAME=]agent:CONF[+KEY=VALUE...]`` (loat-eval overrides after
+    the agent, e.g. ``agent:potential_pose+walk_goal=pose_model+agent.settings.n_zones=16``) or
+    ``[NAME=]checkpoint:PATH``."""
+    head, sep, value = spec.partition(":")
+    name, _, kind = head.rpartition("=")
+    sets = value.split("+")[1:] if kind == "agent" else []
+    bad_sets = any("=" not in kv or kv.startswith("=") for kv in sets)
+    if not sep or kind not in ("agent", "checkpoint") or not value or bad_sets:
         raise ValueError(
-            f"--methods {spec!r}: expected NAME=agent:CONF, NAME=checkpoint:PATH or a group "
-            f"({', '.join(groups())})"
+            f"--methods {spec!r}: expected NAME=agent:CONF[+KEY=VALUE...], "
+            f"NAME=checkpoint:PATH or a group ({', '.join(groups())})"
         )
     return name or (value if kind == "agent" else Path(value).stem), kind, value
+
+
+def make_agent(kind: str, value: str):  # noqa: ANN201 - any Agent
+    """The agent of a parsed method: ``loat-eval agent=CONF KEY=VALUE...`` (``walk_goal``
+    applied as loat-eval applies it) or ``loat-eval checkpoint=PATH``."""
+    from loat_graph.cli.evaluate import agent_from_overrides
+
+    conf, *sets = value.split("+") if kind == "agent" else (value,)
+    return agent_from_overrides([f"{kind}={conf}", *sets])
 
 
 def expand(specs: list[str]) -> list[tuple[str, str, str]]:
@@ -302,7 +316,6 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from hydra.utils import instantiate
 
-    from loat_graph.cli.evaluate import build_agent
     from loat_graph.conf.schema import compose
     from loat_graph.episodes import load_episodes, suite_episode_file
     from loat_graph.io import atomic_write_json, read_json
@@ -347,10 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         path = suite_episode_file(args.suite, args.split)
         episodes = load_episodes(path)[: args.limit] if args.limit else load_episodes(path)
         detectors = {d: instantiate(compose("eval", [f"detector={d}"]).detector) for d in DETECTORS}
-        agents = {
-            name: build_agent(compose("eval", [f"{kind}={value}"]))[0]
-            for name, kind, value in methods
-        }
+        agents = {name: make_agent(kind, value) for name, kind, value in methods}
     except (FileNotFoundError, ValueError) as exc:
         print(f"robustness.py: {exc}", file=sys.stderr)
         return 2

@@ -37,6 +37,18 @@ def build_agent(cfg: DictConfig):  # noqa: ANN201 - any Agent
     return instantiate(cfg.agent), target.rsplit(".", 1)[-1]
 
 
+def agent_from_overrides(overrides: list[str] | tuple[str, ...]):  # noqa: ANN201 - any Agent
+    """The agent ``loat-eval OVERRIDES...`` evaluates (``agent=NAME`` or ``checkpoint=PATH`` and
+    more KEY=VALUE), its ``walk_goal`` applied: what scripts call to build a method spelled as
+    loat-eval arguments (``scripts/paired_test.py``, ``scripts/robustness.py``)."""
+    from loat_graph.conf.schema import compose
+
+    cfg = compose("eval", list(overrides))
+    agent = build_agent(cfg)[0]
+    apply_walk_goal(agent, cfg.get("walk_goal"))
+    return agent
+
+
 def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN001 - any Agent
     """``reperception.confirm_views=2 reperception.forget_after=2`` (conf/eval.yaml's
     ``reperception``, off by default): re-perception for a zone agent

@@ -27,6 +27,23 @@ def test_groups_cover_the_study(robustness):
     assert robustness.expand(["llm_greedy"]) == [("llm_greedy", "agent", "llm_greedy")]
 
 
+def test_a_rule_can_take_loat_eval_overrides(robustness):
+    """``NAME=agent:CONF+KEY=VALUE...``: the rule is built as loat-eval builds it with those
+    overrides (zone graphs, walk goals), so it can run at a learned policy's settings; a
+    malformed override is refused with the spec named."""
+    spec = "pp16=agent:potential_pose+walk_goal=pose_model+agent.settings.n_zones=16"
+    name, kind, value = robustness.parse_method(spec)
+    assert (name, kind) == ("pp16", "agent")
+    agent = robustness.make_agent(kind, value)
+    assert agent.walk_goal == "pose_model" and agent.graphs.settings.n_zones == 16
+    plain = robustness.make_agent(
+        *robustness.parse_method("potential_pose=agent:potential_pose")[1:]
+    )
+    assert plain.walk_goal == "anchor" and plain.graphs.settings.n_zones == 8
+    with pytest.raises(ValueError, match="pp=agent:potential_pose"):
+        robustness.parse_method("pp=agent:potential_pose+walk_goal")
+
+
 def test_runs_merge_into_the_json_and_the_doc(robustness, tmp_path):
     doc, out = tmp_path / "r.md", tmp_path / "r.json"
     doc.write_text(
