@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """The main job (run through scripts/demo.sh): build the zone graphs, evaluate the released
 checkpoints and the training-free baselines on the long test trials (L >= 5) of both suites,
-print the tables and write the pictures.
+print the tables and write the pictures. The training-free zone agents run on the released
+policies' zone graphs and walk goals (read from the released HOZ checkpoint), as in the study.
 
     scripts/demo.sh                  # everything, a few minutes on 2 cores
     python scripts/demo.py --all     # all test episodes instead of the long trials only
@@ -16,17 +17,18 @@ import argparse
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
-from hydra.utils import instantiate
-
 from loat_graph.a3c.method import load_agent
-from loat_graph.conf.schema import compose
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
+from loat_graph.graph.zones import ZoneSettings
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
 from loat_graph.paths import REPO_ROOT, data_dir
+from loat_graph.policy.checkpoint import read_checkpoint
+from loat_graph.study.methods import training_free_agent
 
 TRAINING_FREE = [
     "random",
@@ -40,8 +42,17 @@ TRAINING_FREE = [
 RELEASED_ORDER = ["savn", "hoz_lowlevel", "hoz", "hoz_ea", "hoz_ga", "loat"]
 
 
-def agent_from_conf(name: str):  # noqa: ANN201 - an Agent
-    return instantiate(compose("eval", [f"agent={name}"]).agent)
+def released_zone_settings(ckpts: dict[str, Path]) -> tuple[list[str], str]:
+    """The released HOZ policy's zone graphs (``ZoneSettings`` KEY=VALUE, those that differ from
+    the defaults) and walk goal, read from its checkpoint's run settings, so the training-free
+    zone agents are evaluated on the same graphs and walks as the released policies (as in
+    docs/results.md); the defaults without a released HOZ."""
+    if "hoz" not in ckpts:
+        return [], "anchor"
+    config = read_checkpoint(ckpts["hoz"])["config"]
+    default = asdict(ZoneSettings())
+    zones = [f"{k}={v}" for k, v in config["graph"].items() if default.get(k) != v]
+    return zones, config.get("walk_goal", "anchor")
 
 
 def main() -> None:
@@ -61,13 +72,19 @@ def main() -> None:
     released = [m for m in RELEASED_ORDER if m in ckpts] + sorted(set(ckpts) - set(RELEASED_ORDER))
     if not released:
         print("no released checkpoints in data/checkpoints (run scripts/study.sh)")
+    zones, walk = released_zone_settings(ckpts)
+    print(
+        f"== training-free zone agents on the released policies' settings: {zones} walk_goal={walk}"
+    )
     for suite in ("hoz22", "small"):
         episodes = load_episodes(suite_episode_file(suite, "test"))
         if not args.all:
             episodes = [e for e in episodes if e.shortest_path >= LONG_TRIAL]
         rows = {}
         for name in TRAINING_FREE + released:
-            agent = load_agent(ckpts[name]) if name in ckpts else agent_from_conf(name)
+            agent = (
+                load_agent(ckpts[name]) if name in ckpts else training_free_agent(name, zones, walk)
+            )
             label = f"{name} (released checkpoint)" if name in ckpts else name
             summary, results = evaluate(agent, episodes, n_boot=args.n_boot, progress=False)
             rows[label] = summary
