@@ -26,25 +26,23 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from loat_graph.a3c.zone_method import ZoneMethod  # noqa: E402
+from loat_graph.a3c.config import RunConfig  # noqa: E402
+from loat_graph.a3c.zone_method import ZoneMethod, run_tables  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.metrics import summarize  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
-from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
-from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec  # noqa: E402
+from loat_graph.policy.vec_zone_env import evaluate_vec  # noqa: E402
 from loat_graph.sim.world import load_world  # noqa: E402
 
 
 def trace(
-    model, episodes, sample: int | None = None, target_prior: str = "room"
+    model, episodes, cfg: RunConfig, sample: int | None = None
 ) -> tuple[list, list[list[tuple]]]:
     """``evaluate_vec``'s outcomes of ``model`` on ``episodes`` (greedy, or sampling with seed
-    ``sample``) and, per episode, its decisions as (zone, kind, actions)."""
-    tables = ZoneTables(
-        [load_world(n) for n in sorted({e.scene for e in episodes})],
-        SceneGraphs(target_prior=target_prior),
-    )
+    ``sample``) and, per episode, its decisions as (zone, kind, actions); the zone graphs, prior
+    and walk goals are the run's (``cfg``, as ``load_agent`` reads them)."""
+    tables = run_tables(cfg, [load_world(n) for n in sorted({e.scene for e in episodes})])
     log: list[list[tuple]] = [[] for _ in episodes]
 
     def record(ids, zones, searched, chosen_before, steps) -> None:
@@ -98,12 +96,12 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     doc = read_checkpoint(args.checkpoint)
     model = ZoneMethod.model_from_checkpoint(doc).eval()
-    prior = doc["config"].get("target_prior", "room")  # the run's input, as load_agent reads it
+    cfg = RunConfig.from_dict(doc["config"])  # the run's inputs, as load_agent reads them
     episodes = load_episodes(suite_episode_file(args.suite, args.split))
     if args.long_only:
         episodes = [e for e in episodes if e.shortest_path >= 5]
     episodes = episodes[: args.limit]
-    results, log = trace(model, episodes, args.sample, prior)
+    results, log = trace(model, episodes, cfg, args.sample)
     s = {
         "checkpoint": str(args.checkpoint),
         "suite": args.suite,

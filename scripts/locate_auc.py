@@ -23,12 +23,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from loat_graph.a3c.config import RunConfig  # noqa: E402
+from loat_graph.a3c.zone_method import run_tables  # noqa: E402
 from loat_graph.baselines.potential import load_potential, rank_auc  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import episode_seed  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
-from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
 from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables  # noqa: E402
 from loat_graph.sim.world import load_world  # noqa: E402
 
@@ -86,11 +87,12 @@ def main(argv: list[str] | None = None) -> int:
     worlds = [load_world(n) for n in sorted({e.scene for e in episodes})]
     # the head reads the run's own inputs (as load_agent builds them), the potential model the
     # room prior it was trained on
-    prior = read_checkpoint(args.checkpoint)["config"].get("target_prior", "room")
-    batch, labels = first_decisions(episodes, ZoneTables(worlds, SceneGraphs(target_prior=prior)))
+    cfg = RunConfig.from_dict(read_checkpoint(args.checkpoint)["config"])
+    prior = cfg.target_prior
+    batch, labels = first_decisions(episodes, run_tables(cfg, worlds))
     room_batch = batch
-    if prior != "room":
-        room_batch = first_decisions(episodes, ZoneTables(worlds, SceneGraphs()))[0]
+    if prior != "room":  # the same zones and walk goals, with the room prior
+        room_batch = first_decisions(episodes, run_tables(cfg, worlds, target_prior="room"))[0]
     head, pot = scores(args.checkpoint, batch, room_batch=room_batch)
     valid = batch.valid.numpy()
     out = {

@@ -20,6 +20,17 @@ from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec
 from loat_graph.sim.world import load_world
 
 
+def run_tables(cfg: RunConfig, worlds: Sequence, target_prior: str | None = None) -> ZoneTables:
+    """The batched zone tables of ``worlds`` with a run's zone graphs, prior and walk goals
+    (``cfg.graph``, ``use_prior``, ``target_prior``, ``walk_goal``): the inputs its checkpoint
+    reads, as ``load_agent``'s agent builds them, for analyses of a checkpoint
+    (``scripts/failure_modes.py``, ``scripts/locate_auc.py``). ``target_prior`` overrides the
+    run's (the potential model reads the room prior on the same zones)."""
+    prior = cfg.target_prior if target_prior is None else target_prior
+    graphs = SceneGraphs(cfg.graph, use_prior=cfg.use_prior, target_prior=prior)
+    return ZoneTables(list(worlds), graphs, walk_goal=cfg.walk_goal)
+
+
 class ZoneMethod:
     def __init__(self, cfg: RunConfig) -> None:
         self.cfg = cfg
