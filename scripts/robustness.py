@@ -223,7 +223,7 @@ def _evaluate(task: tuple[str, str, str]) -> dict:
         from loat_graph.sim.world import load_world
 
         worlds = [load_world(n, det) for n in sorted({e.scene for e in episodes})]
-        tables = ZoneTables(worlds, agent.graphs)
+        tables = ZoneTables(worlds, agent.graphs, walk_goal=agent.walk_goal)
         res = evaluate_vec(agent.policy, tables, episodes, n=128, seed=args.seed)
     else:
         if isinstance(agent, ZoneAgent):

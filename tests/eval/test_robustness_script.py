@@ -70,3 +70,17 @@ def test_runs_merge_into_the_json_and_the_doc(robustness, tmp_path):
     assert "old" not in text and text.count("| nearest_unvisited |") == 2
     # Another setting is refused rather than mixed in.
     assert robustness.main(["--methods", "random_zone", *common[:-2], "--seed", "1"]) == 2
+
+
+def test_a_batched_learned_row_is_the_agents_own(robustness, tmp_path):
+    """A learned row run in the batched zone environment has the same outcomes, episode by
+    episode, as the agent run episode by episode (``--no-batched``): the released policies' walk
+    goals and zone graphs reach the batched tables too."""
+    rows = {}
+    for extra in ([], ["--no-batched"]):
+        out = tmp_path / f"r{len(extra)}.json"
+        args = ["--methods", "hoz", "--limit", "25", "--n-boot", "0", "--detectors", "exact"]
+        args += ["--reperception", "none", "--fresh", "--json", str(out)]
+        assert robustness.main([*args, "--doc", str(tmp_path / "r.md"), *extra]) == 0
+        rows[len(extra)] = json.loads(out.read_text())["rows"][0]["episodes"]
+    assert rows[0] == rows[1]
