@@ -28,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from study import evaluate_agent  # noqa: E402
 
 from loat_graph.a3c.method import load_agent  # noqa: E402
+from loat_graph.cli.evaluate import split_agent_spec  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
@@ -39,9 +40,10 @@ def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> 
     first ``limit`` test episodes, evaluated afresh and not kept."""
     if source.startswith("agent:"):
         spec = source.removeprefix("agent:")
-        name, *sets = spec.split("+")
-        if any("=" not in kv or kv.startswith("=") for kv in sets):
-            raise SystemExit(f"{source}: expected agent:NAME[+KEY=VALUE...]")
+        try:
+            name, sets = split_agent_spec(spec)
+        except ValueError:
+            raise SystemExit(f"{source}: expected agent:NAME[+KEY=VALUE...]") from None
 
         def make():  # noqa: ANN202 - an Agent
             return eval_agent(name, sets)

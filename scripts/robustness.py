@@ -74,10 +74,16 @@ def parse_method(spec: str) -> tuple[str, str, str]:
     """(name, kind, value) of ``[NAME=]agent:CONF[+KEY=VALUE...]`` (loat-eval overrides after
     the agent, e.g. ``agent:potential_pose+walk_goal=pose_model+agent.settings.n_zones=16``) or
     ``[NAME=]checkpoint:PATH``."""
+    from loat_graph.cli.evaluate import split_agent_spec
+
     head, sep, value = spec.partition(":")
     name, _, kind = head.rpartition("=")
-    sets = value.split("+")[1:] if kind == "agent" else []
-    bad_sets = any("=" not in kv or kv.startswith("=") for kv in sets)
+    bad_sets = False
+    if kind == "agent":
+        try:
+            split_agent_spec(value)
+        except ValueError:
+            bad_sets = True
     if not sep or kind not in ("agent", "checkpoint") or not value or bad_sets:
         raise ValueError(
             f"--methods {spec!r}: expected NAME=agent:CONF[+KEY=VALUE...], "
@@ -89,9 +95,9 @@ def parse_method(spec: str) -> tuple[str, str, str]:
 def make_agent(kind: str, value: str):  # noqa: ANN201 - any Agent
     """The agent of a parsed method: ``loat-eval agent=CONF KEY=VALUE...`` (``walk_goal``
     applied as loat-eval applies it) or ``loat-eval checkpoint=PATH``."""
-    from loat_graph.cli.evaluate import agent_from_overrides
+    from loat_graph.cli.evaluate import agent_from_overrides, split_agent_spec
 
-    conf, *sets = value.split("+") if kind == "agent" else (value,)
+    conf, sets = split_agent_spec(value) if kind == "agent" else (value, [])
     return agent_from_overrides([f"{kind}={conf}", *sets])
 
 

@@ -37,6 +37,16 @@ def build_agent(cfg: DictConfig):  # noqa: ANN201 - any Agent
     return instantiate(cfg.agent), target.rsplit(".", 1)[-1]
 
 
+def split_agent_spec(spec: str) -> tuple[str, list[str]]:
+    """``CONF+KEY=VALUE+...`` (a loat-eval agent with overrides, as scripts spell a method) ->
+    (CONF, [KEY=VALUE, ...]); a ``ValueError`` naming ``spec`` when an override is not
+    KEY=VALUE."""
+    conf, *sets = spec.split("+")
+    if not conf or any("=" not in kv or kv.startswith("=") for kv in sets):
+        raise ValueError(f"{spec!r}: expected NAME[+KEY=VALUE...]")
+    return conf, sets
+
+
 def agent_from_overrides(overrides: list[str] | tuple[str, ...]):  # noqa: ANN201 - any Agent
     """The agent ``loat-eval OVERRIDES...`` evaluates (``agent=NAME`` or ``checkpoint=PATH`` and
     more KEY=VALUE), its ``walk_goal`` applied: what scripts call to build a method spelled as
