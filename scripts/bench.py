@@ -89,6 +89,7 @@ def bench_train(args: argparse.Namespace) -> dict:
         n_envs=args.envs,
         lowlevel_envs=args.lowlevel_envs,
         ppo_epochs=args.ppo_epochs,
+        overrides=tuple(args.set),
     )
 
 
@@ -113,6 +114,15 @@ def _add_train_args(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="PPO's passes over each rollout (default: algo=ppo's, 4; the study's zone runs: 2)",
+    )
+    p.add_argument(
+        "--set",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="loat-train overrides of the zone runs, composed on experiment=hoz (the study's "
+        "zone settings: --set algo.epochs=2 target_prior=pose_model walk_goal=pose_model "
+        "zones.n_zones=16, with --envs 128)",
     )
 
 

@@ -157,3 +157,15 @@ def test_train_run_applies_the_algorithm_settings():
     r = train_run("ppo", 1, 2.0, n_envs=8, settings={"epochs": 2})
     assert r["algo"]["name"] == "ppo" and r["algo"]["epochs"] == 2
     assert r["decisions"] > 0 and r["decisions_per_s"] > 0
+
+
+def test_train_run_composes_the_loat_train_overrides():
+    """``bench.py train --set zones.n_zones=16 ...`` measures the run those ``loat-train``
+    overrides give (the study's zone settings): the run's own config says so."""
+    from loat_graph.bench.training import train_run
+
+    r = train_run("ppo", 1, 2.0, n_envs=8, overrides=["zones.n_zones=16", "algo.epochs=2"])
+    assert r["run"]["graph"]["n_zones"] == 16 and r["run"]["method"] == "zone"
+    assert r["algo"]["name"] == "ppo" and r["algo"]["epochs"] == 2
+    assert r["algo"]["envs_per_worker"] == 8 and r["algo"]["workers"] == 1
+    assert r["decisions"] > 0 and r["decisions_per_s"] > 0

@@ -20,19 +20,31 @@ import dataclasses, json, sys
 from loat_graph.a3c.config import ALGOS, RunConfig
 from loat_graph.a3c.trainer import train
 from loat_graph.policy.build import PolicyConfig
-out, algo, workers, seconds, affinity, n_envs, method, rollout, settings = sys.argv[1:10]
+out, algo, workers, seconds, affinity, n_envs, method, rollout, settings, overrides = sys.argv[1:11]
 extra = {} if algo == "a3c" else {"envs_per_worker": int(n_envs)}
 extra.update(json.loads(settings))
 if int(rollout):
     extra["rollout"] = int(rollout)
-cfg = RunConfig(name="bench", out_dir=out, suite="study", val_suites=("small",), val_episodes=8,
-                eval_every=10**12, checkpoint_every=10**12, progress=False, method=method,
-                policy=PolicyConfig(affinity=affinity),
-                algo=ALGOS[algo](backend="local", workers=int(workers), total_decisions=10**9,
-                                 max_minutes=float(seconds) / 60, **extra))
+run = dict(name="bench", out_dir=out, suite="study", val_suites=("small",), val_episodes=8,
+           eval_every=10**12, checkpoint_every=10**12, progress=False)
+budget = dict(backend="local", workers=int(workers), total_decisions=10**9,
+              max_minutes=float(seconds) / 60, **extra)
+overrides = json.loads(overrides)
+if overrides:  # loat-train's own composition: experiment=hoz and the given overrides
+    from hydra import compose, initialize_config_module
+    from loat_graph.cli.train import run_config
+    with initialize_config_module("loat_graph.conf", version_base="1.3"):
+        base = ["experiment=hoz", f"algo={algo}", f"model.affinity={affinity}",
+                f"out_dir={out}", "name=bench"]
+        rc = run_config(compose("train", overrides=base + overrides))
+    cfg = dataclasses.replace(rc, **run, algo=dataclasses.replace(rc.algo, **budget))
+else:
+    cfg = RunConfig(**run, method=method, policy=PolicyConfig(affinity=affinity),
+                    algo=ALGOS[algo](**budget))
 s = train(cfg)
 res = {k: s[k] for k in ("decisions", "train_seconds", "decisions_per_s")}
-print("RESULT", json.dumps({**res, "algo": dataclasses.asdict(cfg.algo)}))
+print("RESULT", json.dumps({**res, "algo": dataclasses.asdict(cfg.algo),
+                            "run": json.loads(json.dumps(dataclasses.asdict(cfg), default=str))}))
 """
 
 
@@ -68,10 +80,14 @@ def train_run(
     method: str = "zone",
     rollout: int = 0,
     settings: dict | None = None,
+    overrides: list[str] | None = None,
 ) -> dict:
     """One training run in a fresh process; decisions/s exclude set-up and validation.
     ``rollout``: steps per update (0: the algorithm's default); ``settings``: more fields of
-    the algorithm's config (e.g. ``{"epochs": 2}`` for PPO)."""
+    the algorithm's config (e.g. ``{"epochs": 2}`` for PPO); ``overrides``: ``loat-train``
+    overrides (``zones.n_zones=16``), composed as ``loat-train experiment=hoz algo=ALGO``
+    composes them (without any, the run is ``RunConfig``'s defaults and ``method``). The
+    result holds the run's whole config under ``run``."""
     with tempfile.TemporaryDirectory() as tmp:
         proc = subprocess.Popen(
             [
@@ -87,6 +103,7 @@ def train_run(
                 method,
                 str(rollout),
                 json.dumps(settings or {}),
+                json.dumps(list(overrides or [])),
             ],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -119,12 +136,15 @@ def bench_train(
     n_envs: int = 256,
     lowlevel_envs: int = 128,
     ppo_epochs: int | None = None,
+    overrides: tuple[str, ...] = (),
 ) -> dict:
     """Training decisions/s of each algorithm with ``workers`` processes (A2C/PPO: ``n_envs``
     episodes each). ``decisions_per_s`` is the first zone algorithm's (the default, A2C).
     ``lowlevel_<algo>`` entries train SAVN's low-level policy instead (``lowlevel_envs``
     episodes per worker, rollouts of ``LOWLEVEL_ROLLOUT`` actions): ``actions_per_s_<entry>``.
-    ``ppo_epochs``: PPO's passes over each rollout (None: ``PPOConfig``'s default)."""
+    ``ppo_epochs``: PPO's passes over each rollout (None: ``PPOConfig``'s default).
+    ``overrides``: ``loat-train`` overrides of the zone runs (e.g. the study's zone settings,
+    ``scripts/study.py``'s ``ZONE_SETTINGS``; :func:`train_run`)."""
     from loat_graph.a3c.config import PPOConfig
 
     out: dict = {
@@ -133,6 +153,7 @@ def bench_train(
         "workers": workers,
         "envs_per_worker": n_envs,
         "ppo_epochs": PPOConfig.epochs if ppo_epochs is None else ppo_epochs,
+        "overrides": list(overrides),
     }
     for algo in algos:
         if algo.startswith(LOWLEVEL):  # the low-level baselines: one decision is one action
@@ -142,7 +163,16 @@ def bench_train(
             unit, budget, label = "actions", 5e6, "5m_actions"
         else:
             settings = {"epochs": ppo_epochs} if algo == "ppo" and ppo_epochs else None
-            r = train_run(algo, workers, seconds, affinity, n_envs, settings=settings)
+            r = train_run(
+                algo, workers, seconds, affinity, n_envs, settings=settings, overrides=overrides
+            )
+            if overrides:  # what the overrides made of the run
+                run = r["run"]
+                out["zone_settings"] = {
+                    "n_zones": run["graph"]["n_zones"],
+                    "target_prior": run["target_prior"],
+                    "walk_goal": run["walk_goal"],
+                }
             unit, budget, label = "decisions", 2e6, "2m_decisions"
         out[f"{unit}_per_s_{algo}"] = r["decisions_per_s"]
         out[f"{unit}_{algo}"] = r["decisions"]
