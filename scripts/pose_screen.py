@@ -19,6 +19,12 @@ on the same 1000 val episodes:
 Everything after ``--`` goes to ``val_references.py`` (``--target-prior pose_model`` and no
 ``--affinities`` are added). The beliefs are cached under their own name, apart from the
 package's.
+
+``--train --model FILE -- <loat-train overrides>`` trains a policy reading FILE's pose models
+instead (a file with out-of-fold models, as ``python -m loat_graph.baselines.pose_belief --out
+FILE --per-scene N`` writes), for a val comparison with the rules above; the run folder records
+the file in ``pose_model.json``. Its checkpoints read the shipped models when evaluated by
+``loat-eval``, so such a run is scored by its own validation only.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ import numpy as np  # noqa: E402
 import val_references  # noqa: E402
 
 from loat_graph.baselines import pose_belief  # noqa: E402
+from loat_graph.io import atomic_write_json  # noqa: E402
 
 
 def aggregate(kind: str):  # noqa: ANN201 - the zone_means replacement
@@ -65,7 +72,19 @@ def main() -> int:
     ap.add_argument("--per-scene", type=int, default=None)
     ap.add_argument("--epochs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0, help="of the new pose model's fit and draws")
-    ap.add_argument("--model", type=Path, default=None, help="where a new pose model is kept")
+    ap.add_argument(
+        "--model",
+        type=Path,
+        default=None,
+        help="the pose model file read instead of the shipped one (with --per-scene: where the "
+        "new one is kept; an existing file is reused)",
+    )
+    ap.add_argument(
+        "--train",
+        action="store_true",
+        help="run loat-train with the arguments after -- instead of val_references.py, reading "
+        "--model's pose models (a file with out-of-fold models)",
+    )
     args = ap.parse_args(own)
     pose_belief.zone_means = aggregate(args.aggregate)
     if args.aggregate != "mean":
@@ -80,13 +99,60 @@ def main() -> int:
             t0 = time.time()
             full, meta = pose_belief.train_pose_model(args.epochs, args.per_scene, args.seed)
             meta["seconds"] = round(time.time() - t0, 1)
-            meta["note"] = "scripts/pose_screen.py: full model only, for val and test scenes"
+            meta["note"] = FULL_ONLY
             folds = pose_belief.fold_assignment(3)
             pose_belief.save_pose_models(full, [full] * 3, folds, args.model, meta)
             print(json.dumps(meta), flush=True)
+    if args.model is not None:
+        if not args.model.exists():
+            raise SystemExit(f"--model {args.model}: no such file (--per-scene N fits one there)")
         pose_belief.default_pose_model_path = lambda: args.model
+    if args.train:
+        return train(args.model, rest)
     val_references.main([*rest, "--target-prior", "pose_model", "--affinities"])
     return 0
+
+
+#: ``meta["note"]`` of a file this script fit: its fold models are the full one.
+FULL_ONLY = "scripts/pose_screen.py: full model only, for val and test scenes"
+
+
+def train(model: Path | None, overrides: list[str]) -> int:
+    """``loat-train`` with the overrides (``target_prior=pose_model`` and/or
+    ``walk_goal=pose_model`` among them) reading the pose models of ``model``; the run folder
+    gets ``pose_model.json`` naming the file and its sha256, since neither the run's config nor
+    its checkpoints record which pose models it read. The train scenes need the file's
+    out-of-fold models: a full-only file (``--per-scene`` here) is refused."""
+    if model is None:
+        raise SystemExit("--train needs --model FILE (a pose model file with out-of-fold models)")
+    models = pose_belief.load_pose_models(model)
+    meta = read_meta(model)
+    if meta.get("note") == FULL_ONLY:
+        raise SystemExit(
+            f"--model {model}: its fold models are the full model (fit by --per-scene here), so "
+            "train scenes would read in-fold beliefs; fit it with python -m "
+            "loat_graph.baselines.pose_belief --out FILE --per-scene N"
+        )
+    out = [kv.split("=", 1)[1] for kv in overrides if kv.startswith("out_dir=")]
+    if not out:
+        raise SystemExit("--train: give the run's out_dir=DIR after --")
+    Path(out[-1]).mkdir(parents=True, exist_ok=True)
+    atomic_write_json(
+        Path(out[-1]) / "pose_model.json",
+        {"path": str(model.resolve()), "sha256": models.digest, "meta": meta},
+    )
+    from loat_graph.cli import train as train_cli
+
+    sys.argv = ["loat-train", *overrides]
+    train_cli.main()
+    return 0
+
+
+def read_meta(path: Path) -> dict:
+    """The ``meta`` of a pose model file (read with ``weights_only``)."""
+    import torch
+
+    return dict(torch.load(path, map_location="cpu", weights_only=True).get("meta", {}))
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -334,3 +335,46 @@ def test_zone_stats_auc_reads_the_zone_means_the_policies_read(tmp_path):
     fit = next(r for r in rows if r["features"] == ["mean"] and r["fit"])
     assert fit["val_auc"] == pytest.approx(alone["val_auc"])
     assert all(0.0 <= r["val_auc"] <= 1.0 for r in rows)
+
+
+def test_pose_screen_trains_with_the_given_pose_models(tmp_path, monkeypatch):
+    """``scripts/pose_screen.py --train --model FILE -- OVERRIDES``: loat-train runs with the
+    overrides while the package reads FILE's pose models (the call into loat-train is replaced
+    by one that records what it would read: a real run would first rebuild every train scene's
+    beliefs), and the run folder names the file; a full-only file of ``--per-scene`` is refused
+    before anything runs."""
+    import torch
+
+    from loat_graph.baselines import pose_belief
+    from loat_graph.cli import train as train_cli
+
+    script = load_script("pose_screen")
+    shipped = pose_belief.load_pose_models().digest
+    doc = torch.load(pose_belief.default_pose_model_path(), weights_only=True)
+    doc["full"] = {k: v + 0.01 for k, v in doc["full"].items()}  # another model: another digest
+    model = tmp_path / "pose400.pt"
+    torch.save(doc, model)
+    seen = {}
+
+    def spy() -> None:
+        seen["argv"] = list(sys.argv)
+        seen["digest"] = pose_belief.load_pose_models().digest
+
+    monkeypatch.setattr(train_cli, "main", spy)
+    monkeypatch.setattr(pose_belief, "default_pose_model_path", pose_belief.default_pose_model_path)
+    out = tmp_path / "run"
+    argv = ["pose_screen.py", "--train", "--model", str(model), "--", "experiment=hoz"]
+    monkeypatch.setattr(sys, "argv", [*argv, f"out_dir={out}"])
+    assert script.main() == 0
+    digest = pose_belief.load_pose_models(model).digest
+    assert seen == {"argv": ["loat-train", "experiment=hoz", f"out_dir={out}"], "digest": digest}
+    assert digest != shipped
+    record = json.loads((out / "pose_model.json").read_text())
+    assert record["sha256"] == digest and record["path"] == str(model.resolve())
+
+    doc["meta"] = {**doc.get("meta", {}), "note": script.FULL_ONLY}
+    torch.save(doc, model)
+    monkeypatch.setattr(sys, "argv", [*argv, f"out_dir={tmp_path / 'run2'}"])
+    with pytest.raises(SystemExit, match="in-fold"):
+        script.main()
+    assert not (tmp_path / "run2").exists()
