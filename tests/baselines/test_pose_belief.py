@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from loat_graph.baselines.pose_belief import (
+    build_pose_models,
     cached_zone_pose_belief,
     fold_assignment,
     load_pose_models,
@@ -165,3 +166,26 @@ def test_missing_or_foreign_model_files_are_refused_naming_them(tmp_path):
     potential = data_dir() / "potential" / "potential.pt"  # another model's format
     with pytest.raises(ValueError, match="potential.pt: not a loat_graph pose model file"):
         load_pose_models(potential)
+
+
+def test_parallel_fits_give_the_sequential_models():
+    """``--jobs 2`` fits the full and out-of-fold models in two processes: the same models as
+    one after the other with one torch thread (tiny fits: 1 epoch, 2 poses per scene)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        one = build_pose_models(epochs=1, per_scene=2, n_folds=2, jobs=1)
+    finally:
+        torch.set_num_threads(threads)
+    two = build_pose_models(epochs=1, per_scene=2, n_folds=2, jobs=2)
+    assert one[2] == two[2] and len(two[1]) == 2
+    for a, b in zip([one[0], *one[1]], [two[0], *two[1]], strict=True):
+        for (k, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+            assert torch.equal(x, y), k
+    assert two[3]["fold_val_pose_auc"] == one[3]["fold_val_pose_auc"] and two[3]["jobs"] == 2
+    # the folds are fit without their scenes: not the full model
+    assert not torch.equal(
+        two[0].state_dict()["net.4.weight"], two[1][0].state_dict()["net.4.weight"]
+    )
