@@ -159,13 +159,15 @@ def test_train_run_applies_the_algorithm_settings():
     assert r["decisions"] > 0 and r["decisions_per_s"] > 0
 
 
-def test_train_run_composes_the_loat_train_overrides():
-    """``bench.py train --set zones.n_zones=16 ...`` measures the run those ``loat-train``
-    overrides give (the study's zone settings): the run's own config says so."""
-    from loat_graph.bench.training import train_run
+def test_train_bench_composes_the_loat_train_overrides():
+    """``bench.py train --set algo.epochs=2 zones.n_zones=16 ...`` measures the run those
+    ``loat-train`` overrides give (the study's zone settings), and its figures say so: PPO's
+    epochs are the run's, not ``--ppo-epochs``' default (a short real run, one worker)."""
+    from loat_graph.bench.training import bench_train
 
-    r = train_run("ppo", 1, 2.0, n_envs=8, overrides=["zones.n_zones=16", "algo.epochs=2"])
-    assert r["run"]["graph"]["n_zones"] == 16 and r["run"]["method"] == "zone"
-    assert r["algo"]["name"] == "ppo" and r["algo"]["epochs"] == 2
-    assert r["algo"]["envs_per_worker"] == 8 and r["algo"]["workers"] == 1
-    assert r["decisions"] > 0 and r["decisions_per_s"] > 0
+    out = bench_train(
+        2.0, ("ppo",), workers=1, n_envs=8, overrides=("zones.n_zones=16", "algo.epochs=2")
+    )
+    assert out["ppo_epochs"] == 2 and out["zone_settings"]["n_zones"] == 16
+    assert out["overrides"] == ["zones.n_zones=16", "algo.epochs=2"]
+    assert out["decisions_ppo"] > 0 and out["decisions_per_s"] > 0

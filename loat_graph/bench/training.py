@@ -166,6 +166,8 @@ def bench_train(
             r = train_run(
                 algo, workers, seconds, affinity, n_envs, settings=settings, overrides=overrides
             )
+            if algo == "ppo":  # the run's own, --ppo-epochs or an algo.epochs override
+                out["ppo_epochs"] = r["algo"]["epochs"]
             if overrides:  # what the overrides made of the run
                 run = r["run"]
                 out["zone_settings"] = {
