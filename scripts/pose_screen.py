@@ -110,6 +110,18 @@ def main() -> int:
     if args.train:
         return train(args.model, rest)
     val_references.main([*rest, "--target-prior", "pose_model", "--affinities"])
+    if args.model is not None:  # the figures say which pose models they read
+        out = argparse.ArgumentParser(add_help=False)
+        out.add_argument("--out", type=Path)
+        out = out.parse_known_args(rest)[0].out  # val_references.py requires it
+        if out is not None and out.exists():
+            doc = json.loads(out.read_text())
+            doc["pose_model"] = {
+                "path": str(args.model.resolve()),
+                "sha256": pose_belief.load_pose_models(args.model).digest,
+                "meta": read_meta(args.model),
+            }
+            atomic_write_json(out, doc)
     return 0
 
 

@@ -20,7 +20,10 @@ matched prior zone. Both read only the map and the training scenes.
 
 The model is shipped (``loat_graph/data/potential/pose.pt``) and rebuilt by
 ``python -m loat_graph.baselines.pose_belief --out loat_graph/data/potential/pose.pt``
-(10 minutes on 2 cores: the full model and the 3 out-of-fold ones).
+(596 s on 2 cores, the file's ``meta["seconds"]``: the full model and the 3 out-of-fold ones,
+120 poses drawn per train scene). With ``--per-scene 400`` the fits take 1,923 s (full) and
+1,141-1,307 s (each fold) on one thread each; ``--jobs 2`` runs them two at a time (51 minutes
+in all). docs/training.md, "Twelfth sweep", says what 400 poses change on val.
 """
 
 from __future__ import annotations
