@@ -115,13 +115,9 @@ def main() -> int:
         out.add_argument("--out", type=Path)
         out = out.parse_known_args(rest)[0].out  # val_references.py requires it
         if out is not None and out.exists():
-            doc = json.loads(out.read_text())
-            doc["pose_model"] = {
-                "path": str(args.model.resolve()),
-                "sha256": pose_belief.load_pose_models(args.model).digest,
-                "meta": read_meta(args.model),
-            }
-            atomic_write_json(out, doc)
+            atomic_write_json(
+                out, {**json.loads(out.read_text()), "pose_model": pose_model_record(args.model)}
+            )
     return 0
 
 
@@ -137,9 +133,7 @@ def train(model: Path | None, overrides: list[str]) -> int:
     out-of-fold models: a full-only file (``--per-scene`` here) is refused."""
     if model is None:
         raise SystemExit("--train needs --model FILE (a pose model file with out-of-fold models)")
-    models = pose_belief.load_pose_models(model)
-    meta = read_meta(model)
-    if meta.get("note") == FULL_ONLY:
+    if pose_belief.load_pose_models(model).meta.get("note") == FULL_ONLY:
         raise SystemExit(
             f"--model {model}: its fold models are the full model (fit by --per-scene here), so "
             "train scenes would read in-fold beliefs; fit it with python -m "
@@ -149,10 +143,7 @@ def train(model: Path | None, overrides: list[str]) -> int:
     if not out:
         raise SystemExit("--train: give the run's out_dir=DIR after --")
     Path(out[-1]).mkdir(parents=True, exist_ok=True)
-    atomic_write_json(
-        Path(out[-1]) / "pose_model.json",
-        {"path": str(model.resolve()), "sha256": models.digest, "meta": meta},
-    )
+    atomic_write_json(Path(out[-1]) / "pose_model.json", pose_model_record(model))
     from loat_graph.cli import train as train_cli
 
     sys.argv = ["loat-train", *overrides]
@@ -160,11 +151,10 @@ def train(model: Path | None, overrides: list[str]) -> int:
     return 0
 
 
-def read_meta(path: Path) -> dict:
-    """The ``meta`` of a pose model file (read with ``weights_only``)."""
-    import torch
-
-    return dict(torch.load(path, map_location="cpu", weights_only=True).get("meta", {}))
+def pose_model_record(model: Path) -> dict:
+    """Which pose models a result read: the file, its sha256 and the fit's meta."""
+    models = pose_belief.load_pose_models(model)
+    return {"path": str(model.resolve()), "sha256": models.digest, "meta": models.meta}
 
 
 if __name__ == "__main__":

@@ -101,10 +101,19 @@ FORMAT = "loat_graph.pose_model"
 
 class PoseModels:
     """The shipped pose models: ``full`` and the out-of-fold ones (``folds``: train scene ->
-    the index of the model fit without its fold); ``digest`` the sha256 of the file."""
+    the index of the model fit without its fold); ``digest`` the sha256 of the file, ``meta``
+    what the fit wrote there (its settings, val AUCs and seconds)."""
 
-    def __init__(self, full: nn.Module, fold_models: list[nn.Module], folds: dict, digest: str):
+    def __init__(
+        self,
+        full: nn.Module,
+        fold_models: list[nn.Module],
+        folds: dict,
+        digest: str,
+        meta: dict | None = None,
+    ):
         self.full, self.fold_models, self.folds, self.digest = full, fold_models, folds, digest
+        self.meta = dict(meta or {})
 
     def for_scene(self, scene: str) -> tuple[nn.Module, str]:
         """(the model whose beliefs ``scene`` gets, its name: ``full`` or ``fold<i>``)."""
@@ -112,7 +121,7 @@ class PoseModels:
         return (self.full, "full") if f is None else (self.fold_models[f], f"fold{f}")
 
 
-_MODELS: dict[str, PoseModels] = {}
+_MODELS: dict[tuple, PoseModels] = {}
 
 
 def save_pose_models(full: nn.Module, fold_models: list[nn.Module], folds: dict, path, meta):  # noqa: ANN001
@@ -129,19 +138,20 @@ def save_pose_models(full: nn.Module, fold_models: list[nn.Module], folds: dict,
 
 
 def load_pose_models(path: str | Path | None = None) -> PoseModels:
-    """The pose models loaded once per process (``weights_only``); a missing or foreign file is
-    an error naming it."""
+    """The pose models loaded once per process and file version (``weights_only``; a file
+    rewritten since is read again); a missing or foreign file is an error naming it."""
     from loat_graph.baselines.potential import model_from_state as model
     from loat_graph.baselines.potential import read_model_file
 
     path = Path(path) if path is not None else default_pose_model_path()
-    key = str(path.resolve())
+    stat = path.stat() if path.exists() else None
+    key = (str(path.resolve()), stat and (stat.st_mtime_ns, stat.st_size))
     if key not in _MODELS:
         doc = read_model_file(path, FORMAT, "pose model file", "loat_graph.baselines.pose_belief")
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
         folds = {str(k): int(v) for k, v in doc["fold_of"].items()}
         _MODELS[key] = PoseModels(
-            model(doc["full"]), [model(d) for d in doc["folds"]], folds, digest
+            model(doc["full"]), [model(d) for d in doc["folds"]], folds, digest, doc.get("meta")
         )
     return _MODELS[key]
 

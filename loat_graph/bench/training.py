@@ -43,8 +43,8 @@ else:
                     algo=ALGOS[algo](**budget))
 s = train(cfg)
 res = {k: s[k] for k in ("decisions", "train_seconds", "decisions_per_s")}
-print("RESULT", json.dumps({**res, "algo": dataclasses.asdict(cfg.algo),
-                            "run": json.loads(json.dumps(dataclasses.asdict(cfg), default=str))}))
+run = dataclasses.asdict(cfg)
+print("RESULT", json.dumps({**res, "algo": run["algo"], "run": run}, default=str))
 """
 
 
