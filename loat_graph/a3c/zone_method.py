@@ -112,6 +112,7 @@ class ZoneMethod:
             **({"locate_head": True} if model.locate is not None else {}),
             **({"fresh_first": True} if model.fresh_first else {}),
             **({"rule_prior": model.rule_prior} if model.rule_prior > 0 else {}),
+            **({"target_blind": True} if model.target_blind else {}),
         }
 
     def make_worker(self, rank: int, model: ZonePolicy, sampler: EpisodeSampler) -> A3CWorker:
@@ -146,6 +147,7 @@ class ZoneMethod:
             locate_head=arch.get("locate_head", False),
             fresh_first=arch.get("fresh_first", False),
             rule_prior=arch.get("rule_prior", 0.0),
+            target_blind=arch.get("target_blind", False),
         )
         model.load_state_dict(state)
         return model

@@ -40,6 +40,9 @@ class PolicyConfig:
         rule_prior: beta of the residual actor on the rule prior
             (``loat_graph.policy.model.rule_logits``; 0, the default and the released
             checkpoints': no rule term).
+        target_blind: the trunk does not read the target's text embedding, only the per-zone
+            target scalars and the affinities (``loat_graph.policy.model.ZonePolicy``; off in
+            the released checkpoints).
     """
 
     affinity: str = "none"
@@ -53,6 +56,7 @@ class PolicyConfig:
     locate_head: bool = False
     fresh_first: bool = False
     rule_prior: float = 0.0
+    target_blind: bool = False
 
     def __post_init__(self) -> None:
         check_fields(
@@ -93,4 +97,5 @@ def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> Zon
         locate_head=cfg.locate_head,
         fresh_first=cfg.fresh_first,
         rule_prior=cfg.rule_prior,
+        target_blind=cfg.target_blind,
     )

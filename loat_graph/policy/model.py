@@ -166,6 +166,11 @@ class ZonePolicy(nn.Module):
             the episode's search, per expected action cost), and the actor's last layer starts
             at zero, so the untrained policy's greedy choice is the rule's and training learns
             the correction (residual policy learning, Silver et al. 2018). 0: off.
+        target_blind: the trunk does not read the target's text embedding (the node input's
+            target rows and the LSTM's target input are those of a zero embedding, their
+            biases), so the policy knows the target only through the per-zone scalars (the
+            target prior, the target's recorded frequency) and, for E.A., G.A. and LOAT, the
+            affinities: a category-agnostic trunk, as the potential rules are (off: HOZ's).
     """
 
     def __init__(
@@ -180,6 +185,7 @@ class ZonePolicy(nn.Module):
         locate_head: bool = False,
         fresh_first: bool = False,
         rule_prior: float = 0.0,
+        target_blind: bool = False,
     ) -> None:
         super().__init__()
         if affinity not in AFFINITY_MODES:
@@ -194,6 +200,7 @@ class ZonePolicy(nn.Module):
         self.affinity_mode, self.hidden_dim = affinity, hidden
         self.zone_memory = bool(zone_memory)
         self.fresh_first = bool(fresh_first)
+        self.target_blind = bool(target_blind)
         if not rule_prior >= 0.0:
             raise ValueError(f"ZonePolicy: rule_prior={rule_prior} must be >= 0")
         self.rule_prior = float(rule_prior)
@@ -243,7 +250,10 @@ class ZonePolicy(nn.Module):
     def _target_rows(self, linear: nn.Linear, target: Tensor) -> Tensor:
         """``linear`` of the targets' embeddings, (B,) -> (B, out). With more decisions than
         categories (training batches) it maps the V vocabulary rows once and gathers, instead of
-        mapping B gathered rows; the same values up to float rounding."""
+        mapping B gathered rows; the same values up to float rounding. ``target_blind``: the
+        map of a zero embedding, the bias, for every target."""
+        if self.target_blind:
+            return linear.bias.expand(target.shape[0], -1)
         if target.shape[0] > self.embeddings.shape[0]:
             return linear(self.embeddings)[target]
         return linear(self.embeddings[target])

@@ -1,0 +1,67 @@
+"""``model.target_blind``: the trunk does not read the target's text embedding. With HOZ's
+uniform affinity a blind policy's output depends on the target only through the per-zone
+scalars, so two targets with the same batch give the same logits and values, while the default
+policy tells them apart; checkpoints keep the setting."""
+
+from __future__ import annotations
+
+import torch
+
+from loat_graph.policy.model import ZonePolicy
+from tests.policy.test_model import D, V, make_batch
+
+
+def _policy(affinity: str, blind: bool) -> ZonePolicy:
+    torch.manual_seed(0)
+    emb = torch.nn.functional.normalize(torch.randn(V, D), dim=-1)
+    return ZonePolicy(
+        emb, torch.eye(V), affinity=affinity, hidden=16, key_dim=8, target_blind=blind
+    )
+
+
+def _two_targets(pol: ZonePolicy):
+    batch = make_batch(2)
+    batch = type(batch)(**{**batch.__dict__, "target": torch.tensor([0, 1])})
+    same = type(batch)(**{k: v[:1].expand(2, *v.shape[1:]) for k, v in batch.__dict__.items()})
+    same = type(batch)(**{**same.__dict__, "target": torch.tensor([0, 1])})
+    out = pol.act(same, pol.initial_hidden(2), deterministic=True)
+    return out.logits, out.value
+
+
+def test_a_blind_hoz_policy_does_not_tell_targets_apart():
+    logits, value = _two_targets(_policy("none", blind=True))
+    torch.testing.assert_close(logits[0], logits[1])
+    torch.testing.assert_close(value[0], value[1])
+    # The default trunk reads the target's embedding, so the same batch differs by target.
+    logits, value = _two_targets(_policy("none", blind=False))
+    assert not torch.allclose(logits[0], logits[1])
+
+
+def test_a_blind_affinity_policy_still_reads_the_target_through_its_affinities():
+    # G.A.: the relevance table's row of the target weights the zones' evidence and nodes.
+    logits, _ = _two_targets(_policy("ga", blind=True))
+    assert not torch.allclose(logits[0], logits[1])
+
+
+def test_the_blind_trunk_trains_and_its_target_weights_get_no_gradient():
+    pol = _policy("none", blind=True)
+    batch = make_batch(3)
+    out = pol.act(batch, pol.initial_hidden(3))
+    (out.log_prob.sum() + out.value.sum()).backward()
+    assert pol.target_nodes.weight.grad is None or not pol.target_nodes.weight.grad.any()
+    assert pol.target_nodes.bias.grad is not None and pol.target_nodes.bias.grad.any()
+
+
+def test_checkpoints_keep_the_setting(tmp_path):
+    from loat_graph.a3c.config import RunConfig
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.build import PolicyConfig, build_policy
+    from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
+
+    for on in (False, True):
+        cfg = RunConfig(policy=PolicyConfig(target_blind=on))
+        model = build_policy(cfg.policy)
+        arch = ZoneMethod.architecture(ZoneMethod.__new__(ZoneMethod), model)
+        assert ("target_blind" in arch) == on  # absent when off: older checkpoints unchanged
+        ck = save_checkpoint(tmp_path / f"m{on}.pt", model, arch, cfg.to_dict(), {})
+        assert ZoneMethod.model_from_checkpoint(read_checkpoint(ck)).target_blind == on
