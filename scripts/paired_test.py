@@ -14,11 +14,19 @@ later group is compared with the first, episode by episode (seed means):
         pose=runs/pose_s0,runs/pose_s1,runs/pose_s2 \\
         hoz=runs/study/hoz/seed0/hoz,runs/study/hoz/seed1/hoz,runs/study/hoz/seed2/hoz \\
         potential_pose=agent:potential_pose llm_greedy_weighted=agent:llm_greedy_weighted
+
+``--split val`` reads the committed val episodes instead (kept as ``val_<suite>.json``), for a
+choice made on val. ``--held-out SUITE`` marks the val episodes whose target is among that
+suite's ``unseen`` classes as unseen, for runs trained on it (``loat-train
+suite=study_holdout``: twelve seen classes of ``small`` held out of training), so that the
+differences are also given for the held-out classes: a val-only stand-in for the test's unseen
+classes, which no choice may read (docs/training.md, "Thirteenth sweep").
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -33,11 +41,14 @@ from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
+from loat_graph.suites import load_suite  # noqa: E402
 
 
-def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> list:
-    """The test outcomes of one source (see the module docstring); with ``limit``, of the
-    first ``limit`` test episodes, evaluated afresh and not kept."""
+def outcomes(
+    source: str, suite: str, cache: Path, limit: int | None = None, split: str = "test"
+) -> list:
+    """The ``split`` outcomes of one source (see the module docstring); with ``limit``, of the
+    first ``limit`` episodes, evaluated afresh and not kept."""
     if source.startswith("agent:"):
         spec = source.removeprefix("agent:")
         try:
@@ -51,14 +62,19 @@ def outcomes(source: str, suite: str, cache: Path, limit: int | None = None) -> 
         out = cache / spec
     else:
         run = Path(source)
-        if not (run / "best.pt").exists() and not (run / f"test_{suite}.json").exists():
-            raise SystemExit(f"{run}: no best.pt and no test_{suite}.json")
+        if not (run / "best.pt").exists() and not (run / f"{split}_{suite}.json").exists():
+            raise SystemExit(f"{run}: no best.pt and no {split}_{suite}.json")
         make, out = (lambda: load_agent(run / "best.pt")), run
     if limit is not None:
-        episodes = load_episodes(suite_episode_file(suite, "test"))[:limit]
+        episodes = load_episodes(suite_episode_file(suite, split))[:limit]
         return run_episodes(make(), episodes, progress=False)
     out.mkdir(parents=True, exist_ok=True)
-    return evaluate_agent(make, source, suite, out)
+    return evaluate_agent(make, source, suite, out, split=split)
+
+
+def mark_held_out(results: list, held_out: tuple[str, ...]) -> list:
+    """The outcomes with those whose target is in ``held_out`` marked unseen."""
+    return [dataclasses.replace(r, seen=r.seen and r.target not in held_out) for r in results]
 
 
 def eval_agent(name: str, sets: list[str]):  # noqa: ANN201 - an Agent
@@ -83,13 +99,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--limit", type=int, default=None, help="first N test episodes (not kept)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--split", choices=("test", "val"), default="test")
+    ap.add_argument("--held-out", default=None, help="a suite whose unseen classes to mark")
     args = ap.parse_args(argv)
+    if args.held_out and args.split != "val":
+        raise SystemExit("--held-out marks val episodes: give --split val")
+    held = load_suite(args.held_out).unseen if args.held_out else ()
+    if args.held_out and not held:
+        raise SystemExit(f"--held-out {args.held_out}: the suite has no unseen classes")
     groups = dict(parse_group(g) for g in args.groups)
     runs = {
-        n: [outcomes(s, args.suite, args.cache, args.limit) for s in src]
+        n: [
+            mark_held_out(outcomes(s, args.suite, args.cache, args.limit, args.split), held)
+            for s in src
+        ]
         for n, src in groups.items()
     }
-    doc: dict = {"suite": args.suite, "groups": groups, "summary": {}, "vs_first": {}}
+    doc: dict = {
+        "suite": args.suite,
+        "split": args.split,
+        "held_out": list(held),
+        "groups": groups,
+        "summary": {},
+        "vs_first": {},
+    }
     print("| group | seeds | SR | SPL | SR (L>=5) | SPL (L>=5) |")
     print("|---|---|---|---|---|---|")
     for name, r in runs.items():
@@ -104,12 +137,15 @@ def main(argv: list[str] | None = None) -> int:
     for name, r in list(runs.items())[1:]:
         d = paired_seed_difference(runs[first], r, n_boot=args.n_boot)
         doc["vs_first"][name] = d
-        lo = d["long"]
-        ci = lo["spl_ci"]
-        print(
-            f"{first} - {name}, long-trial SPL: {lo['spl']:+.3f} [{ci[0]:+.3f}, {ci[1]:+.3f}] "
-            f"({lo['n']} trials)"
-        )
+        for part in ("all", "long", "seen_long", "unseen_long", "unseen"):
+            if part not in d:
+                continue
+            b, ci = d[part], d[part]["spl_ci"]
+            label = part.replace("_", " ")
+            print(
+                f"{first} - {name}, {label} SPL: {b['spl']:+.3f} [{ci[0]:+.3f}, {ci[1]:+.3f}] "
+                f"({b['n']} trials)"
+            )
     if args.json:
         atomic_write_json(args.json, doc)
     return 0

@@ -162,11 +162,15 @@ def _results(doc: dict) -> list[EpisodeResult]:
     return [EpisodeResult(**e) for e in doc["episodes"]]
 
 
-def evaluate_agent(make_agent, name: str, suite: str, out: Path, seed: int = 0) -> list:
-    path = out / f"test_{suite}.json"
+def evaluate_agent(
+    make_agent, name: str, suite: str, out: Path, seed: int = 0, split: str = "test"
+) -> list:
+    """The outcomes of ``make_agent()`` on ``suite``'s committed ``split`` episodes, kept as
+    ``out/<split>_<suite>.json`` and read from there when it exists."""
+    path = out / f"{split}_{suite}.json"
     if path.exists():
         return _results(read_json(path))
-    episodes = load_episodes(suite_episode_file(suite, "test"))
+    episodes = load_episodes(suite_episode_file(suite, split))
     t0 = time.time()
     results = run_episodes(make_agent(), episodes, seed=seed, progress=False)
     atomic_write_json(
@@ -174,6 +178,7 @@ def evaluate_agent(make_agent, name: str, suite: str, out: Path, seed: int = 0) 
         {
             "method": name,
             "suite": suite,
+            "split": split,
             "seed": seed,
             "seconds": time.time() - t0,
             "episodes": results_to_json(results),

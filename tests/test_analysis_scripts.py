@@ -292,6 +292,43 @@ def test_paired_test_compares_groups_episode_by_episode(tmp_path):
         script.main(["--limit", "3", "x=agent:potential+walk_goal"])
 
 
+def test_paired_test_marks_the_held_out_classes_of_val_episodes(tmp_path):
+    """``--split val --held-out study_holdout``: val outcomes, those whose target the suite
+    holds out marked unseen, so the differences come for them too (their count is the held-out
+    episodes'); a held-out suite on test episodes, or one without unseen classes, is refused."""
+    from loat_graph.suites import load_suite
+
+    episodes = load_episodes(suite_episode_file("small", "val"))[:60]
+    held = set(load_suite("study_holdout").unseen)
+    n_held = sum(e.target in held for e in episodes)
+    assert 0 < n_held < 60
+    script = load_script("paired_test")
+    args = ["--split", "val", "--held-out", "study_holdout", "--limit", "60", "--n-boot", "20"]
+    out = tmp_path / "h.json"
+    groups = ["a=agent:llm_greedy_weighted", "b=agent:nearest_unvisited"]
+    assert script.main([*args, "--json", str(out), *groups]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["split"] == "val" and set(doc["held_out"]) == held
+    assert doc["vs_first"]["b"]["unseen"]["n"] == n_held
+    with pytest.raises(SystemExit, match="give --split val"):
+        script.main(["--held-out", "study_holdout", *groups])
+    with pytest.raises(SystemExit, match="no unseen classes"):
+        script.main(["--split", "val", "--held-out", "study", *groups])
+
+
+def test_the_held_out_suite_is_the_rule_its_file_states():
+    """conf/suite/study_holdout.yaml: the study's targets, and as unseen the 40 seen classes of
+    ``small`` outside ``hoz22``, alphabetical, every third from the first, the first twelve."""
+    from loat_graph.suites import load_suite
+
+    small, hoz22 = load_suite("small"), load_suite("hoz22")
+    pool = sorted(t for t in small.seen if t not in hoz22.targets)
+    assert len(pool) == 40
+    ho = load_suite("study_holdout")
+    assert ho.targets == load_suite("study").targets
+    assert list(ho.unseen) == pool[::3][:12]
+
+
 def test_pose_screen_aggregates_each_zones_poses_as_asked():
     from types import SimpleNamespace
 
