@@ -5,7 +5,10 @@
 
 Each row is a run: val SPL at every validation, its best and the decisions where it was best,
 and the train SR / SPL of the last 10% of its decisions (the stochastic policy on training
-episodes), so the gap between training and validation is in the same table.
+episodes), so the gap between training and validation is in the same table. ``--every K`` shows
+only the validations nearest the multiples of K decisions (the best is still over all of them);
+``--mean-from D`` adds the mean val SPL of the validations at D decisions or more (a run's
+plateau, less lifted by the selection of one best point among many).
 """
 
 from __future__ import annotations
@@ -47,9 +50,27 @@ def curve(run: Path) -> dict:
     }
 
 
-def table(curves: list[dict]) -> str:
-    points = sorted({int(d) for c in curves for d in c["val"]})
-    head = ["run", *(f"{round(d / 1000)}k" for d in points), "best (at)", "train SR / SPL, late"]
+def near_multiple(d: int, every: int | None) -> bool:
+    """Whether ``d`` decisions lie within 5% of ``every`` of a multiple of it (None: all)."""
+    return every is None or (
+        round(d / every) > 0 and abs(d - round(d / every) * every) < every / 20
+    )
+
+
+def plateau(c: dict, start: int) -> float:
+    """Mean val SPL of a curve's validations at ``start`` decisions or more."""
+    spl = [v["spl"] for d, v in c["val"].items() if int(d) >= start]
+    if not spl:
+        raise SystemExit(f"val_curves: {c['run']} has no validation at {start} decisions or more")
+    return sum(spl) / len(spl)
+
+
+def table(curves: list[dict], every: int | None = None, mean_from: int | None = None) -> str:
+    points = sorted({int(d) for c in curves for d in c["val"] if near_multiple(int(d), every)})
+    head = ["run", *(f"{round(d / 1000)}k" for d in points), "best (at)"]
+    if mean_from is not None:
+        head.append(f"mean (>= {round(mean_from / 1000)}k)")
+    head.append("train SR / SPL, late")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for c in curves:
         cells = [c["run"]]
@@ -57,6 +78,8 @@ def table(curves: list[dict]) -> str:
             v = c["val"].get(str(d))
             cells.append("" if v is None else f"{v['spl']:.3f}")
         cells.append(f"{c['best_spl']:.3f} ({round(c['best_at'] / 1000)}k)")
+        if mean_from is not None:
+            cells.append(f"{plateau(c, mean_from):.3f}")
         cells.append(f"{c['train_sr_late']:.3f} / {c['train_spl_late']:.3f}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -66,9 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", type=Path, nargs="+", help="loat-train out_dir folders")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--every", type=int, default=None, help="columns near multiples of K")
+    ap.add_argument("--mean-from", type=int, default=None, help="plateau mean from D on")
     args = ap.parse_args(argv)
     curves = [curve(r) for r in args.runs]
-    print(table(curves))
+    print(table(curves, args.every, args.mean_from))
     if args.json is not None:
         atomic_write_json(args.json, curves)
     return 0

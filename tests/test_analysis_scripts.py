@@ -60,6 +60,12 @@ def test_val_curves_reads_the_run(tmp_path, capsys):
     assert "0.550 (0k)" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="does not exist"):
         load_script("val_curves").main([str(tmp_path / "nothing")])
+    # --every 400: only the validation at 400 is a column (the best is still over both);
+    # --mean-from 200: the mean of both validations
+    assert load_script("val_curves").main([str(run), "--every", "400", "--mean-from", "200"]) == 0
+    head, _, row = capsys.readouterr().out.splitlines()
+    assert head.split(" | ")[1:3] == ["0k", "best (at)"] and "mean (>= 0k)" in head
+    assert row.split(" | ")[1:4] == ["0.500", "0.550 (0k)", "0.525"]
 
 
 def test_locate_auc_scores_the_head_and_the_potential_model_on_the_same_zones(tmp_path):
