@@ -2,7 +2,7 @@
 (unvisited first, then zones with cells left to search), in tensor form
 (``fresh_first_mask``). Checked against the rules' own sets on real iTHOR episodes and on
 hand-made batches; a policy built with it never puts probability elsewhere, and checkpoints
-keep the setting."""
+keep the setting (tests/policy/test_model.py)."""
 
 from __future__ import annotations
 
@@ -69,18 +69,3 @@ def test_each_stage_of_the_mask_by_hand():
     assert torch.isinf(seq.logits[0][~mask]).all() and torch.isfinite(seq.log_prob).all()
     plain = make_policy("none")
     assert torch.isfinite(plain.act(batch, plain.initial_hidden(3)).logits[valid]).all()
-
-
-def test_checkpoints_keep_the_setting(tmp_path):
-    from loat_graph.a3c.config import RunConfig
-    from loat_graph.a3c.zone_method import ZoneMethod
-    from loat_graph.policy.build import PolicyConfig, build_policy
-    from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
-
-    for on in (False, True):
-        cfg = RunConfig(policy=PolicyConfig(fresh_first=on))
-        model = build_policy(cfg.policy)
-        arch = ZoneMethod.architecture(ZoneMethod.__new__(ZoneMethod), model)
-        assert ("fresh_first" in arch) == on  # absent when off: older checkpoints unchanged
-        ck = save_checkpoint(tmp_path / f"m{on}.pt", model, arch, cfg.to_dict(), {})
-        assert ZoneMethod.model_from_checkpoint(read_checkpoint(ck)).fresh_first == on

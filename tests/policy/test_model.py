@@ -138,3 +138,21 @@ def test_zone_memory_is_read_only_by_a_policy_built_with_it():
         mem = ZonePolicy(emb, torch.eye(V), affinity="none", hidden=16, zone_memory=True)
         assert mem.scalars_in.in_features == plain.scalars_in.in_features + N_MEMORY
         assert not torch.equal(mem.act(b, h).logits, mem.act(other, h).logits)
+
+
+@pytest.mark.parametrize("switch", ["fresh_first", "target_blind"])
+def test_checkpoints_keep_the_switches(tmp_path, switch):
+    """A boolean policy switch is recorded in the checkpoint's architecture only when on (so
+    older checkpoints read unchanged) and comes back from it."""
+    from loat_graph.a3c.config import RunConfig
+    from loat_graph.a3c.zone_method import ZoneMethod
+    from loat_graph.policy.build import PolicyConfig, build_policy
+    from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
+
+    for on in (False, True):
+        cfg = RunConfig(policy=PolicyConfig(**{switch: on}))
+        model = build_policy(cfg.policy)
+        arch = ZoneMethod.architecture(ZoneMethod.__new__(ZoneMethod), model)
+        assert (switch in arch) == on
+        ck = save_checkpoint(tmp_path / f"m{on}.pt", model, arch, cfg.to_dict(), {})
+        assert getattr(ZoneMethod.model_from_checkpoint(read_checkpoint(ck)), switch) == on

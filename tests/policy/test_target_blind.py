@@ -1,7 +1,7 @@
 """``model.target_blind``: the trunk does not read the target's text embedding. With HOZ's
 uniform affinity a blind policy's output depends on the target only through the per-zone
 scalars, so two targets with the same batch give the same logits and values, while the default
-policy tells them apart; checkpoints keep the setting."""
+policy tells them apart; checkpoints keep the setting (tests/policy/test_model.py)."""
 
 from __future__ import annotations
 
@@ -50,18 +50,3 @@ def test_the_blind_trunk_trains_and_its_target_weights_get_no_gradient():
     (out.log_prob.sum() + out.value.sum()).backward()
     assert pol.target_nodes.weight.grad is None or not pol.target_nodes.weight.grad.any()
     assert pol.target_nodes.bias.grad is not None and pol.target_nodes.bias.grad.any()
-
-
-def test_checkpoints_keep_the_setting(tmp_path):
-    from loat_graph.a3c.config import RunConfig
-    from loat_graph.a3c.zone_method import ZoneMethod
-    from loat_graph.policy.build import PolicyConfig, build_policy
-    from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
-
-    for on in (False, True):
-        cfg = RunConfig(policy=PolicyConfig(target_blind=on))
-        model = build_policy(cfg.policy)
-        arch = ZoneMethod.architecture(ZoneMethod.__new__(ZoneMethod), model)
-        assert ("target_blind" in arch) == on  # absent when off: older checkpoints unchanged
-        ck = save_checkpoint(tmp_path / f"m{on}.pt", model, arch, cfg.to_dict(), {})
-        assert ZoneMethod.model_from_checkpoint(read_checkpoint(ck)).target_blind == on
