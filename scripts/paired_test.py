@@ -127,12 +127,20 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|")
     for name, r in runs.items():
         s = summarize_seeds(r, n_boot=args.n_boot)
-        doc["summary"][name] = {"all": s["all"], "long": s["long"]}
+        doc["summary"][name] = {"all": s["all"], "long": s["long"], "per_seen": s["per_seen"]}
         a, lo = s["all"], s["long"]
         print(
             f"| {name} | {len(r)} | {a['sr']:.3f} | {a['spl']:.3f} | {lo['sr']:.3f} | "
             f"{lo['spl']:.3f} |"
         )
+    for name in runs:
+        per = doc["summary"][name]["per_seen"]
+        if "unseen" in per:
+            print(
+                f"{name}: SPL seen {per['seen']['all']['spl']:.3f} "
+                f"(L>=5 {per['seen']['long']['spl']:.3f}), unseen "
+                f"{per['unseen']['all']['spl']:.3f} (L>=5 {per['unseen']['long']['spl']:.3f})"
+            )
     first = next(iter(runs))
     for name, r in list(runs.items())[1:]:
         d = paired_seed_difference(runs[first], r, n_boot=args.n_boot)

@@ -316,6 +316,7 @@ def test_paired_test_marks_the_held_out_classes_of_val_episodes(tmp_path):
     doc = json.loads(out.read_text())
     assert doc["split"] == "val" and set(doc["held_out"]) == held
     assert doc["vs_first"]["b"]["unseen"]["n"] == n_held
+    assert doc["summary"]["b"]["per_seen"]["unseen"]["all"]["n"] == n_held
     with pytest.raises(SystemExit, match="give --split val"):
         script.main(["--held-out", "study_holdout", *groups])
     with pytest.raises(SystemExit, match="no unseen classes"):
