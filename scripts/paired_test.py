@@ -73,7 +73,10 @@ def outcomes(
 
 
 def mark_held_out(results: list, held_out: tuple[str, ...]) -> list:
-    """The outcomes with those whose target is in ``held_out`` marked unseen."""
+    """The outcomes with those whose target is in ``held_out`` marked unseen (unchanged, not
+    copied, when nothing is held out)."""
+    if not held_out:
+        return results
     return [dataclasses.replace(r, seen=r.seen and r.target not in held_out) for r in results]
 
 
@@ -97,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--suite", default="small")
     ap.add_argument("--cache", type=Path, default=Path("runs") / "paired_test")
     ap.add_argument("--n-boot", type=int, default=1000)
-    ap.add_argument("--limit", type=int, default=None, help="first N test episodes (not kept)")
+    ap.add_argument("--limit", type=int, default=None, help="first N episodes (not kept)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--split", choices=("test", "val"), default="test")
     ap.add_argument("--held-out", default=None, help="a suite whose unseen classes to mark")
