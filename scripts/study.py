@@ -58,12 +58,16 @@ LOWLEVEL_ACTIONS = 1_000_000
 #: update), the pose model's zone belief as the target prior ("Seventh sweep": +0.02-0.03
 #: val SPL on every seed), and walks that end at the pose model's best pose of a zone on 16 zones
 #: ("Ninth sweep": HOZ's val best 0.715 / 0.717 / 0.707 against 0.682 / 0.690 / 0.683 with 8
-#: zones and anchor walks). The training-free zone agents get the last two as well.
+#: zones and anchor walks), and a trunk that does not read the target's text embedding
+#: ("Thirteenth sweep": on the val episodes of 12 held-out classes, +0.028 [-0.007, +0.077] SPL
+#: over HOZ's trunk, level on trained classes). The training-free zone agents get the walk goal
+#: and the zones as well.
 ZONE_SETTINGS = (
     "algo.epochs=2",
     "target_prior=pose_model",
     "walk_goal=pose_model",
     "zones.n_zones=16",
+    "model.target_blind=true",
 )
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {
