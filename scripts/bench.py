@@ -12,13 +12,13 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import platform
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from loat_graph.host import host_info  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 
 #: Goals of the benchmark issue on a 2-core machine (for the printed comparison only).
@@ -218,9 +218,7 @@ def main(argv: list[str] | None = None) -> dict:
     figures = {
         "bench": args.bench,
         "command": command,
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
+        **host_info(),
         "load_average_1min_before": load_before,
         "load_average_1min_after": os.getloadavg()[0],
         **figures,

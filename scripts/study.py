@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from loat_graph.a3c.method import load_agent  # noqa: E402
 from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
+from loat_graph.host import host_info  # noqa: E402
 from loat_graph.io import atomic_write, atomic_write_json, read_json  # noqa: E402
 from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
 from loat_graph.paths import REPO_ROOT, data_dir  # noqa: E402
@@ -426,9 +427,9 @@ def main() -> None:
     if args.report_only and previous.exists():  # keep the figures of the run that trained
         old = read_json(previous)
         seconds, command = old["study_seconds"], old["command"]
-        notes = old.get("notes", [])
+        notes, host = old.get("notes", []), old.get("host")
     else:
-        notes = []
+        notes, host = [], host_info()
     doc = {
         "command": command,
         "decisions_per_run": args.decisions,
@@ -445,6 +446,7 @@ def main() -> None:
         "budget": budget,
         "released": released,
         "study_seconds": seconds,
+        "host": host,  # the machine that trained (float rounding depends on its CPU)
         "notes": notes,
         "val_references": val_refs,
     }

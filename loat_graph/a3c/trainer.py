@@ -25,6 +25,7 @@ from loat_graph.a3c.shared_optim import SharedAdam
 from loat_graph.a3c.worker import NonFiniteLoss, RolloutStats, worker_seed
 from loat_graph.episodes import EpisodeSampler, load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
+from loat_graph.host import host_info
 from loat_graph.io import atomic_write_json, atomic_write_text, clean_stale_temps
 from loat_graph.metrics import summarize
 from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
@@ -311,6 +312,7 @@ class Run:
             "best_val_spl": self.best_val,
             "history": self.history,
             "checkpoint": str(self.out / "best.pt"),
+            "host": host_info(),  # float rounding, so the trained weights, depend on it
         }
         atomic_write_json(self.out / "summary.json", summary)
         return summary

@@ -47,6 +47,11 @@ def test_single_process_run_is_repeatable(tmp_path):
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
     for name in ("best.pt", "last.pt", "scalars.csv", "summary.json"):
         assert (tmp_path / "a" / "run" / name).exists()
+    # the machine that trained is recorded: weights match bit for bit only on like machines
+    host = json.loads((tmp_path / "a" / "run" / "summary.json").read_text())["host"]
+    assert host["torch_threads"] == torch.get_num_threads() >= 1
+    assert host["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert host["cpu_model"] and host["torch"] == torch.__version__
     assert list((tmp_path / "a" / "run" / "tb").iterdir())
 
 
