@@ -36,6 +36,7 @@ from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.host import host_info  # noqa: E402
 from loat_graph.io import atomic_write, atomic_write_json, read_json  # noqa: E402
 from loat_graph.metrics import EpisodeResult, results_to_json  # noqa: E402
+from loat_graph.numerics import NUMERICS, restart_pinned, use_numerics  # noqa: E402
 from loat_graph.paths import REPO_ROOT, data_dir  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
@@ -116,6 +117,7 @@ def run_arguments(
         "progress=false",
         "resume=true",  # a stopped study continues its runs from last.pt
         f"name={method}",
+        f"numerics={args.numerics}",
     ]
     if previous is not None:
         run_args.append(f"init_checkpoint={previous / 'best.pt'}")
@@ -336,7 +338,16 @@ def main() -> None:
     ap.add_argument("--release", type=Path, default=data_dir() / "checkpoints")
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument(
+        "--numerics",
+        choices=NUMERICS,
+        default="native",
+        help="the CPU kernels of every run and evaluation (loat_graph.numerics; default native, "
+        "as the committed study; portable: the same on any x86-64 CPU, about a third slower)",
+    )
     args = ap.parse_args()
+    restart_pinned(args.numerics)  # portable: torch must read the pins from the process's start
+    use_numerics(args.numerics)
     bad = [kv for kv in args.zone_set if "=" not in kv or kv.startswith("=")]
     if bad:
         ap.error(f"--zone-set {bad[0]!r}: expected KEY=VALUE (a loat-train setting)")
@@ -428,8 +439,9 @@ def main() -> None:
         old = read_json(previous)
         seconds, command = old["study_seconds"], old["command"]
         notes, host = old.get("notes", []), old.get("host")
+        numerics = old.get("numerics", "native")
     else:
-        notes, host = [], host_info()
+        notes, host, numerics = [], host_info(), args.numerics
     doc = {
         "command": command,
         "decisions_per_run": args.decisions,
@@ -447,6 +459,7 @@ def main() -> None:
         "released": released,
         "study_seconds": seconds,
         "host": host,  # the machine that trained (float rounding depends on its CPU)
+        "numerics": numerics,
         "notes": notes,
         "val_references": val_refs,
     }

@@ -22,6 +22,7 @@ def _args(**kw) -> argparse.Namespace:
         lowlevel_minutes=None,
         decisions=2_000_000,
         algo="ppo",
+        numerics="native",
         eval_every=250_000,
         zone_set=["algo.epochs=2"],
     )
@@ -46,6 +47,17 @@ def test_zone_settings_reach_every_zone_stage_and_no_low_level_run(tmp_path):
             previous = out
     loat = study.run_arguments("loat", "loat_stage2", 0.25, 1, _args(), Path("b"), Path("a"))[0]
     assert "init_checkpoint=a/best.pt" in loat and "seed=1" in loat
+
+
+def test_numerics_reach_every_run_low_level_and_zone():
+    """``--numerics portable``: every stage of every method trains on the same kernels."""
+    study = load_script("study")
+    for method, stages in study.LEARNED.items():
+        for experiment, share in stages:
+            run_args = study.run_arguments(
+                method, experiment, share, 0, _args(numerics="portable"), Path("o"), None
+            )[0]
+            assert "numerics=portable" in run_args, (method, run_args)
 
 
 def test_a_walk_goal_zone_setting_reaches_the_rules_too():

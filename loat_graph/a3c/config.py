@@ -7,6 +7,7 @@ from typing import Any
 
 from loat_graph.a3c.registry import method_name
 from loat_graph.graph import ZoneSettings
+from loat_graph.numerics import NUMERICS
 from loat_graph.policy.build import PolicyConfig
 from loat_graph.policy.graphs import TARGET_PRIORS
 from loat_graph.policy.zone_env import WALK_GOALS
@@ -267,6 +268,11 @@ class RunConfig:
             them, spread evenly over the lists (None = all).
         checkpoint_every: decisions between checkpoints of the latest state.
         resume: continue from ``out_dir/last.pt`` if it exists.
+        numerics: which CPU kernels the run's float arithmetic uses (:mod:`loat_graph.numerics`):
+            ``native`` (default; torch's per-CPU choice, repeatable on one machine type) or
+            ``portable`` (MKL's COMPATIBLE branch and ATen's default kernels, the same on any
+            x86-64 CPU, about a third slower). A resume with the other one is refused;
+            checkpoints written before the field existed are ``native``.
         detector: the detector of the training and validation episodes (``conf/detector``:
             ``exact``, the default, ``realistic``, ``harsh``); a resume with another one is
             refused. Config files and checkpoints written before the field existed are exact.
@@ -296,6 +302,7 @@ class RunConfig:
     log_every_episodes: int = 20
     resume: bool = False
     progress: bool = True
+    numerics: str = "native"
     detector: DetectorConfig = field(default_factory=DetectorConfig)
 
     def __post_init__(self) -> None:
@@ -421,4 +428,5 @@ RUN_RULES = {
     "zone_variants": between(1, 16),
     "target_prior": one_of(TARGET_PRIORS),
     "walk_goal": one_of(WALK_GOALS),
+    "numerics": one_of(NUMERICS),
 }

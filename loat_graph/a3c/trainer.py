@@ -28,6 +28,7 @@ from loat_graph.eval.evaluate import run_episodes
 from loat_graph.host import host_info
 from loat_graph.io import atomic_write_json, atomic_write_text, clean_stale_temps
 from loat_graph.metrics import summarize
+from loat_graph.numerics import use_numerics
 from loat_graph.policy.checkpoint import read_checkpoint, save_checkpoint
 from loat_graph.scenes import load_scenes
 from loat_graph.sim.visibility import DetectorConfig
@@ -166,7 +167,11 @@ class Run:
                 "detector= or choose another out_dir"
             )
         config = doc.get("config", {})
-        for key, before in (("target_prior", "room"), ("walk_goal", "anchor")):
+        for key, before in (
+            ("target_prior", "room"),
+            ("walk_goal", "anchor"),
+            ("numerics", "native"),
+        ):
             trained, now = config.get(key, before), getattr(self.cfg, key, before)
             if trained != now:
                 raise ValueError(
@@ -343,7 +348,9 @@ def prepare_model(s: TrainSetup) -> None:
 
 def train(cfg: RunConfig) -> dict:
     """Train a policy with A3C; returns the run summary (also in summary.json). The training
-    episodes' detector is ``cfg.detector`` (see :func:`setup`)."""
+    episodes' detector is ``cfg.detector`` (see :func:`setup`); ``cfg.numerics`` is pinned
+    first, before any tensor arithmetic (:func:`loat_graph.numerics.use_numerics`)."""
+    use_numerics(cfg.numerics)
     torch.manual_seed(cfg.seed)
     # Batch-1 models: one thread is fastest, and validation in this process must not fight
     # the workers for the cores (with 2 threads it ran 40x slower under training load).

@@ -14,8 +14,10 @@ from loat_graph.cli.overrides import accepts_suite_files
 from loat_graph.conf.schema import register as register_schema
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import evaluate, markdown_table
+from loat_graph.host import host_info
 from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
+from loat_graph.numerics import NUMERICS, restart_pinned, use_numerics
 from loat_graph.policy.graphs import use_graphs
 from loat_graph.policy.zone_env import WALK_GOALS
 from loat_graph.scenes import default_scene_file, scene_file_setting, use_scene_file
@@ -115,12 +117,15 @@ def check_settings(cfg: DictConfig) -> None:
     check_value("progress", cfg.progress, bool)
     check_value("split", cfg.split, str, one_of(("val", "test")))
     check_value("walk_goal", cfg.get("walk_goal"), str | None, one_of(WALK_GOALS))
+    check_value("numerics", cfg.numerics, str, one_of(NUMERICS))
 
 
 def run(cfg: DictConfig) -> dict:
     """Evaluate; ``scenes=FILE`` (the scene file every world is read from) and ``graphs=DIR``
     (zone graphs written by ``loat-build-graphs``) hold for the whole run."""
     check_settings(cfg)
+    restart_pinned(cfg.numerics)  # numerics=portable: torch must read the pins from its start
+    use_numerics(cfg.numerics)
     scene_file = scene_file_setting(cfg.get("scenes"))
     with use_scene_file(scene_file), use_graphs(cfg.get("graphs")):
         return _run(cfg)
@@ -156,6 +161,7 @@ def _run(cfg: DictConfig) -> dict:
         "scene_file": str(default_scene_file()),
         **summary,
         "config": OmegaConf.to_container(cfg, resolve=True),
+        "host": host_info(),  # the machine and the kernels (numerics) the outcomes came from
         "episodes": results_to_json(results),
     }
     if cfg.output:

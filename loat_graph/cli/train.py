@@ -19,6 +19,7 @@ from loat_graph.a3c.config import (
 from loat_graph.a3c.trainer import TrainingStopped, train
 from loat_graph.cli.overrides import accepts_suite_files
 from loat_graph.conf.schema import register as register_schema
+from loat_graph.numerics import restart_pinned
 from loat_graph.policy.graphs import use_graphs
 from loat_graph.scenes import scene_file_setting, use_scene_file
 from loat_graph.suites import suite_from_config
@@ -77,6 +78,7 @@ register_schema()  # the settings' schema, from the dataclasses (loat_graph/conf
 def main(cfg: DictConfig) -> None:
     try:
         rc = run_config(cfg)
+        restart_pinned(rc.numerics)  # numerics=portable: torch must read the pins from its start
     except ValueError as exc:
         print(f"loat-train: {exc}", file=sys.stderr)
         sys.exit(2)

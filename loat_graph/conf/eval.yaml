@@ -24,6 +24,7 @@ seed: 0
 n_boot: 1000          # bootstrap resamples for the 95% intervals (0: none)
 output: null          # JSON file for the summary and per-episode results
 progress: true
+numerics: native      # native | portable: the CPU kernels of the agent's arithmetic (loat_graph.numerics, docs/training.md)
 
 hydra:
   run:
