@@ -15,8 +15,9 @@ policy-gradient run amplifies that until the trained policies differ (docs/train
   once, at their first operation in the process, so :func:`use_numerics` must run before any
   tensor arithmetic (importing PyG is some); it checks that the pins took effect and refuses
   otherwise. ``loat-train``, ``loat-eval`` and ``scripts/study.py`` restart themselves with the
-  pins in the environment (:func:`restart_pinned`). About a third slower here
-  (docs/training.md).
+  pins in the environment (:func:`restart_pinned`). About 0.6 times the speed of ``native``
+  here (docs/training.md, "Numerics"). That portable runs agree across CPUs rests on MKL's
+  documentation; it was measured on one machine type only.
 
 :func:`numerics_state` says what the process actually runs (written into every run summary
 with :func:`fingerprint`, a hash of probe operations shaped like the zone policy's: two machines

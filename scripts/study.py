@@ -343,7 +343,8 @@ def main() -> None:
         choices=NUMERICS,
         default="native",
         help="the CPU kernels of every run and evaluation (loat_graph.numerics; default native, "
-        "as the committed study; portable: the same on any x86-64 CPU, about a third slower)",
+        "as the committed study; portable: kernels MKL documents to agree across x86-64 CPUs, "
+        "about 0.6 times the speed)",
     )
     args = ap.parse_args()
     restart_pinned(args.numerics)  # portable: torch must read the pins from the process's start

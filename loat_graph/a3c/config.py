@@ -270,9 +270,10 @@ class RunConfig:
         resume: continue from ``out_dir/last.pt`` if it exists.
         numerics: which CPU kernels the run's float arithmetic uses (:mod:`loat_graph.numerics`):
             ``native`` (default; torch's per-CPU choice, repeatable on one machine type) or
-            ``portable`` (MKL's COMPATIBLE branch and ATen's default kernels, the same on any
-            x86-64 CPU, about a third slower). A resume with the other one is refused;
-            checkpoints written before the field existed are ``native``.
+            ``portable`` (MKL's COMPATIBLE branch, which MKL documents to agree across
+            Intel and non-Intel CPUs, and ATen's non-SIMD default kernels; about 0.6 times the
+            speed). A resume with the other one is refused; checkpoints written before the
+            field existed are ``native``.
         detector: the detector of the training and validation episodes (``conf/detector``:
             ``exact``, the default, ``realistic``, ``harsh``); a resume with another one is
             refused. Config files and checkpoints written before the field existed are exact.
