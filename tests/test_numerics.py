@@ -155,3 +155,18 @@ def test_loat_eval_restarts_itself_pinned_and_records_its_kernels(tmp_path):
         assert p.returncode == 0, p.stderr[-2000:]
         doc = json.loads(out.read_text())
         assert doc["n"] == 3 and doc["host"]["mkl_branch"] == branch
+
+
+@pytest.mark.slow
+@needs_pins
+def test_kernel_sensitivity_ops_finds_the_operations_another_kernel_rounds_differently(tmp_path):
+    """scripts/kernel_sensitivity.py --ops: the traced rollout and update of two kernel choices
+    run the same operations, and some give other results (empty traces would give none)."""
+    from tests.scripts import load_script
+
+    out = tmp_path / "ops.json"
+    args = ["--ops", "--experiments", "hoz", "--choices", "native", "mkl_compatible"]
+    load_script("kernel_sensitivity").main([*args, "--root", str(tmp_path), "--json", str(out)])
+    (row,) = json.loads(out.read_text())["runs"]
+    assert row["operations"] > 1000 and 0 < row["differing"] < row["operations"]
+    assert row["first"]["op"].startswith("aten.")
