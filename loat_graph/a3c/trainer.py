@@ -272,10 +272,13 @@ class Run:
         if s["spl"] > self.best_val:
             self.best_val = s["spl"]
             self.save("best.pt")
-        if self.bar is not None:
+        if self.bar is not None:  # a val set without long trials has no L>=5 figures (None)
+            long_ = " / ".join(
+                "-" if v is None else f"{v:.3f}" for v in (s["sr_long"], s["spl_long"])
+            )
             self.bar.write(
                 f"[val @ {self.counters['decisions']}] SR {s['sr']:.3f} SPL {s['spl']:.3f} "
-                f"(L>=5: {s['sr_long']:.3f} / {s['spl_long']:.3f}); best SPL {self.best_val:.3f}"
+                f"(L>=5: {long_}); best SPL {self.best_val:.3f}"
             )
         return vals
 

@@ -122,6 +122,19 @@ def test_tiny_run_in_a_subprocess_then_evaluate(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_val_set_without_long_trials_validates(tmp_path):
+    """One val episode, a short one: the L >= 5 figures are None, and the run still finishes
+    (it once failed formatting them after training)."""
+    out = tmp_path / "v1"
+    p = cli(
+        "experiment=hoz", "debug=tiny", f"out_dir={out}", "val_suites=[hoz22]", "val_episodes=1"
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    (first, *_) = json.loads((out / "summary.json").read_text())["history"]
+    assert first["val_spl_long"] is None and first["val_spl"] is not None
+
+
+@pytest.mark.slow
 def test_resume_after_kill_loses_at_most_one_checkpoint_interval(tmp_path):
     out = tmp_path / "r"
     args = [
