@@ -56,6 +56,12 @@ STUDY_SET = [
 ]
 
 
+def pinned_env(choice: str) -> dict[str, str]:
+    """This process's environment with ``choice``'s pins instead of any it had."""
+    env = {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
+    return {**env, **CHOICES[choice]}
+
+
 def train(experiment: str, choice: str, args: argparse.Namespace) -> Path:
     out = args.root / f"{experiment}-{choice}"
     overrides = [
@@ -70,13 +76,12 @@ def train(experiment: str, choice: str, args: argparse.Namespace) -> Path:
         "progress=false",
         *STUDY_SET,
     ]
-    env = {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
     p = subprocess.run(
         [sys.executable, "-m", "loat_graph.cli.train", *overrides],
         capture_output=True,
         text=True,
         cwd=REPO_ROOT,
-        env={**env, **CHOICES[choice]},
+        env=pinned_env(choice),
     )
     if p.returncode != 0:
         raise SystemExit(f"kernel_sensitivity: {experiment} ({choice}) failed:\n{p.stderr[-3000:]}")
@@ -143,13 +148,12 @@ def first_differences(experiment: str, args: argparse.Namespace) -> list[dict]:
     logs = {}
     for choice in args.choices:
         out = args.root / f"trace-{experiment}-{choice}.json"
-        env = {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
         p = subprocess.run(
             [sys.executable, __file__, "--trace", experiment, str(out), f"--seed={args.seed}"],
             capture_output=True,
             text=True,
             cwd=REPO_ROOT,
-            env={**env, **CHOICES[choice]},
+            env=pinned_env(choice),
         )
         if p.returncode != 0:
             raise SystemExit(

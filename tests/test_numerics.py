@@ -23,14 +23,18 @@ REPORT = (
 )
 
 
+def clean_env() -> dict[str, str]:
+    """This process's environment without any pin of its own."""
+    return {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
+
+
 def fresh(code: str, **env: str) -> subprocess.CompletedProcess:
-    clean = {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
     return subprocess.run(
         [sys.executable, "-c", code],
         capture_output=True,
         text=True,
         timeout=120,
-        env={**clean, **env},
+        env={**clean_env(), **env},
     )
 
 
@@ -108,7 +112,7 @@ def test_a_portable_run_records_its_kernels_and_a_resume_must_keep_them(tmp_path
     out = tmp_path / "p"
     args = ["-m", "loat_graph.cli.train", "experiment=hoz", "debug=tiny", f"out_dir={out}"]
     args += ["progress=false"]
-    clean = {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
+    clean = clean_env()
     p = subprocess.run(
         [sys.executable, *args, "numerics=portable"],
         capture_output=True,
@@ -142,7 +146,7 @@ def test_a_portable_run_records_its_kernels_and_a_resume_must_keep_them(tmp_path
 @needs_pins
 def test_loat_eval_restarts_itself_pinned_and_records_its_kernels(tmp_path):
     out = tmp_path / "e.json"
-    clean = {k: v for k, v in os.environ.items() if k not in PORTABLE_ENV}
+    clean = clean_env()
     args = ["agent=random", "limit=3", "n_boot=0", "progress=false", f"output={out}"]
     for mode, branch in (("portable", "COMPATIBLE"), ("native", "OFF")):
         p = subprocess.run(
