@@ -37,9 +37,8 @@ import numpy as np
 
 NUMERICS = ("native", "portable")
 
-#: The environment that pins ``portable`` numerics, and what each library then reports.
+#: The environment that pins ``portable`` numerics.
 PORTABLE_ENV = {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "default"}
-_PORTABLE_STATE = {"mkl_branch": "COMPATIBLE", "cpu_capability": "DEFAULT"}
 
 # MKL's code-branch constants (mkl_cbwr.h): what ``mkl_cbwr_get(MKL_CBWR_BRANCH)`` returns.
 _MKL_BRANCH_QUERY = 1
@@ -151,7 +150,11 @@ def use_numerics(mode: str) -> dict:
         import torch
 
         torch.set_num_threads(1)  # MKL's reproducible branch needs a fixed thread count
-        wanted = dict(_PORTABLE_STATE, mkl_branch="COMPATIBLE" if torch_has_mkl() else None)
+        # what each library reports once pinned (no branch where torch carries no MKL)
+        wanted = {
+            "cpu_capability": "DEFAULT",
+            "mkl_branch": "COMPATIBLE" if torch_has_mkl() else None,
+        }
         wrong = {k: state[k] for k, v in wanted.items() if state[k] != v}
         if wrong:
             raise RuntimeError(

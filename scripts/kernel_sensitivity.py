@@ -34,6 +34,7 @@ from loat_graph.host import host_info  # noqa: E402
 from loat_graph.io import atomic_write_json, read_json  # noqa: E402
 from loat_graph.numerics import PORTABLE_ENV  # noqa: E402
 from loat_graph.paths import REPO_ROOT  # noqa: E402
+from loat_graph.study.methods import ZONE_SETTINGS  # noqa: E402
 
 #: Each kernel choice and the environment that makes it (``native``: none of these set).
 CHOICES = {
@@ -43,17 +44,8 @@ CHOICES = {
     "aten_default": {"ATEN_CPU_CAPABILITY": "default"},
     "portable": dict(PORTABLE_ENV),  # = numerics=portable
 }
-#: The study's zone settings (scripts/study.py ZONE_SETTINGS) and validation suites.
-STUDY_SET = [
-    "suite=study",
-    "val_suites=[hoz22,small]",
-    "algo=ppo",
-    "algo.epochs=2",
-    "target_prior=pose_model",
-    "walk_goal=pose_model",
-    "zones.n_zones=16",
-    "model.target_blind=true",
-]
+#: The study's suites and zone-policy settings (loat_graph.study.methods.ZONE_SETTINGS).
+STUDY_SET = ["suite=study", "val_suites=[hoz22,small]", "algo=ppo", *ZONE_SETTINGS]
 
 
 def pinned_env(choice: str) -> dict[str, str]:

@@ -40,7 +40,7 @@ from loat_graph.numerics import NUMERICS, restart_pinned, use_numerics  # noqa: 
 from loat_graph.paths import REPO_ROOT, data_dir  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.study.aggregate import paired_seed_difference, summarize_seeds  # noqa: E402
-from loat_graph.study.methods import LOW_LEVEL, training_free_agent  # noqa: E402
+from loat_graph.study.methods import LOW_LEVEL, ZONE_SETTINGS, training_free_agent  # noqa: E402
 from loat_graph.study.report import write_report  # noqa: E402
 
 #: Learned methods: (experiment, share of the budget) per stage.
@@ -55,22 +55,6 @@ LEARNED = {
 # LOW_LEVEL (loat_graph.study.methods): budget and eval_every in actions (--lowlevel-*)
 #: Default actions per low-level run and seed (PPO: about 4 minutes on this 2-core machine).
 LOWLEVEL_ACTIONS = 1_000_000
-#: The zone policies' settings beyond ``--algo``'s defaults, chosen on val (docs/training.md):
-#: PPO's 2 passes over each rollout instead of 4 ("Fourth sweep": no late decline, half the
-#: update), the pose model's zone belief as the target prior ("Seventh sweep": +0.02-0.03
-#: val SPL on every seed), and walks that end at the pose model's best pose of a zone on 16 zones
-#: ("Ninth sweep": HOZ's val best 0.715 / 0.717 / 0.707 against 0.682 / 0.690 / 0.683 with 8
-#: zones and anchor walks), and a trunk that does not read the target's text embedding
-#: ("Thirteenth sweep": on the val episodes of 12 held-out classes, +0.028 [-0.007, +0.077] SPL
-#: over HOZ's trunk, level on trained classes). The training-free zone agents get the walk goal
-#: and the zones as well.
-ZONE_SETTINGS = (
-    "algo.epochs=2",
-    "target_prior=pose_model",
-    "walk_goal=pose_model",
-    "zones.n_zones=16",
-    "model.target_blind=true",
-)
 #: Training-free agents (conf/agent) and whether they are random (evaluated once per seed).
 TRAINING_FREE = {
     "random": True,

@@ -144,7 +144,7 @@ def bench_train(
     episodes per worker, rollouts of ``LOWLEVEL_ROLLOUT`` actions): ``actions_per_s_<entry>``.
     ``ppo_epochs``: PPO's passes over each rollout (None: ``PPOConfig``'s default).
     ``overrides``: ``loat-train`` overrides of the zone runs (e.g. the study's zone settings,
-    ``scripts/study.py``'s ``ZONE_SETTINGS``; :func:`train_run`)."""
+    ``loat_graph.study.methods.ZONE_SETTINGS``; :func:`train_run`)."""
     from loat_graph.a3c.config import PPOConfig
 
     out: dict = {

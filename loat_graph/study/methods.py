@@ -21,6 +21,24 @@ LEARNED_ZONE = ("hoz", "hoz_ea", "hoz_ga", "loat")
 #: Every method of the study's tables, in their order.
 ORDER = ("random", *ZONE_RULES, *LOW_LEVEL, *LEARNED_ZONE, "oracle_zone", "oracle")
 
+#: The zone policies' settings beyond ``--algo``'s defaults (scripts/study.py's ``--zone-set``
+#: default, scripts/kernel_sensitivity.py's runs), chosen on val (docs/training.md):
+#: PPO's 2 passes over each rollout instead of 4 ("Fourth sweep": no late decline, half the
+#: update), the pose model's zone belief as the target prior ("Seventh sweep": +0.02-0.03
+#: val SPL on every seed), and walks that end at the pose model's best pose of a zone on 16 zones
+#: ("Ninth sweep": HOZ's val best 0.715 / 0.717 / 0.707 against 0.682 / 0.690 / 0.683 with 8
+#: zones and anchor walks), and a trunk that does not read the target's text embedding
+#: ("Thirteenth sweep": on the val episodes of 12 held-out classes, +0.028 [-0.007, +0.077] SPL
+#: over HOZ's trunk, level on trained classes). The training-free zone agents get the walk goal
+#: and the zones as well.
+ZONE_SETTINGS = (
+    "algo.epochs=2",
+    "target_prior=pose_model",
+    "walk_goal=pose_model",
+    "zones.n_zones=16",
+    "model.target_blind=true",
+)
+
 
 def training_free_agent(
     name: str, zones: tuple[str, ...] | list[str] = (), walk_goal: str = "anchor"
