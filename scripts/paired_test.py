@@ -20,13 +20,21 @@ choice made on val. ``--held-out SUITE`` marks the val episodes whose target is 
 suite's ``unseen`` classes as unseen, for runs trained on it (``loat-train
 suite=study_holdout``: twelve seen classes of ``small`` held out of training), so that the
 differences are also given for the held-out classes: a val-only stand-in for the test's unseen
-classes, which no choice may read (docs/training.md, "Thirteenth sweep").
+classes, which no choice may read (docs/training.md, "Thirteenth sweep"). ``--pose-model FILE``
+reads that file's pose models (``target_prior=pose_model`` and ``walk_goal=pose_model``) instead
+of the shipped ones, e.g. models fit without the held-out classes (``python -m
+loat_graph.baselines.pose_belief --suite study_holdout``), so that the held-out classes are new
+to the pose model too; the agents' outcomes are then kept under ``--cache``'s
+``pose_model-<sha256>`` folder, and a run is evaluated only with the pose models it was trained
+reading (its ``pose_model.json``, written by ``scripts/pose_screen.py --train``; none: the
+shipped ones).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
@@ -64,12 +72,45 @@ def outcomes(
         run = Path(source)
         if not (run / "best.pt").exists() and not (run / f"{split}_{suite}.json").exists():
             raise SystemExit(f"{run}: no best.pt and no {split}_{suite}.json")
+        check_pose_model(run)
         make, out = (lambda: load_agent(run / "best.pt")), run
     if limit is not None:
         episodes = load_episodes(suite_episode_file(suite, split))[:limit]
         return run_episodes(make(), episodes, progress=False)
     out.mkdir(parents=True, exist_ok=True)
     return evaluate_agent(make, source, suite, out, split=split)
+
+
+#: ``pose_model_record`` of the ``--pose-model`` file this process reads (None: the shipped one).
+POSE_MODEL: dict | None = None
+
+
+def use_pose_model(path: Path) -> dict:
+    """Read ``path``'s pose models instead of the shipped ones in this process; returns its
+    record (file, sha256, the fit's meta)."""
+    global POSE_MODEL
+    from pose_screen import pose_model_record
+
+    from loat_graph.baselines import pose_belief
+
+    if not path.exists():
+        raise SystemExit(f"--pose-model {path}: no such file")
+    POSE_MODEL = pose_model_record(path)
+    pose_belief.default_pose_model_path = lambda: path
+    return POSE_MODEL
+
+
+def check_pose_model(run: Path) -> None:
+    """Refuse a run trained reading other pose models than this evaluation reads."""
+    f = run / "pose_model.json"
+    trained = json.loads(f.read_text())["sha256"] if f.exists() else None
+    here = POSE_MODEL["sha256"] if POSE_MODEL else None
+    if trained != here:
+        raise SystemExit(
+            f"{run}: trained reading the pose models {trained or 'shipped with the package'}, "
+            f"but this evaluation reads {here or 'the shipped ones'}; give --pose-model with "
+            "the file it was trained with (its pose_model.json)"
+        )
 
 
 def mark_held_out(results: list, held_out: tuple[str, ...]) -> list:
@@ -104,7 +145,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--split", choices=("test", "val"), default="test")
     ap.add_argument("--held-out", default=None, help="a suite whose unseen classes to mark")
+    ap.add_argument(
+        "--pose-model", type=Path, default=None, help="read this pose model file, not the shipped"
+    )
     args = ap.parse_args(argv)
+    record = use_pose_model(args.pose_model) if args.pose_model else None
+    if record:
+        args.cache = args.cache / f"pose_model-{record['sha256'][:16]}"
     if args.held_out and args.split != "val":
         raise SystemExit("--held-out marks val episodes: give --split val")
     held = load_suite(args.held_out).unseen if args.held_out else ()
@@ -123,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         "split": args.split,
         "held_out": list(held),
         "groups": groups,
+        **({"pose_model": record} if record else {}),
         "summary": {},
         "vs_first": {},
     }

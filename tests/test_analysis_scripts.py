@@ -323,6 +323,48 @@ def test_paired_test_marks_the_held_out_classes_of_val_episodes(tmp_path):
         script.main(["--split", "val", "--held-out", "study", *groups])
 
 
+def test_paired_test_reads_the_pose_models_it_is_given_and_only_with_their_runs(
+    tmp_path, monkeypatch
+):
+    """``--pose-model FILE``: the process reads FILE's pose models (the target prior and walk
+    goals of every agent and run), the result records the file's sha256, agents' outcomes are
+    cached apart from the shipped models', and a run folder trained with other pose models
+    (its ``pose_model.json``, or none: the shipped ones) is refused either way."""
+    import shutil
+
+    from loat_graph.baselines import pose_belief
+
+    monkeypatch.setattr(pose_belief, "default_pose_model_path", pose_belief.default_pose_model_path)
+    shipped = pose_belief.load_pose_models().digest
+    full, folds_models, folds, meta = pose_belief.build_pose_models(
+        epochs=1, per_scene=2, n_folds=2
+    )
+    model = tmp_path / "tiny.pt"
+    pose_belief.save_pose_models(full, folds_models, folds, model, meta)
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(data_dir() / "checkpoints" / "hoz.pt", run / "best.pt")  # the shipped models'
+    script = load_script("paired_test")
+    with pytest.raises(SystemExit, match="trained reading the pose models shipped"):
+        script.main(["--pose-model", str(model), "--limit", "3", f"x={run}"])
+    record = script.POSE_MODEL
+    assert pose_belief.load_pose_models().digest == record["sha256"] != shipped
+    out, cache = tmp_path / "p.json", tmp_path / "cache"
+    args = ["--pose-model", str(model), "--split", "val", "--cache", str(cache), "--n-boot", "20"]
+    groups = ["a=agent:potential_pose", "b=agent:nearest_unvisited"]
+    study = sys.modules["study"]  # scripts/study.py's evaluate_agent: 5 val episodes, kept
+    monkeypatch.setattr(study, "load_episodes", lambda path: load_episodes(path)[:5])
+    assert script.main([*args, "--json", str(out), *groups]) == 0
+    assert json.loads(out.read_text())["pose_model"]["sha256"] == record["sha256"]
+    assert (
+        cache / f"pose_model-{record['sha256'][:16]}" / "potential_pose" / "val_small.json"
+    ).exists()
+    (run / "pose_model.json").write_text(json.dumps(record))
+    fresh = load_script("paired_test")  # no --pose-model: the shipped models
+    with pytest.raises(SystemExit, match=f"pose models {record['sha256']}"):
+        fresh.main(["--limit", "3", f"x={run}"])
+
+
 def test_the_held_out_suite_is_the_rule_its_file_states():
     """conf/suite/study_holdout.yaml: the study's targets, and as unseen the 40 seen classes of
     ``small`` outside ``hoz22``, alphabetical, every third from the first, the first twelve."""

@@ -357,32 +357,43 @@ def train_pose_model(
     return model, meta
 
 
-def _fit_state(job: tuple) -> tuple[dict, dict]:  # noqa: ANN001 - (epochs, per_scene, seed, keep)
+def _fit_state(job: tuple) -> tuple[dict, dict]:  # noqa: ANN001 - (epochs, per_scene, seed, keep, suite)
     """One fit in a worker process of :func:`build_pose_models` (one torch thread)."""
     torch.set_num_threads(1)
-    model, meta = train_pose_model(*job[:3], keep=job[3])
+    model, meta = train_pose_model(*job[:3], suite=job[4], keep=job[3])
     return model.state_dict(), meta
 
 
 def build_pose_models(
-    epochs: int = 200, per_scene: int = 120, seed: int = 0, n_folds: int = 3, jobs: int = 1
+    epochs: int = 200,
+    per_scene: int = 120,
+    seed: int = 0,
+    n_folds: int = 3,
+    jobs: int = 1,
+    suite: str = "study",
 ) -> tuple[nn.Module, list[nn.Module], dict[str, int], dict]:
     """The full model and the ``n_folds`` out-of-fold ones, with their fold assignment and
     metadata (each model's val pose AUC). ``jobs`` > 1 fits them in that many processes of one
     torch thread each (every fit seeds itself, so the order does not matter; one thread instead
-    of torch's default may change the weights by float rounding)."""
+    of torch's default may change the weights by float rounding). ``suite``: the suite whose
+    ``seen`` classes the models are fit on (the shipped models: ``study``; ``study_holdout``
+    leaves its held-out classes out, so that they are new to the pose model as well)."""
     from loat_graph.baselines.potential import model_from_state
 
     folds = fold_assignment(n_folds)
     keeps = [None] + [{n for n, i in folds.items() if i != f} for f in range(n_folds)]
-    runs = [(epochs, per_scene, seed, keep) for keep in keeps]
+    runs = [(epochs, per_scene, seed, keep, suite) for keep in keeps]
     if jobs > 1:
         with mp.get_context("fork").Pool(min(jobs, len(runs))) as pool:
             fits = [(model_from_state(sd), m) for sd, m in pool.map(_fit_state, runs, 1)]
     else:
-        fits = [train_pose_model(*run[:3], keep=run[3]) for run in runs]
+        fits = [train_pose_model(*run[:3], suite=suite, keep=run[3]) for run in runs]
     (full, meta), rest = fits[0], fits[1:]
-    meta.update(n_folds=n_folds, fold_val_pose_auc=[m["val_pose_auc"] for _, m in rest])
+    meta.update(
+        n_folds=n_folds,
+        fold_val_pose_auc=[m["val_pose_auc"] for _, m in rest],
+        fold_pairs_train=[m["pairs_train"] for _, m in rest],
+    )
     if jobs > 1:
         meta["jobs"] = jobs
     return full, [m for m, _ in rest], folds, meta
@@ -396,6 +407,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--folds", type=int, default=3)
     ap.add_argument(
+        "--suite",
+        default="study",
+        help="fit on this suite's seen classes (study_holdout: its held-out classes left out)",
+    )
+    ap.add_argument(
         "--jobs",
         type=int,
         default=1,
@@ -407,8 +423,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs}: need at least 1")
     t0 = time.time()
+    from loat_graph.suites import load_suite
+
+    load_suite(args.suite)  # an unknown suite fails here, before any fit
     full, fold_models, folds, meta = build_pose_models(
-        args.epochs, args.per_scene, args.seed, args.folds, args.jobs
+        args.epochs, args.per_scene, args.seed, args.folds, args.jobs, args.suite
     )
     meta["seconds"] = round(time.time() - t0, 1)
     save_pose_models(full, fold_models, folds, args.out, meta)

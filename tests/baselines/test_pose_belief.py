@@ -189,3 +189,21 @@ def test_parallel_fits_give_the_sequential_models():
     assert not torch.equal(
         two[0].state_dict()["net.4.weight"], two[1][0].state_dict()["net.4.weight"]
     )
+
+
+def test_fits_on_a_suite_leave_its_held_out_classes_out_of_every_model(tmp_path):
+    """``--suite study_holdout`` fits the full and the out-of-fold models on that suite's seen
+    classes only (fewer (scene, target) pairs than ``study``'s in each), and an unknown suite
+    is refused before any fit, writing nothing."""
+    from loat_graph.baselines.pose_belief import main
+
+    study = build_pose_models(epochs=1, per_scene=2, n_folds=2)[3]
+    held = build_pose_models(epochs=1, per_scene=2, n_folds=2, suite="study_holdout")[3]
+    assert (study["suite"], held["suite"]) == ("study", "study_holdout")
+    assert held["pairs_train"] < study["pairs_train"]
+    assert all(
+        h < s for h, s in zip(held["fold_pairs_train"], study["fold_pairs_train"], strict=True)
+    )
+    with pytest.raises(FileNotFoundError, match="nope"):
+        main(["--suite", "nope", "--out", str(tmp_path / "x.pt")])
+    assert not (tmp_path / "x.pt").exists()
