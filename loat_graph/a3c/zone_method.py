@@ -113,6 +113,7 @@ class ZoneMethod:
             **({"fresh_first": True} if model.fresh_first else {}),
             **({"rule_prior": model.rule_prior} if model.rule_prior > 0 else {}),
             **({"target_blind": True} if model.target_blind else {}),
+            **({"prior_relative": True} if model.prior_relative else {}),
         }
 
     def make_worker(self, rank: int, model: ZonePolicy, sampler: EpisodeSampler) -> A3CWorker:
@@ -148,6 +149,7 @@ class ZoneMethod:
             fresh_first=arch.get("fresh_first", False),
             rule_prior=arch.get("rule_prior", 0.0),
             target_blind=arch.get("target_blind", False),
+            prior_relative=arch.get("prior_relative", False),
         )
         model.load_state_dict(state)
         return model

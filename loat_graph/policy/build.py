@@ -43,6 +43,9 @@ class PolicyConfig:
         target_blind: the trunk does not read the target's text embedding, only the per-zone
             target scalars and the affinities (``loat_graph.policy.model.ZonePolicy``; off in
             the released checkpoints).
+        prior_relative: the trunk reads each zone's target prior relative to the decision's
+            largest (``loat_graph.policy.model.relative_prior``; off in the released
+            checkpoints).
     """
 
     affinity: str = "none"
@@ -57,6 +60,7 @@ class PolicyConfig:
     fresh_first: bool = False
     rule_prior: float = 0.0
     target_blind: bool = False
+    prior_relative: bool = False
 
     def __post_init__(self) -> None:
         check_fields(
@@ -98,4 +102,5 @@ def build_policy(cfg: PolicyConfig, vocab: tuple[str, ...] | None = None) -> Zon
         fresh_first=cfg.fresh_first,
         rule_prior=cfg.rule_prior,
         target_blind=cfg.target_blind,
+        prior_relative=cfg.prior_relative,
     )

@@ -21,6 +21,8 @@ AFFINITY_MODES = ("none", "ea", "ga", "loat")
 #: Per-zone scalar inputs besides the embedding: agent in zone, visited, anchor distance,
 #: the prior's frequency of the target, the online frequency of the target.
 N_SCALARS = 5
+#: The column of the target prior among the scalars (``ZoneObs.prior_target``).
+PRIOR_COLUMN = 3
 #: The episode's memory of each zone, read only by a policy built with ``zone_memory``: the
 #: share of the zone's cells reached in the episode and the times it was chosen / 5. The
 #: batch always carries them after the :data:`N_SCALARS` (``ZoneBatch.scalars``).
@@ -117,7 +119,20 @@ def rule_logits(obs: ZoneBatch) -> Tensor:
     ``ZoneObs.prior_target`` scalar), coverage (the first :data:`N_MEMORY` scalar) and anchor
     distance. It reads only the batch (no privileged input)."""
     sc = obs.scalars
-    return searched_belief_score(sc[..., 3], sc[..., N_SCALARS], sc[..., 2])
+    return searched_belief_score(sc[..., PRIOR_COLUMN], sc[..., N_SCALARS], sc[..., 2])
+
+
+def relative_prior(scalars: Tensor) -> Tensor:
+    """(B, K, S) scalars with the target prior (column :data:`PRIOR_COLUMN`) divided by its
+    maximum over the decision's zones (0 where every zone's prior is 0; padded zones carry 0):
+    the zones' prior relative to the best one, unchanged when the prior of every zone is scaled
+    by the same factor, as the potential rules' ranking is (``model.prior_relative``)."""
+    p = scalars[..., PRIOR_COLUMN]  # (B, K)
+    top = p.amax(-1, keepdim=True)  # (B, 1)
+    rel = torch.where(top > 0, p / top.clamp_min(1e-12), torch.zeros_like(p))
+    return torch.cat(
+        [scalars[..., :PRIOR_COLUMN], rel[..., None], scalars[..., PRIOR_COLUMN + 1 :]], -1
+    )
 
 
 def _log_probs_entropy(logits: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
@@ -171,6 +186,11 @@ class ZonePolicy(nn.Module):
             biases), so the policy knows the target only through the per-zone scalars (the
             target prior, the target's recorded frequency) and, for E.A., G.A. and LOAT, the
             affinities: a category-agnostic trunk, as the potential rules are (off: HOZ's).
+        prior_relative: the trunk reads each zone's target prior divided by the decision's
+            largest (:func:`relative_prior`), not its value: what the policy reads of the prior
+            does not change when the pose model is more or less confident about a class as a
+            whole (e.g. a class it was never fit on), as the potential rules' choice does not
+            (off: the value; the actor's rule prior reads the value either way).
     """
 
     def __init__(
@@ -186,6 +206,7 @@ class ZonePolicy(nn.Module):
         fresh_first: bool = False,
         rule_prior: float = 0.0,
         target_blind: bool = False,
+        prior_relative: bool = False,
     ) -> None:
         super().__init__()
         if affinity not in AFFINITY_MODES:
@@ -201,6 +222,7 @@ class ZonePolicy(nn.Module):
         self.zone_memory = bool(zone_memory)
         self.fresh_first = bool(fresh_first)
         self.target_blind = bool(target_blind)
+        self.prior_relative = bool(prior_relative)
         if not rule_prior >= 0.0:
             raise ValueError(f"ZonePolicy: rule_prior={rule_prior} must be >= 0")
         self.rule_prior = float(rule_prior)
@@ -285,6 +307,8 @@ class ZonePolicy(nn.Module):
         evidence = obs.features @ weights[:, :, None]  # (B, K, 1)
         tn = self._target_rows(self.target_nodes, obs.target)[:, None, :]  # (B, 1, 2H)
         scalars = obs.scalars[..., : self.n_scalars]  # (B, K, 5 or 7)
+        if self.prior_relative:
+            scalars = relative_prior(scalars)
         derived = torch.cat([scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7 or 9)
         x = torch.relu(
             proj_w + tn[..., :hd] + proj_p * tn[..., hd:] + self.scalars_in(derived)

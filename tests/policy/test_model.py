@@ -140,7 +140,7 @@ def test_zone_memory_is_read_only_by_a_policy_built_with_it():
         assert not torch.equal(mem.act(b, h).logits, mem.act(other, h).logits)
 
 
-@pytest.mark.parametrize("switch", ["fresh_first", "target_blind"])
+@pytest.mark.parametrize("switch", ["fresh_first", "target_blind", "prior_relative"])
 def test_checkpoints_keep_the_switches(tmp_path, switch):
     """A boolean policy switch is recorded in the checkpoint's architecture only when on (so
     older checkpoints read unchanged) and comes back from it."""
