@@ -365,6 +365,39 @@ def test_paired_test_reads_the_pose_models_it_is_given_and_only_with_their_runs(
         fresh.main(["--limit", "3", f"x={run}"])
 
 
+def test_holdout_calibration_scores_every_pair_of_the_suite_once_per_model(tmp_path):
+    """scripts/holdout_calibration.py: every (val scene, eligible suite target) pair is scored
+    once per pose model file, in the held-out or the trained group by the suite's rule; two
+    copies of one file give the same figures."""
+    import shutil
+
+    from loat_graph.baselines.pose_belief import default_pose_model_path
+    from loat_graph.scenes import load_scenes
+    from loat_graph.sim.world import load_world
+    from loat_graph.suites import load_suite
+
+    copy = tmp_path / "copy.pt"
+    shutil.copy(default_pose_model_path(), copy)
+    out = tmp_path / "c.json"
+    script = load_script("holdout_calibration")
+    assert script.main(["--model", str(copy), "--scenes", "2", "--json", str(out)]) == 0
+    groups = json.loads(out.read_text())["groups"]
+    suite = load_suite("study_holdout")
+    targets = [
+        t
+        for s in load_scenes(split="val")[:2]
+        for t in load_world(s.name).eligible_categories()
+        if t in suite.targets
+    ]
+    n_held = sum(t in suite.unseen for t in targets)
+    assert groups["held_out/base"]["pairs"] == n_held > 0
+    assert groups["trained/base"]["pairs"] == len(targets) - n_held > 0
+    for g in ("held_out", "trained"):
+        assert groups[f"{g}/base"] == groups[f"{g}/model"]
+        assert groups[f"{g}/base"]["max"] >= groups[f"{g}/base"]["mean"] > 0
+        assert 0.5 < groups[f"{g}/base"]["auc"] <= 1.0
+
+
 def test_the_held_out_suite_is_the_rule_its_file_states():
     """conf/suite/study_holdout.yaml: the study's targets, and as unseen the 40 seen classes of
     ``small`` outside ``hoz22``, alphabetical, every third from the first, the first twelve."""
