@@ -5,7 +5,8 @@ study's own tables (a setting tried on val, measured once on test; nothing is se
 
 A group is NAME=SOURCE[,SOURCE...]; a SOURCE is a run folder holding ``best.pt`` (evaluated
 greedily, outcomes kept in the folder as ``test_<suite>.json``, as scripts/study.py does and
-reuses) or ``agent:NAME`` (a loat-eval agent, its outcomes kept under ``--cache``), with
+reuses), ``untrained:RUN`` (the untrained policy of that run folder's settings and seed, kept under
+``--cache``), or ``agent:NAME`` (a loat-eval agent, its outcomes kept under ``--cache``), with
 ``+KEY=VALUE`` loat-eval overrides appended (``agent:potential_pose+walk_goal=pose_model+agent.
 settings.n_zones=16``: its walks ending at the pose model's goals, on 16-zone graphs). Each
 later group is compared with the first, episode by episode (seed means):
@@ -68,6 +69,10 @@ def outcomes(
             return eval_agent(name, sets)
 
         out = cache / spec
+    elif source.startswith("untrained:"):
+        run = Path(source.removeprefix("untrained:"))
+        ck = untrained_of(run, cache)
+        make, out = (lambda: load_agent(ck)), ck.parent
     else:
         run = Path(source)
         if not (run / "best.pt").exists() and not (run / f"{split}_{suite}.json").exists():
@@ -100,6 +105,26 @@ def use_pose_model(path: Path) -> dict:
     return POSE_MODEL
 
 
+def untrained_of(run: Path, cache: Path) -> Path:
+    """The untrained policy of run folder ``run``'s settings and seed (its ``config.json``),
+    written once under ``cache/untrained/``; the run's pose models are checked as for the run."""
+    import hashlib
+
+    from loat_graph.a3c.config import RunConfig
+    from loat_graph.runtime.checkpoints import untrained_run_checkpoint
+
+    path = run / "config.json"
+    if not path.exists():
+        raise SystemExit(f"untrained:{run}: no config.json (not a loat-train run folder)")
+    check_pose_model(run)
+    text = path.read_bytes()
+    ck = cache / "untrained" / hashlib.sha256(text).hexdigest()[:16] / "untrained.pt"
+    if not ck.exists():
+        ck.parent.mkdir(parents=True, exist_ok=True)
+        untrained_run_checkpoint(ck, RunConfig.from_dict(json.loads(text)))
+    return ck
+
+
 def check_pose_model(run: Path) -> None:
     """Refuse a run trained reading other pose models than this evaluation reads."""
     f = run / "pose_model.json"
@@ -126,6 +151,11 @@ def eval_agent(name: str, sets: list[str]):  # noqa: ANN201 - an Agent
     from loat_graph.cli.evaluate import agent_from_overrides
 
     return agent_from_overrides([f"agent={name}", *sets])
+
+
+def _spl(part: dict | None) -> str:
+    """A summary's SPL to 3 decimals, '-' where it has no trials."""
+    return f"{part['spl']:.3f}" if part and "spl" in part else "-"
 
 
 def parse_group(text: str) -> tuple[str, list[str]]:
@@ -180,17 +210,15 @@ def main(argv: list[str] | None = None) -> int:
         s = summarize_seeds(r, n_boot=args.n_boot)
         doc["summary"][name] = {"all": s["all"], "long": s["long"], "per_seen": s["per_seen"]}
         a, lo = s["all"], s["long"]
-        print(
-            f"| {name} | {len(r)} | {a['sr']:.3f} | {a['spl']:.3f} | {lo['sr']:.3f} | "
-            f"{lo['spl']:.3f} |"
-        )
+        long = f"{lo['sr']:.3f} | {_spl(lo)}" if "sr" in lo else "- | -"  # no L>=5 trials
+        print(f"| {name} | {len(r)} | {a['sr']:.3f} | {a['spl']:.3f} | {long} |")
     for name in runs:
         per = doc["summary"][name]["per_seen"]
         if "unseen" in per:
+            seen, unseen = per.get("seen", {}), per["unseen"]
             print(
-                f"{name}: SPL seen {per['seen']['all']['spl']:.3f} "
-                f"(L>=5 {per['seen']['long']['spl']:.3f}), unseen "
-                f"{per['unseen']['all']['spl']:.3f} (L>=5 {per['unseen']['long']['spl']:.3f})"
+                f"{name}: SPL seen {_spl(seen.get('all'))} (L>=5 {_spl(seen.get('long'))}), "
+                f"unseen {_spl(unseen.get('all'))} (L>=5 {_spl(unseen.get('long'))})"
             )
     first = next(iter(runs))
     for name, r in list(runs.items())[1:]:

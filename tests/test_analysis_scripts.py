@@ -298,6 +298,43 @@ def test_paired_test_compares_groups_episode_by_episode(tmp_path):
         script.main(["--limit", "3", "x=agent:potential+walk_goal"])
 
 
+def test_paired_test_scores_the_untrained_policy_of_a_runs_settings_and_seed(tmp_path):
+    """``untrained:RUN``: the freshly initialised policy of the run folder's config.json (its
+    settings, weights drawn from its seed), written once under ``--cache``; another seed is
+    another policy, and a folder without config.json is refused."""
+    import torch
+
+    from loat_graph.a3c.config import RunConfig
+    from loat_graph.policy.build import PolicyConfig
+    from loat_graph.policy.checkpoint import read_checkpoint
+
+    script = load_script("paired_test")
+    cks = []
+    for seed in (3, 3, 4):
+        cfg = RunConfig(
+            name="u", seed=seed, policy=PolicyConfig(affinity="none", target_blind=True)
+        )
+        run = tmp_path / f"run{len(cks)}"
+        run.mkdir()
+        (run / "config.json").write_text(json.dumps(cfg.to_dict()))
+        cks.append(script.untrained_of(run, tmp_path / "cache"))
+    weights = [read_checkpoint(ck)["model"]["actor.0.weight"] for ck in cks]
+    assert torch.equal(weights[0], weights[1]) and not torch.equal(weights[0], weights[2])
+    agent = load_agent(cks[0])
+    assert agent.policy.target_blind and agent.policy.affinity_mode == "none"
+    out = tmp_path / "u.json"
+    assert (
+        script.main(["--limit", "3", "--n-boot", "20", "--json", str(out), f"u=untrained:{run}"])
+        == 0
+    )
+    episodes = load_episodes(suite_episode_file("small", "test"))[:3]
+    direct = run_episodes(load_agent(cks[2]), episodes, progress=False)
+    spl = json.loads(out.read_text())["summary"]["u"]["all"]["spl"]
+    assert spl == pytest.approx(np.mean([r.spl for r in direct]))
+    with pytest.raises(SystemExit, match="no config.json"):
+        script.main(["--limit", "3", f"u=untrained:{tmp_path}"])
+
+
 def test_paired_test_marks_the_held_out_classes_of_val_episodes(tmp_path):
     """``--split val --held-out study_holdout``: val outcomes, those whose target the suite
     holds out marked unseen, so the differences come for them too (their count is the held-out

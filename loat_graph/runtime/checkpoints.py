@@ -46,17 +46,26 @@ def untrained_checkpoint(
     ``model.rule_prior=rule_prior``, the default zone settings, the run settings
     ``target_prior`` and ``walk_goal``) as a ``loat-train`` checkpoint at ``path``."""
     from loat_graph.a3c.config import RunConfig
-    from loat_graph.a3c.method import load_method
     from loat_graph.policy.build import PolicyConfig
-    from loat_graph.policy.checkpoint import save_checkpoint
 
-    torch.manual_seed(seed)
     cfg = RunConfig(
         name=f"untrained-{affinity}",
         policy=PolicyConfig(affinity=affinity, rule_prior=rule_prior),
         target_prior=target_prior,
         walk_goal=walk_goal,
+        seed=seed,
     )
+    return untrained_run_checkpoint(path, cfg)
+
+
+def untrained_run_checkpoint(path: str | Path, cfg) -> Path:  # noqa: ANN001 - RunConfig
+    """Write the freshly initialised model of run settings ``cfg`` (its method, policy, zone
+    and run settings; weights drawn after ``torch.manual_seed(cfg.seed)``) as a ``loat-train``
+    checkpoint at ``path``: the untrained policy of a run's settings and seed."""
+    from loat_graph.a3c.method import load_method
+    from loat_graph.policy.checkpoint import save_checkpoint
+
+    torch.manual_seed(cfg.seed)
     method = load_method(cfg)
     model = method.build_model()
     return save_checkpoint(
