@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Analysis (val scenes only): how the pose model's zone belief of a class changes when the class
+"""Analysis (val scenes; test scenes with ``--split test``): how the pose model's zone belief of a class changes when the class
 was left out of the model's fit. For every (val scene, eligible target) pair of a suite's classes,
 the zone beliefs (the ``target_prior=pose_model`` scalar: the mean over a zone's poses of the
 pose model's probability of seeing the target) of two pose model files, grouped by whether the
@@ -14,6 +14,9 @@ A pose model fit without the held-out classes (``python -m loat_graph.baselines.
 --suite study_holdout``) meets them as the test's unseen classes meet the shipped models:
 
     python scripts/holdout_calibration.py --model pose_holdout.pt --json docs/holdout_calibration.json
+
+``--split test --suite small`` gives the same for the test's unseen classes on test scenes: an
+analysis of why a val stand-in and the test differ, read after the choices, never one.
 """
 
 from __future__ import annotations
@@ -59,7 +62,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--suite", default="study_holdout")
     ap.add_argument("--n-zones", type=int, default=16)
     ap.add_argument("--json", type=Path, default=None)
-    ap.add_argument("--scenes", type=int, default=None, help="the first N val scenes only")
+    ap.add_argument("--scenes", type=int, default=None, help="the first N scenes only")
+    ap.add_argument(
+        "--split",
+        choices=("val", "test"),
+        default="val",
+        help="whose scenes (test: an analysis of the test's unseen classes, never a choice)",
+    )
     args = ap.parse_args(argv)
     suite = load_suite(args.suite)
     if not suite.unseen:
@@ -70,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     vocab = vocabulary()
     held = set(suite.unseen)
     rows: dict[tuple[str, str], list] = {}
-    for scene in load_scenes(split="val")[: args.scenes]:
+    for scene in load_scenes(split=args.split)[: args.scenes]:
         g, prior = graphs.get(scene.name)
         world = load_world(scene.name)
         beliefs = {
@@ -89,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
                 rows.setdefault((group, k), []).append((float(p.max()), float(p.mean()), auc))
     doc = {
         "suite": args.suite,
+        "split": args.split,
         "n_zones": args.n_zones,
         "files": {k: {"path": str(p), "sha256": models[k].digest} for k, p in files.items()},
         "groups": {f"{g}/{k}": summarize(r) for (g, k), r in sorted(rows.items())},
