@@ -11,7 +11,8 @@ suite holds the target out of training:
   left out).
 
 A pose model fit without the held-out classes (``python -m loat_graph.baselines.pose_belief
---suite study_holdout``) meets them as the test's unseen classes meet the shipped models:
+--suite study_holdout``) was never fit on them, as the shipped models were never fit on the
+test's unseen classes; how far the two cases agree is what this measures:
 
     python scripts/holdout_calibration.py --model pose_holdout.pt --json docs/holdout_calibration.json
 

@@ -422,10 +422,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--folds {args.folds}: need at least 2")
     if args.jobs < 1:
         ap.error(f"--jobs {args.jobs}: need at least 1")
-    t0 = time.time()
     from loat_graph.suites import load_suite
 
     load_suite(args.suite)  # an unknown suite fails here, before any fit
+    t0 = time.time()
     full, fold_models, folds, meta = build_pose_models(
         args.epochs, args.per_scene, args.seed, args.folds, args.jobs, args.suite
     )
