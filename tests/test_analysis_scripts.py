@@ -435,6 +435,37 @@ def test_holdout_calibration_scores_every_pair_of_the_suite_once_per_model(tmp_p
         assert 0.5 < groups[f"{g}/base"]["auc"] <= 1.0
 
 
+def test_belief_bins_split_the_paired_difference_by_the_pairs_zone_auc(tmp_path):
+    """scripts/belief_bins.py: every long trial whose (scene, target) pair has a zone AUC falls
+    in exactly one bin, and a bin's difference is the mean per-episode SPL difference of its
+    episodes (here two rules on 60 val episodes)."""
+    script = load_script("belief_bins")
+    out = tmp_path / "b.json"
+    groups = ["a=agent:llm_greedy_weighted", "b=agent:nearest_unvisited"]
+    args = ["--limit", "60", "--n-boot", "20", "--bins", "0.8", "--json", str(out)]
+    assert script.main([*args, *groups]) == 0
+    doc = json.loads(out.read_text())
+    episodes = load_episodes(suite_episode_file("small", "val"))[:60]
+    pairs = {(e.scene, e.target) for e in episodes}
+    auc = script.pair_aucs(pairs, 16)
+    ok = [e for e in episodes if e.shortest_path >= 5 and not np.isnan(auc[(e.scene, e.target)])]
+    bins = doc["bins"]
+    assert set(bins) <= {"[0.00, 0.80)", "[0.80, 1.00]"} and bins
+    assert sum(b["long"]["n"] for b in bins.values() if "long" in b) == len(ok)
+    a = run_episodes(
+        load_script("paired_test").eval_agent("llm_greedy_weighted", []), episodes, progress=False
+    )
+    b = run_episodes(
+        load_script("paired_test").eval_agent("nearest_unvisited", []), episodes, progress=False
+    )
+    low = [i for i, e in enumerate(episodes) if auc[(e.scene, e.target)] < 0.8]
+    assert low  # the first 60 val episodes have pairs on both sides of 0.8
+    diff = np.mean([a[i].spl - b[i].spl for i in low])
+    assert bins["[0.00, 0.80)"]["all"]["spl"] == pytest.approx(diff)
+    with pytest.raises(SystemExit, match="increasing edges"):
+        script.main([*groups, "--bins", "0.9", "0.5"])
+
+
 def test_the_held_out_suite_is_the_rule_its_file_states():
     """conf/suite/study_holdout.yaml: the study's targets, and as unseen the 40 seen classes of
     ``small`` outside ``hoz22``, alphabetical, every third from the first, the first twelve."""

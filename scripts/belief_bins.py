@@ -1,0 +1,122 @@
+#!/usr/bin/env python
+"""Analysis: the paired difference of two groups (``scripts/paired_test.py``'s sources and
+statistics) within bins of how well the pose model ranks the zones of each episode's (scene,
+target) pair: the AUC of the pair's zone beliefs (the ``target_prior=pose_model`` scalar) against
+which zones see the target, the ground truth of the episodes' scenes, read only to bin. It asks
+whether a learned policy's lead over a rule that reads the belief grows where the belief is
+poor, on trained classes as well as held-out ones (docs/training.md, "Fourteenth sweep"):
+
+    python scripts/belief_bins.py --split val --held-out study_holdout --pose-model FILE \\
+        --json docs/belief_bins_val.json hoz=RUN0,RUN1,RUN2 \\
+        potential_pose=agent:potential_pose+walk_goal=pose_model+agent.settings.n_zones=16
+
+Pairs whose zones all or none see the target have no AUC and are left out; ``--bins`` gives
+the AUC edges (default 0.7 and 0.85). The outcomes are paired_test.py's, read from its caches.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+import paired_test  # noqa: E402
+
+from loat_graph.baselines.pose_belief import load_pose_models, zone_pose_belief  # noqa: E402
+from loat_graph.baselines.potential import rank_auc  # noqa: E402
+from loat_graph.graph import ZoneSettings  # noqa: E402
+from loat_graph.io import atomic_write_json  # noqa: E402
+from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
+from loat_graph.scenes import vocabulary  # noqa: E402
+from loat_graph.sim.world import load_world  # noqa: E402
+from loat_graph.study.aggregate import paired_seed_difference  # noqa: E402
+from loat_graph.suites import load_suite  # noqa: E402
+
+
+def pair_aucs(pairs: set[tuple[str, str]], n_zones: int) -> dict[tuple[str, str], float]:
+    """(scene, target) -> the zone AUC of the pose model's belief (NaN where undefined)."""
+    models, vocab = load_pose_models(), vocabulary()
+    graphs = SceneGraphs(ZoneSettings(n_zones=n_zones), use_prior=True)
+    out = {}
+    for scene in sorted({s for s, _ in pairs}):
+        g, prior = graphs.get(scene)
+        belief = zone_pose_belief(models.for_scene(scene)[0], g, prior, load_world(scene))
+        for s, t in pairs:
+            if s == scene:
+                y = g.full_features[:, vocab.index(t)] > 0
+                p = belief[:, vocab.index(t)]
+                out[(s, t)] = rank_auc(p, y) if 0 < y.sum() < len(y) else float("nan")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("groups", nargs=2, help="NAME=SOURCE[,SOURCE...] (first minus second)")
+    ap.add_argument("--suite", default="small")
+    ap.add_argument("--split", choices=("test", "val"), default="val")
+    ap.add_argument("--held-out", default=None)
+    ap.add_argument("--pose-model", type=Path, default=None)
+    ap.add_argument("--cache", type=Path, default=Path("runs") / "paired_test")
+    ap.add_argument("--n-zones", type=int, default=16)
+    ap.add_argument("--bins", type=float, nargs="+", default=[0.7, 0.85])
+    ap.add_argument("--n-boot", type=int, default=1000)
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--limit", type=int, default=None, help="first N episodes (not kept)")
+    args = ap.parse_args(argv)
+    if args.held_out and args.split != "val":
+        raise SystemExit("--held-out marks val episodes: give --split val")
+    if sorted(args.bins) != args.bins or not all(0 < b < 1 for b in args.bins):
+        raise SystemExit(f"--bins {args.bins}: expected increasing edges inside (0, 1)")
+    cache = args.cache
+    if args.pose_model:
+        record = paired_test.use_pose_model(args.pose_model)
+        cache = cache / f"pose_model-{record['sha256'][:16]}"
+    held = load_suite(args.held_out).unseen if args.held_out else ()
+    (na, sa), (nb, sb) = (paired_test.parse_group(g) for g in args.groups)
+    runs = [
+        [
+            paired_test.mark_held_out(
+                paired_test.outcomes(s, args.suite, cache, args.limit, args.split), held
+            )
+            for s in src
+        ]
+        for src in (sa, sb)
+    ]
+    episodes = runs[0][0]
+    auc = pair_aucs({(r.scene, r.target) for r in episodes}, args.n_zones)
+    edges = [0.0, *args.bins, 1.0 + 1e-9]
+    doc: dict = {"groups": {na: sa, nb: sb}, "split": args.split, "held_out": list(held)}
+    doc["bins"] = {}
+    print(f"| zone AUC | long trials | {na} - {nb}, SPL | seen long | unseen long |")
+    print("|---|---|---|---|---|")
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        keep = np.array([lo <= auc[(r.scene, r.target)] < hi for r in episodes])
+        if not keep.any():
+            continue
+        sub = [[[r for r, k in zip(seed, keep, strict=True) if k] for seed in g] for g in runs]
+        d = paired_seed_difference(*sub, n_boot=args.n_boot)
+        name = f"[{lo:.2f}, {min(hi, 1.0):.2f}{']' if hi > 1 else ')'}"
+        doc["bins"][name] = d
+
+        def cell(part: str, d=d) -> str:
+            if part not in d:
+                return "-"
+            b, ci = d[part], d[part]["spl_ci"]
+            return f"{100 * b['spl']:+.1f} [{100 * ci[0]:+.1f}, {100 * ci[1]:+.1f}] ({b['n']})"
+
+        n_long = d["long"]["n"] if "long" in d else 0
+        print(
+            f"| {name} | {n_long} | {cell('long')} | {cell('seen_long')} | {cell('unseen_long')} |"
+        )
+    doc["pairs_without_auc"] = int(sum(np.isnan(v) for v in auc.values()))
+    if args.json:
+        atomic_write_json(args.json, doc)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
