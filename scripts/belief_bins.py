@@ -25,9 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
 import paired_test  # noqa: E402
+from holdout_calibration import zone_auc  # noqa: E402
 
 from loat_graph.baselines.pose_belief import load_pose_models, zone_pose_belief  # noqa: E402
-from loat_graph.baselines.potential import rank_auc  # noqa: E402
 from loat_graph.graph import ZoneSettings  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
@@ -47,9 +47,9 @@ def pair_aucs(pairs: set[tuple[str, str]], n_zones: int) -> dict[tuple[str, str]
         belief = zone_pose_belief(models.for_scene(scene)[0], g, prior, load_world(scene))
         for s, t in pairs:
             if s == scene:
-                y = g.full_features[:, vocab.index(t)] > 0
-                p = belief[:, vocab.index(t)]
-                out[(s, t)] = rank_auc(p, y) if 0 < y.sum() < len(y) else float("nan")
+                ti = vocab.index(t)
+                auc = zone_auc(belief[:, ti], g.full_features[:, ti] > 0)
+                out[(s, t)] = float("nan") if auc is None else auc
     return out
 
 
@@ -73,8 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--bins {args.bins}: expected increasing edges inside (0, 1)")
     cache = args.cache
     if args.pose_model:
-        record = paired_test.use_pose_model(args.pose_model)
-        cache = cache / f"pose_model-{record['sha256'][:16]}"
+        cache = paired_test.pose_model_cache(cache, paired_test.use_pose_model(args.pose_model))
     held = load_suite(args.held_out).unseen if args.held_out else ()
     (na, sa), (nb, sb) = (paired_test.parse_group(g) for g in args.groups)
     runs = [

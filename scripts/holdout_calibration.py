@@ -44,6 +44,12 @@ from loat_graph.sim.world import load_world  # noqa: E402
 from loat_graph.suites import load_suite  # noqa: E402
 
 
+def zone_auc(belief: np.ndarray, located: np.ndarray) -> float | None:
+    """The AUC of zone beliefs (K,) against which zones see the target (K,) bool; None where all
+    or none do."""
+    return rank_auc(belief, located) if 0 < located.sum() < len(located) else None
+
+
 def summarize(rows: list[tuple[float, float, float | None]]) -> dict:
     """Mean max, mean and AUC over (max, mean, auc-or-None) rows."""
     aucs = [a for _, _, a in rows if a is not None]
@@ -95,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             group = "held_out" if t in held else "trained"
             for k, b in beliefs.items():
                 p = b[:, ti]
-                auc = rank_auc(p, located) if 0 < located.sum() < len(located) else None
+                auc = zone_auc(p, located)
                 rows.setdefault((group, k), []).append((float(p.max()), float(p.mean()), auc))
     doc = {
         "suite": args.suite,

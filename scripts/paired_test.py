@@ -105,6 +105,11 @@ def use_pose_model(path: Path) -> dict:
     return POSE_MODEL
 
 
+def pose_model_cache(cache: Path, record: dict) -> Path:
+    """Where agents' outcomes with the ``--pose-model`` file of ``record`` are kept."""
+    return cache / f"pose_model-{record['sha256'][:16]}"
+
+
 def untrained_of(run: Path, cache: Path) -> Path:
     """The untrained policy of run folder ``run``'s settings and seed (its ``config.json``),
     written once under ``cache/untrained/``; the run's pose models are checked as for the run."""
@@ -181,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     record = use_pose_model(args.pose_model) if args.pose_model else None
     if record:
-        args.cache = args.cache / f"pose_model-{record['sha256'][:16]}"
+        args.cache = pose_model_cache(args.cache, record)
     if args.held_out and args.split != "val":
         raise SystemExit("--held-out marks val episodes: give --split val")
     held = load_suite(args.held_out).unseen if args.held_out else ()
