@@ -12,6 +12,13 @@ poor, on trained classes as well as held-out ones (docs/training.md, "Fourteenth
 
 Pairs whose zones all or none see the target have no AUC and are left out; ``--bins`` gives
 the AUC edges (default 0.7 and 0.85). The outcomes are paired_test.py's, read from its caches.
+
+``--by entropy`` bins by a quantity an agent could read instead: the normalised entropy of the
+pair's zone beliefs (1: flat over the zones, 0: on one zone), computed from the belief alone,
+with no ground truth. Where a difference does not change sign across its bins, no gate on it
+between the two groups (the learned policy where the belief is flat, the rule elsewhere) can
+beat the better of them, which is what its val screen asks (docs/training.md, "Fourteenth
+sweep").
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 import paired_test  # noqa: E402
 from holdout_calibration import zone_auc  # noqa: E402
+from scipy.stats import spearmanr  # noqa: E402
 
 from loat_graph.baselines.pose_belief import load_pose_models, zone_pose_belief  # noqa: E402
 from loat_graph.graph import ZoneSettings  # noqa: E402
@@ -37,8 +45,21 @@ from loat_graph.study.aggregate import paired_seed_difference  # noqa: E402
 from loat_graph.suites import load_suite  # noqa: E402
 
 
-def pair_aucs(pairs: set[tuple[str, str]], n_zones: int) -> dict[tuple[str, str], float]:
-    """(scene, target) -> the zone AUC of the pose model's belief (NaN where undefined)."""
+def belief_entropy(belief: np.ndarray) -> float:
+    """The entropy of zone beliefs (K,) normalised to sum 1, over log K: 1 where they are equal,
+    0 where one zone holds them all (1 where all are 0: nothing to rank by)."""
+    total = belief.sum()
+    if total <= 0:
+        return 1.0
+    p = belief[belief > 0] / total
+    return float(-(p * np.log(p)).sum() / np.log(len(belief)))
+
+
+def pair_aucs(
+    pairs: set[tuple[str, str]], n_zones: int, by: str = "auc"
+) -> dict[tuple[str, str], float]:
+    """(scene, target) -> the zone AUC of the pose model's belief (NaN where undefined); with
+    ``by="entropy"``, the belief's normalised entropy instead (``belief_entropy``)."""
     models, vocab = load_pose_models(), vocabulary()
     graphs = SceneGraphs(ZoneSettings(n_zones=n_zones), use_prior=True)
     out = {}
@@ -48,6 +69,9 @@ def pair_aucs(pairs: set[tuple[str, str]], n_zones: int) -> dict[tuple[str, str]
         for s, t in pairs:
             if s == scene:
                 ti = vocab.index(t)
+                if by == "entropy":
+                    out[(s, t)] = belief_entropy(belief[:, ti])
+                    continue
                 auc = zone_auc(belief[:, ti], g.full_features[:, ti] > 0)
                 out[(s, t)] = float("nan") if auc is None else auc
     return out
@@ -62,13 +86,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pose-model", type=Path, default=None)
     ap.add_argument("--cache", type=Path, default=Path("runs") / "paired_test")
     ap.add_argument("--n-zones", type=int, default=16)
-    ap.add_argument("--bins", type=float, nargs="+", default=[0.7, 0.85])
+    ap.add_argument("--by", choices=("auc", "entropy"), default="auc", help="what to bin by")
+    ap.add_argument("--bins", type=float, nargs="+", default=None, help="edges in (0, 1)")
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--limit", type=int, default=None, help="first N episodes (not kept)")
     args = ap.parse_args(argv)
     if args.held_out and args.split != "val":
         raise SystemExit("--held-out marks val episodes: give --split val")
+    if args.bins is None:
+        args.bins = [0.7, 0.85] if args.by == "auc" else [0.92, 0.96]
     if sorted(args.bins) != args.bins or not all(0 < b < 1 for b in args.bins):
         raise SystemExit(f"--bins {args.bins}: expected increasing edges inside (0, 1)")
     cache = args.cache
@@ -86,11 +113,13 @@ def main(argv: list[str] | None = None) -> int:
         for src in (sa, sb)
     ]
     episodes = runs[0][0]
-    auc = pair_aucs({(r.scene, r.target) for r in episodes}, args.n_zones)
+    auc = pair_aucs({(r.scene, r.target) for r in episodes}, args.n_zones, args.by)
     edges = [0.0, *args.bins, 1.0 + 1e-9]
     doc: dict = {"groups": {na: sa, nb: sb}, "split": args.split, "held_out": list(held)}
+    doc["by"] = args.by
     doc["bins"] = {}
-    print(f"| zone AUC | long trials | {na} - {nb}, SPL | seen long | unseen long |")
+    label = "zone AUC" if args.by == "auc" else "belief entropy"
+    print(f"| {label} | long trials | {na} - {nb}, SPL | seen long | unseen long |")
     print("|---|---|---|---|---|")
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         keep = np.array([lo <= auc[(r.scene, r.target)] < hi for r in episodes])
@@ -111,7 +140,17 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"| {name} | {n_long} | {cell('long')} | {cell('seen_long')} | {cell('unseen_long')} |"
         )
-    doc["pairs_without_auc"] = int(sum(np.isnan(v) for v in auc.values()))
+    if args.by == "auc":
+        doc["pairs_without_auc"] = int(sum(np.isnan(v) for v in auc.values()))
+    else:  # how well the entropy stands in for the ranking, over the episodes (ground truth)
+        truth = pair_aucs({(r.scene, r.target) for r in episodes}, args.n_zones)
+        x = np.array([[auc[(r.scene, r.target)], truth[(r.scene, r.target)]] for r in episodes])
+        x = x[~np.isnan(x[:, 1])]
+        rho = float(spearmanr(x[:, 0], x[:, 1]).statistic)
+        doc["rank_correlation_with_auc"] = rho
+        print(
+            f"rank correlation of the entropy with the zone AUC over {len(x)} episodes: {rho:+.2f}"
+        )
     if args.json:
         atomic_write_json(args.json, doc)
     return 0

@@ -466,6 +466,45 @@ def test_belief_bins_split_the_paired_difference_by_the_pairs_zone_auc(tmp_path)
         script.main([*groups, "--bins", "0.9", "0.5"])
 
 
+def test_belief_bins_by_entropy_reads_the_belief_alone(tmp_path):
+    """scripts/belief_bins.py --by entropy: the normalised entropy is 1 for a flat belief and 0
+    for one on a single zone, every pair has one (no ground truth needed), so every long trial
+    falls in a bin."""
+    from loat_graph.baselines.pose_belief import load_pose_models, zone_pose_belief
+    from loat_graph.graph import ZoneSettings
+    from loat_graph.policy.graphs import SceneGraphs
+    from loat_graph.scenes import vocabulary
+    from loat_graph.sim.world import load_world
+
+    script = load_script("belief_bins")
+    assert script.belief_entropy(np.full(16, 0.2)) == pytest.approx(1.0)
+    assert script.belief_entropy(np.eye(16)[3] * 0.4) == pytest.approx(0.0)
+    mid = script.belief_entropy(np.array([0.5, 0.25, 0.25, 0.0]))
+    assert mid == pytest.approx(1.5 * np.log(2) / np.log(4))
+    out = tmp_path / "e.json"
+    groups = ["a=agent:llm_greedy_weighted", "b=agent:nearest_unvisited"]
+    args = ["--by", "entropy", "--limit", "60", "--n-boot", "20", "--json", str(out)]
+    assert script.main([*args, *groups]) == 0
+    doc = json.loads(out.read_text())
+    episodes = load_episodes(suite_episode_file("small", "val"))[:60]
+    n_long = sum(e.shortest_path >= 5 for e in episodes)
+    assert doc["by"] == "entropy" and len(doc["bins"]) >= 2
+    assert sum(b["long"]["n"] for b in doc["bins"].values() if "long" in b) == n_long
+    models = load_pose_models()
+    graphs = SceneGraphs(ZoneSettings(n_zones=16), use_prior=True)
+    beliefs = {}
+    for scene in {e.scene for e in episodes}:
+        g, prior = graphs.get(scene)
+        beliefs[scene] = zone_pose_belief(models.for_scene(scene)[0], g, prior, load_world(scene))
+    flat = sum(
+        script.belief_entropy(beliefs[e.scene][:, vocabulary().index(e.target)]) >= 0.96
+        for e in episodes
+        if e.shortest_path >= 5
+    )
+    assert 0 < flat < n_long
+    assert doc["bins"]["[0.96, 1.00]"]["long"]["n"] == flat
+
+
 def test_the_held_out_suite_is_the_rule_its_file_states():
     """conf/suite/study_holdout.yaml: the study's targets, and as unseen the 40 seen classes of
     ``small`` outside ``hoz22``, alphabetical, every third from the first, the first twelve."""
