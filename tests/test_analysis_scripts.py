@@ -435,17 +435,24 @@ def test_holdout_calibration_scores_every_pair_of_the_suite_once_per_model(tmp_p
         assert 0.5 < groups[f"{g}/base"]["auc"] <= 1.0
 
 
+BELIEF_BIN_GROUPS = ["a=agent:llm_greedy_weighted", "b=agent:nearest_unvisited"]
+
+
+def belief_bins_of_two_rules(script, tmp_path, *extra: str) -> tuple[dict, list]:  # noqa: ANN001
+    """scripts/belief_bins.py on two rules' first 60 val episodes with ``extra`` arguments: its
+    JSON and those episodes."""
+    out = tmp_path / "bins.json"
+    args = [*extra, "--limit", "60", "--n-boot", "20", "--json", str(out)]
+    assert script.main([*args, *BELIEF_BIN_GROUPS]) == 0
+    return json.loads(out.read_text()), load_episodes(suite_episode_file("small", "val"))[:60]
+
+
 def test_belief_bins_split_the_paired_difference_by_the_pairs_zone_auc(tmp_path):
     """scripts/belief_bins.py: every long trial whose (scene, target) pair has a zone AUC falls
     in exactly one bin, and a bin's difference is the mean per-episode SPL difference of its
     episodes (here two rules on 60 val episodes)."""
     script = load_script("belief_bins")
-    out = tmp_path / "b.json"
-    groups = ["a=agent:llm_greedy_weighted", "b=agent:nearest_unvisited"]
-    args = ["--limit", "60", "--n-boot", "20", "--bins", "0.8", "--json", str(out)]
-    assert script.main([*args, *groups]) == 0
-    doc = json.loads(out.read_text())
-    episodes = load_episodes(suite_episode_file("small", "val"))[:60]
+    doc, episodes = belief_bins_of_two_rules(script, tmp_path, "--bins", "0.8")
     pairs = {(e.scene, e.target) for e in episodes}
     auc = script.pair_aucs(pairs, 16)
     ok = [e for e in episodes if e.shortest_path >= 5 and not np.isnan(auc[(e.scene, e.target)])]
@@ -463,7 +470,7 @@ def test_belief_bins_split_the_paired_difference_by_the_pairs_zone_auc(tmp_path)
     diff = np.mean([a[i].spl - b[i].spl for i in low])
     assert bins["[0.00, 0.80)"]["all"]["spl"] == pytest.approx(diff)
     with pytest.raises(SystemExit, match="increasing edges"):
-        script.main([*groups, "--bins", "0.9", "0.5"])
+        script.main([*BELIEF_BIN_GROUPS, "--bins", "0.9", "0.5"])
 
 
 def test_belief_bins_by_entropy_reads_the_belief_alone(tmp_path):
@@ -481,12 +488,7 @@ def test_belief_bins_by_entropy_reads_the_belief_alone(tmp_path):
     assert script.belief_entropy(np.eye(16)[3] * 0.4) == pytest.approx(0.0)
     mid = script.belief_entropy(np.array([0.5, 0.25, 0.25, 0.0]))
     assert mid == pytest.approx(1.5 * np.log(2) / np.log(4))
-    out = tmp_path / "e.json"
-    groups = ["a=agent:llm_greedy_weighted", "b=agent:nearest_unvisited"]
-    args = ["--by", "entropy", "--limit", "60", "--n-boot", "20", "--json", str(out)]
-    assert script.main([*args, *groups]) == 0
-    doc = json.loads(out.read_text())
-    episodes = load_episodes(suite_episode_file("small", "val"))[:60]
+    doc, episodes = belief_bins_of_two_rules(script, tmp_path, "--by", "entropy")
     n_long = sum(e.shortest_path >= 5 for e in episodes)
     assert doc["by"] == "entropy" and len(doc["bins"]) >= 2
     assert sum(b["long"]["n"] for b in doc["bins"].values() if "long" in b) == n_long
