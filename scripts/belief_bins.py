@@ -55,7 +55,7 @@ def belief_entropy(belief: np.ndarray) -> float:
     return float(-(p * np.log(p)).sum() / np.log(len(belief)))
 
 
-def pair_aucs(
+def pair_values(
     pairs: set[tuple[str, str]], n_zones: int, by: str = "auc"
 ) -> dict[tuple[str, str], float]:
     """(scene, target) -> the zone AUC of the pose model's belief (NaN where undefined); with
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         for src in (sa, sb)
     ]
     episodes = runs[0][0]
-    auc = pair_aucs({(r.scene, r.target) for r in episodes}, args.n_zones, args.by)
+    value = pair_values({(r.scene, r.target) for r in episodes}, args.n_zones, args.by)
     edges = [0.0, *args.bins, 1.0 + 1e-9]
     doc: dict = {"groups": {na: sa, nb: sb}, "split": args.split, "held_out": list(held)}
     doc["by"] = args.by
@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| {label} | long trials | {na} - {nb}, SPL | seen long | unseen long |")
     print("|---|---|---|---|---|")
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        keep = np.array([lo <= auc[(r.scene, r.target)] < hi for r in episodes])
+        keep = np.array([lo <= value[(r.scene, r.target)] < hi for r in episodes])
         if not keep.any():
             continue
         sub = [[[r for r, k in zip(seed, keep, strict=True) if k] for seed in g] for g in runs]
@@ -141,10 +141,10 @@ def main(argv: list[str] | None = None) -> int:
             f"| {name} | {n_long} | {cell('long')} | {cell('seen_long')} | {cell('unseen_long')} |"
         )
     if args.by == "auc":
-        doc["pairs_without_auc"] = int(sum(np.isnan(v) for v in auc.values()))
+        doc["pairs_without_auc"] = int(sum(np.isnan(v) for v in value.values()))
     else:  # how well the entropy stands in for the ranking, over the episodes (ground truth)
-        truth = pair_aucs({(r.scene, r.target) for r in episodes}, args.n_zones)
-        x = np.array([[auc[(r.scene, r.target)], truth[(r.scene, r.target)]] for r in episodes])
+        truth = pair_values({(r.scene, r.target) for r in episodes}, args.n_zones)
+        x = np.array([[value[(r.scene, r.target)], truth[(r.scene, r.target)]] for r in episodes])
         x = x[~np.isnan(x[:, 1])]
         rho = float(spearmanr(x[:, 0], x[:, 1]).statistic)
         doc["rank_correlation_with_auc"] = rho
