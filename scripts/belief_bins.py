@@ -55,25 +55,22 @@ def belief_entropy(belief: np.ndarray) -> float:
     return float(-(p * np.log(p)).sum() / np.log(len(belief)))
 
 
-def pair_values(
-    pairs: set[tuple[str, str]], n_zones: int, by: str = "auc"
-) -> dict[tuple[str, str], float]:
-    """(scene, target) -> the zone AUC of the pose model's belief (NaN where undefined); with
-    ``by="entropy"``, the belief's normalised entropy instead (``belief_entropy``)."""
+def pair_values(pairs: set[tuple[str, str]], n_zones: int) -> dict[str, dict]:
+    """For each (scene, target) pair, from one pose-model belief per scene: ``"auc"`` -> the
+    zone AUC of the belief (NaN where undefined), ``"entropy"`` -> its normalised entropy
+    (``belief_entropy``)."""
     models, vocab = load_pose_models(), vocabulary()
     graphs = SceneGraphs(ZoneSettings(n_zones=n_zones), use_prior=True)
-    out = {}
+    out: dict[str, dict] = {"auc": {}, "entropy": {}}
     for scene in sorted({s for s, _ in pairs}):
         g, prior = graphs.get(scene)
         belief = zone_pose_belief(models.for_scene(scene)[0], g, prior, load_world(scene))
         for s, t in pairs:
             if s == scene:
                 ti = vocab.index(t)
-                if by == "entropy":
-                    out[(s, t)] = belief_entropy(belief[:, ti])
-                    continue
+                out["entropy"][(s, t)] = belief_entropy(belief[:, ti])
                 auc = zone_auc(belief[:, ti], g.full_features[:, ti] > 0)
-                out[(s, t)] = float("nan") if auc is None else auc
+                out["auc"][(s, t)] = float("nan") if auc is None else auc
     return out
 
 
@@ -113,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         for src in (sa, sb)
     ]
     episodes = runs[0][0]
-    value = pair_values({(r.scene, r.target) for r in episodes}, args.n_zones, args.by)
+    values = pair_values({(r.scene, r.target) for r in episodes}, args.n_zones)
+    value, truth = values[args.by], values["auc"]
     edges = [0.0, *args.bins, 1.0 + 1e-9]
     doc: dict = {"groups": {na: sa, nb: sb}, "split": args.split, "held_out": list(held)}
     doc["by"] = args.by
@@ -143,7 +141,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.by == "auc":
         doc["pairs_without_auc"] = int(sum(np.isnan(v) for v in value.values()))
     else:  # how well the entropy stands in for the ranking, over the episodes (ground truth)
-        truth = pair_values({(r.scene, r.target) for r in episodes}, args.n_zones)
         x = np.array([[value[(r.scene, r.target)], truth[(r.scene, r.target)]] for r in episodes])
         x = x[~np.isnan(x[:, 1])]
         rho = float(spearmanr(x[:, 0], x[:, 1]).statistic)

@@ -454,7 +454,7 @@ def test_belief_bins_split_the_paired_difference_by_the_pairs_zone_auc(tmp_path)
     script = load_script("belief_bins")
     doc, episodes = belief_bins_of_two_rules(script, tmp_path, "--bins", "0.8")
     pairs = {(e.scene, e.target) for e in episodes}
-    auc = script.pair_values(pairs, 16)
+    auc = script.pair_values(pairs, 16)["auc"]
     ok = [e for e in episodes if e.shortest_path >= 5 and not np.isnan(auc[(e.scene, e.target)])]
     bins = doc["bins"]
     assert set(bins) <= {"[0.00, 0.80)", "[0.80, 1.00]"} and bins
