@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 
+from loat_graph.a3c.sync import PHASES
 from loat_graph.bench import speed
 from loat_graph.scenes import get_scene
 from loat_graph.sim.env import GridNavEnv
@@ -171,3 +172,4 @@ def test_train_bench_composes_the_loat_train_overrides():
     assert out["ppo_epochs"] == 2 and out["zone_settings"]["n_zones"] == 16
     assert out["overrides"] == ["zones.n_zones=16", "algo.epochs=2"]
     assert out["decisions_ppo"] > 0 and out["decisions_per_s"] > 0
+    assert tuple(out["phase_seconds_ppo"]) == PHASES  # where rank 0's time went, by phase

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import os
 import socket
+import time
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,6 +46,9 @@ from loat_graph.batching import batch_rows, stack_batches
 from loat_graph.episodes import EpisodeSampler
 from loat_graph.metrics import spl
 from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables, variant_key
+
+#: The phases of :attr:`SyncTrainer.seconds`, in the loop's order.
+PHASES = ("env", "policy", "update", "sync")
 
 
 @dataclass
@@ -228,6 +232,12 @@ class SyncTrainer:
         self.hidden = model.initial_hidden(self.task.n)
         self.start = torch.ones(self.task.n, dtype=torch.bool)
         self.decisions = start_decisions  # the run's, equal on every rank (same batch sizes)
+        #: Seconds this process spent in each phase (habitat-baselines' env-time / pth-time):
+        #: ``env`` the task's steps and observations, ``policy`` the rollout's forward passes,
+        #: ``update`` returns, loss, backward and step, ``sync`` waiting in the collectives
+        #: (the gradient all-reduce and the stop flag: their latency and the other ranks'
+        #: lag). Read by the run's summary (``phase_seconds``, rank 0's).
+        self.seconds = dict.fromkeys(PHASES, 0.0)
 
     # -- rollout ---------------------------------------------------------------------------
     @torch.no_grad()
@@ -238,12 +248,18 @@ class SyncTrainer:
         finished: list[dict] = []
         hidden0 = self.hidden
         aux = a.aux_coef > 0
+        env_s = policy_s = 0.0
         for _ in range(a.rollout):
+            t0 = time.perf_counter()
             batch = task.observe()
             if aux:
                 labels.append(task.labels())  # of this observation, before the slots refill
+            t1 = time.perf_counter()
             out = self.model.act(batch, self.hidden, generator=self.torch_gen)
+            t2 = time.perf_counter()
             tr = task.step(out.action.numpy())
+            env_s += time.perf_counter() - t2 + t1 - t0
+            policy_s += t2 - t1
             done = torch.from_numpy(tr.done)
             obs.append(batch)
             acts.append(out.action)
@@ -259,7 +275,12 @@ class SyncTrainer:
             self.hidden = (out.hidden[0] * keep, out.hidden[1] * keep)
             self.start = done
             finished.extend(tr.finished)
-        bootstrap = self.model.get_value(task.observe(), self.hidden)
+        t0 = time.perf_counter()
+        last = task.observe()
+        t1 = time.perf_counter()
+        bootstrap = self.model.get_value(last, self.hidden)
+        self.seconds["env"] += env_s + t1 - t0
+        self.seconds["policy"] += policy_s + time.perf_counter() - t1
         return Rollout(
             obs,
             torch.stack(acts),
@@ -278,6 +299,7 @@ class SyncTrainer:
 
     # -- returns, loss, step -----------------------------------------------------------------
     def update(self, ro: Rollout) -> dict:
+        t0, sync0 = time.perf_counter(), self.seconds["sync"]
         a = self.a
         if a.anneal_lr:  # linear to 0 over the budget, set before the update (cleanrl)
             frac = max(0.0, 1.0 - self.decisions / a.total_decisions)
@@ -349,6 +371,7 @@ class SyncTrainer:
                     )
                 )
         m = np.mean(stats, 0)
+        self.seconds["update"] += time.perf_counter() - t0 - (self.seconds["sync"] - sync0)
         return {"loss": m[0], "policy_loss": m[1], "value_loss": m[2], "entropy": m[3]}
 
     def _average_gradients(self) -> None:
@@ -356,7 +379,9 @@ class SyncTrainer:
             return
         grads = [p.grad if p.grad is not None else torch.zeros_like(p) for p in self.params]
         flat = torch.cat([g.reshape(-1) for g in grads])
+        t0 = time.perf_counter()
         dist.all_reduce(flat)
+        self.seconds["sync"] += time.perf_counter() - t0
         flat /= self.world_size
         i = 0
         for p, g in zip(self.params, grads, strict=True):
@@ -368,7 +393,9 @@ class SyncTrainer:
         if self.world_size == 1:
             return stop
         flag = torch.tensor([1.0 if stop else 0.0])
+        t0 = time.perf_counter()
         dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+        self.seconds["sync"] += time.perf_counter() - t0
         return bool(flag.item() > 0)
 
 
@@ -436,6 +463,7 @@ def train_sync(
         )
     try:
         trainer = SyncTrainer(cfg, model, optimizer, make_task, 0, world_size, start)
+        run.phase_seconds = trainer.seconds  # rank 0's, read by the summary
         while not trainer.should_stop(run.done()):
             ro = trainer.rollout()  # 1. rollout
             losses = trainer.update(ro)  # 2-4. returns, loss, step

@@ -133,6 +133,8 @@ class Run:
         self.out.mkdir(parents=True, exist_ok=True)
         clean_stale_temps(self.out)
         self.counters = {"decisions": 0, "episodes": 0, "updates": 0, "wall_s": 0.0}
+        #: A2C/PPO: rank 0's seconds per phase in this session (``SyncTrainer.seconds``).
+        self.phase_seconds: dict[str, float] = {}
         self.best_val = -1.0
         self.recent: deque = deque(maxlen=100)
         self.stats_window: list[RolloutStats] = []
@@ -319,6 +321,7 @@ class Run:
             **self.counters,
             "best_val_spl": self.best_val,
             "history": self.history,
+            "phase_seconds": dict(self.phase_seconds),
             "checkpoint": str(self.out / "best.pt"),
             "host": host_info(),  # float rounding, so the trained weights, depend on it
         }

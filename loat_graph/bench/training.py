@@ -42,7 +42,7 @@ else:
     cfg = RunConfig(**run, method=method, policy=PolicyConfig(affinity=affinity),
                     algo=ALGOS[algo](**budget))
 s = train(cfg)
-res = {k: s[k] for k in ("decisions", "train_seconds", "decisions_per_s")}
+res = {k: s[k] for k in ("decisions", "train_seconds", "decisions_per_s", "phase_seconds")}
 run = dataclasses.asdict(cfg)
 print("RESULT", json.dumps({**res, "algo": run["algo"], "run": run}, default=str))
 """
@@ -176,6 +176,9 @@ def bench_train(
                     "walk_goal": run["walk_goal"],
                 }
             unit, budget, label = "decisions", 2e6, "2m_decisions"
+        phases = r.get("phase_seconds") or {}  # A2C / PPO: where rank 0's time went
+        if phases:
+            out[f"phase_seconds_{algo}"] = phases
         out[f"{unit}_per_s_{algo}"] = r["decisions_per_s"]
         out[f"{unit}_{algo}"] = r["decisions"]
         out[f"peak_memory_mb_{algo}"] = r["peak_memory_mb"]
@@ -185,6 +188,10 @@ def bench_train(
             f"memory {r['peak_memory_mb']:.0f} MB",
             flush=True,
         )
+        if phases:
+            total = max(sum(phases.values()), 1e-9)
+            shares = ", ".join(f"{k} {v / total:.0%}" for k, v in phases.items())
+            print(f"  rank 0's time by phase: {shares} (phase_seconds_{algo})", flush=True)
     zone = [a for a in algos if not a.startswith(LOWLEVEL)]
     if zone:
         out["decisions_per_s"] = out[f"decisions_per_s_{zone[0]}"]

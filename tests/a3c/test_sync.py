@@ -9,6 +9,7 @@ import torch
 
 from loat_graph.a3c import trainer
 from loat_graph.a3c.config import A2CConfig, PPOConfig, RunConfig, algo_config
+from loat_graph.a3c.sync import PHASES
 from loat_graph.episodes import load_episodes, suite_episode_file
 from loat_graph.eval.evaluate import run_episodes
 from loat_graph.policy.agent import PolicyAgent
@@ -66,6 +67,12 @@ def test_single_process_run(tmp_path, cls):
     )
     s = trainer.train(_small(tmp_path, algo))
     assert s["decisions"] >= 3000 and len(s["history"]) >= 2
+    # Where the loop's time went: every phase measured, none waiting with one process, and
+    # together no more than the run's training time (validation is in it, not in a phase).
+    phases = s["phase_seconds"]
+    assert tuple(phases) == PHASES and phases["sync"] == 0.0
+    assert min(phases["env"], phases["policy"], phases["update"]) > 0.0
+    assert sum(phases.values()) <= s["train_seconds"]
     doc = read_checkpoint(tmp_path / "run" / "best.pt")
     assert doc["config"]["algo"]["name"] == algo.name
     first = read_checkpoint(tmp_path / "run" / "last.pt")["model"]
@@ -79,6 +86,7 @@ def test_two_processes_keep_equal_weights(tmp_path):
     s = trainer.train(_small(tmp_path, algo))
     assert s["decisions"] >= 2000
     assert s["decisions"] % (2 * 8 * 4) == 0  # both ranks' decisions are counted
+    assert s["phase_seconds"]["sync"] > 0.0  # rank 0 waits in the gradient all-reduce
 
 
 @pytest.mark.parametrize(
