@@ -122,7 +122,8 @@ class TrainingEpisodes:
             hide = None
             if self.map_dropout > 0:  # drawn only then: p = 0 keeps the episode stream
                 hide = self.rng.random(env.t.v) < self.map_dropout
-            env.reset_one(i, scene, target, start, int(dist[start]), hide=hide)
+            env.reset_one(i, scene, target, start, int(dist[start]), hide=hide, observe=False)
+        env.observe_started(slots)  # one batched observation of every new episode's start
 
 
 class ZoneTask:

@@ -305,13 +305,17 @@ class VecZoneEnv:
         max_steps: int | None = None,
         seed: int | None = None,
         hide: np.ndarray | None = None,
+        observe: bool = True,
     ) -> None:
         """Start episode ``i``: ``target`` in ``scene`` from local pose ``start_pose_id``.
 
         ``seed``: the episode seed that keys the detector noise, as ``GridNavEnv(seed=...)``
         (``loat-eval`` uses ``episode_seed(seed, episode id)``); None draws one from the env's
         own stream. ``hide``: (V,) bool categories the map prior does not record in this
-        episode (training augmentation, ``map_dropout``); the detector still sees them."""
+        episode (training augmentation, ``map_dropout``); the detector still sees them.
+        ``observe=False`` leaves the start pose's observation to :meth:`observe_started`, so
+        that many episodes started together observe in one batched call (the same state: an
+        episode's observation touches its own rows only)."""
         t = self.t
         drawn = int(self._rng.integers(2**31))  # drawn always: the stream does not depend on seed
         self.ep_seed[i] = drawn if seed is None else int(seed)
@@ -330,7 +334,12 @@ class VecZoneEnv:
         self.visited[i] = False
         self.chosen[i] = 0.0
         self.visited_cells[i] = False
-        self._observe(np.array([i]))
+        if observe:
+            self._observe(np.array([i]))
+
+    def observe_started(self, idx: np.ndarray) -> None:
+        """The start observation of episodes ``idx``, started by ``reset_one(observe=False)``."""
+        self._observe(np.asarray(idx, np.int64))
 
     def detect(self, idx: np.ndarray) -> np.ndarray:
         """(n, V) bool what the detector reports at the current pose of episodes ``idx``: the

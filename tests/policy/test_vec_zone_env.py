@@ -145,3 +145,29 @@ def test_cell_distance_cache_is_checked_and_rebuilt(tmp_path, monkeypatch, caplo
     path.write_bytes(b"garbage")  # unreadable
     monkeypatch.setattr(vec_zone_env, "_CELL_DIST", {})
     assert np.array_equal(vec_zone_env.cell_distances(world), good)
+
+
+def test_episodes_started_together_observe_as_one_at_a_time(graphs):
+    """``reset_one(observe=False)`` and one ``observe_started`` over the new episodes (the
+    trainer's refill) leave every episode as ``reset_one`` alone does, and the episodes then
+    run the same, bit for bit (the realistic detector, whose noise is keyed per episode)."""
+    worlds, tables = _tables(graphs, "realistic", "pose_model")
+    n = 24
+    sampler = EpisodeSampler(worlds, load_suite("study").seen, seed=5)
+    one, together = VecZoneEnv(tables, n, seed=1), VecZoneEnv(tables, n, seed=1)
+    for i in range(n):
+        world, target, start = sampler.sample()
+        args = (i, world.scene.name, target, world.graph.pose_id(start), 10)
+        one.reset_one(*args)
+        together.reset_one(*args, observe=False)
+    together.observe_started(np.arange(n))
+    fields = ("feats", "seen", "visited", "visited_cells", "pose", "steps", "done", "success")
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        for f in fields:
+            assert np.array_equal(getattr(one, f), getattr(together, f)), f
+        valid = one.valid()
+        zones = np.array([rng.choice(np.flatnonzero(v)) for v in valid])
+        a, b = one.step(zones), together.step(zones)
+        assert np.array_equal(a.discounted_reward, b.discounted_reward)
+    assert one.steps.sum() > 0 and one.feats.any()
