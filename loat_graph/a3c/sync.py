@@ -380,9 +380,7 @@ class SyncTrainer:
             return
         grads = [p.grad if p.grad is not None else torch.zeros_like(p) for p in self.params]
         flat = torch.cat([g.reshape(-1) for g in grads])
-        t0 = time.perf_counter()
-        dist.all_reduce(flat)
-        self.seconds["sync"] += time.perf_counter() - t0
+        self._all_reduce(flat)
         flat /= self.world_size
         i = 0
         for p, g in zip(self.params, grads, strict=True):
@@ -394,10 +392,14 @@ class SyncTrainer:
         if self.world_size == 1:
             return stop
         flag = torch.tensor([1.0 if stop else 0.0])
-        t0 = time.perf_counter()
-        dist.all_reduce(flag, op=dist.ReduceOp.MAX)
-        self.seconds["sync"] += time.perf_counter() - t0
+        self._all_reduce(flag, dist.ReduceOp.MAX)
         return bool(flag.item() > 0)
+
+    def _all_reduce(self, tensor: torch.Tensor, op: dist.ReduceOp = dist.ReduceOp.SUM) -> None:
+        """``dist.all_reduce`` in place, its wait counted in the ``sync`` phase."""
+        t0 = time.perf_counter()
+        dist.all_reduce(tensor, op=op)
+        self.seconds["sync"] += time.perf_counter() - t0
 
 
 def _worker(
