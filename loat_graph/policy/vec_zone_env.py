@@ -44,6 +44,16 @@ _CELL_DIST: dict[str, np.ndarray] = {}
 CELL_DIST_VERSION = 2
 
 
+def greedy_moves(dist: np.ndarray, next_local: np.ndarray) -> np.ndarray:
+    """(..., P) int8 the controller's move at every pose toward the goal of each distance row
+    ``dist`` (..., P) (int16, FAR where unreachable): the first move (in SAVN's action order,
+    as ``GridController``'s ``greedy_action``) whose next pose is one action closer; 0 where
+    none is (at the goal, or unreachable). ``next_local`` (P, 5): the scene's moves, local ids."""
+    d = np.asarray(dist)
+    closer = d[..., next_local] == (d[..., None] - 1)  # (..., P, 5)
+    return closer.argmax(-1).astype(np.int8)
+
+
 def cell_distances(world: World) -> np.ndarray:
     """(C, P) int16 actions (no Done) from every pose to the nearest pose of each cell; FAR
     where unreachable. Memoised per process, and on disk in the cache folder keyed by a digest
@@ -111,6 +121,9 @@ class ZoneTables:
     walk goal (``SceneGraphs.walk_goals``), and the distances to them are rows of
     ``goal_flat`` (int16, the distinct goal poses of each scene, one row of that scene's poses
     each) starting at ``goal_rows`` (S, V, K) int64; :meth:`goal_dist` reads either.
+    ``anchor_move`` (P, K) int8 and ``goal_move`` (as ``goal_flat``) hold the controller's next
+    move toward each walk goal (:func:`greedy_moves`), so a walk's step is one look-up
+    (:meth:`walk_rows`).
     """
 
     def __init__(
@@ -178,6 +191,15 @@ class ZoneTables:
                 for (g, _), w in zip(gs, self.worlds, strict=True)
             ]
         )
+        # The controller's next move toward each anchor, (P, K): a walk's step is one look-up.
+        self.anchor_move = np.concatenate(
+            [
+                greedy_moves(
+                    self.anchor_dist[o : o + w.graph.n_poses].T, w.graph.next_pose[:, :N_MOVES]
+                ).T
+                for w, o in zip(self.worlds, self.offset, strict=True)
+            ]
+        )
         cells = [[np.unique(g.members(z) // POSES_PER_CELL) for z in range(k)] for g, _ in gs]
         u = max(len(c) for zs in cells for c in zs)
         self.zone_cells = np.full((len(gs), k, u), -1, np.int64)
@@ -208,17 +230,20 @@ class ZoneTables:
 
     def _goal_tables(self, gs: list, sources: list[SceneGraphs], walk_goal: str) -> None:
         """``goal_flat`` and ``goal_rows`` of the per-target walk goals (class docstring)."""
-        blocks, base = [], 0
+        blocks, moves, base = [], [], 0
         self.goal_rows = np.empty((len(gs), self.k, self.v), np.int64)
         for s, ((g, _), w, src) in enumerate(zip(gs, self.worlds, sources, strict=True)):
             goals = check_walk_goals(g, src.walk_goals(w.scene.name, walk_goal))  # (K, V)
             poses, inverse = np.unique(goals, return_inverse=True)
             d = np.stack([pose_distances(g, w, q) for q in poses])  # (G, P_s)
-            blocks.append(np.clip(np.where(d < 0, FAR, d), 0, FAR).astype(np.int16).reshape(-1))
+            d = np.clip(np.where(d < 0, FAR, d), 0, FAR).astype(np.int16)
+            blocks.append(d.reshape(-1))
+            moves.append(greedy_moves(d, w.graph.next_pose[:, :N_MOVES]).reshape(-1))
             self.goal_rows[s] = base + inverse.reshape(goals.shape) * g.n_poses
             base += d.size
         self.goal_rows = np.ascontiguousarray(self.goal_rows.transpose(0, 2, 1))  # (S, V, K)
         self.goal_flat = np.concatenate(blocks)
+        self.goal_move = np.concatenate(moves)  # the controller's next move, as goal_flat
 
     def goal_dist(
         self, scene: np.ndarray, target: np.ndarray, pose: np.ndarray, zone: np.ndarray | None
@@ -240,6 +265,18 @@ class ZoneTables:
         return self.goal_flat[
             start.reshape(start.shape + lead) + pose - off.reshape(off.shape + lead)
         ]
+
+    def walk_rows(
+        self, scene: np.ndarray, target: np.ndarray, zone: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Where the walks of episodes in table rows ``scene`` (n,) with targets ``target`` (n,)
+        toward zone ``zone`` (n,)'s walk goal read their tables: (distances, moves, base (n,),
+        stride), a global pose ``p``'s entries being ``distances[base + p * stride]`` (the
+        same values as :meth:`goal_dist`) and ``moves[base + p * stride]``."""
+        if self.goal_rows is None:
+            return self.anchor_dist.reshape(-1), self.anchor_move.reshape(-1), zone, self.k
+        start = self.goal_rows[scene, target, zone]
+        return self.goal_flat, self.goal_move, start - self.offset[scene], 1
 
 
 @dataclass
@@ -537,30 +574,31 @@ class VecZoneEnv:
         width = t.n_poses[self.scene[idx]]
         off = t.offset[self.scene[idx]]
         cells = np.where(goal, cells, 0)
+        # Walks to a goal pose: its distance and the controller's move are table look-ups.
+        w_dist, w_move, w_base, w_stride = t.walk_rows(self.scene[idx], self.target[idx], zones)
         while live.any():
             li = np.flatnonzero(live)
             j = idx[li]
             p = self.pose[j]
-            nxt = t.next_pose[p]  # (m, 5)
             d_here = np.empty(len(li), np.int64)
-            d_next = np.empty((len(li), N_MOVES), np.int64)
+            first = np.empty(len(li), np.int64)
             s_mask = search[li]
             a_li = ~s_mask
             if a_li.any():
-                ja, za = j[a_li], zones[li[a_li]]
-                sa, ta = self.scene[ja], self.target[ja]
-                d_here[a_li] = t.goal_dist(sa, ta, p[a_li], za)
-                d_next[a_li] = t.goal_dist(sa, ta, nxt[a_li], za)
+                at = w_base[li[a_li]] + p[a_li] * w_stride
+                d_here[a_li] = w_dist[at]
+                first[a_li] = w_move[at]
             if s_mask.any():
                 sl = li[s_mask]
                 g = goal[sl]  # (m, U)
                 rows = base[sl][:, None] + cells[sl] * width[sl][:, None]  # (m, U)
                 loc_here = p[s_mask] - off[sl]
                 dh = t.cell_dist[rows + loc_here[:, None]]
-                d_here[s_mask] = np.where(g, dh, FAR).min(1)
-                loc_next = nxt[s_mask] - off[sl][:, None]  # (m, 5)
+                d_here[s_mask] = dh_s = np.where(g, dh, FAR).min(1)
+                loc_next = t.next_pose[p[s_mask]] - off[sl][:, None]  # (m, 5)
                 dn = t.cell_dist[rows[:, None, :] + loc_next[:, :, None]]  # (m, 5, U)
-                d_next[s_mask] = np.where(g[:, None, :], dn, FAR).min(2)
+                d_next = np.where(g[:, None, :], dn, FAR).min(2)
+                first[s_mask] = (d_next == (dh_s[:, None] - 1)).argmax(1)
             moving = (d_here > 0) & ~arrived[li]
             arrived[li[~moving]] = True
             turning = ~moving & (rot_left[li] > 0)
@@ -569,7 +607,6 @@ class VecZoneEnv:
             go = moving | turning
             if not go.any():
                 break
-            first = (d_next == (d_here[:, None] - 1)).argmax(1)
             actions = np.where(moving, first, int(Action.ROTATE_RIGHT))
             rot_left[li[turning]] -= 1
             gj = j[go]
