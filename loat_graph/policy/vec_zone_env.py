@@ -4,9 +4,13 @@ first sight and Done, step limits, the online HOZ update) applied to N episodes 
 
 Every scene's tables are concatenated once (:class:`ZoneTables`): the pose graph, the visibility
 table, each zone's anchor distances and, for local searches, the distance from every pose to
-every cell. A decision of N episodes is then a loop over low-level steps in which every episode
-still walking takes its next greedy action together: the controller's walk becomes next-hop
-look-ups in those tables, first sight a row of the visibility table. ``tests/policy/
+every cell, and the controller's next move toward every walk goal. A walk's moves do not depend
+on what it sees, so a decision first finds the poses of all N walks, one column per action (a
+walk to a goal pose takes exactly its distance in next-move look-ups; a search steps greedily on
+the cell distances, then turns a full circle); first sight along those poses (rows of the
+visibility table, or the noise model's reports) decides where each walk stops, and the episodes
+then take those actions in order: the same state, float for float, as stepping every episode
+action by action. ``tests/policy/
 test_vec_zone_env.py`` checks that it reproduces ``ZoneNavEnv`` decision for decision (poses,
 steps, rewards, features, masks) on random zone choices.
 
@@ -381,10 +385,16 @@ class VecZoneEnv:
     def detect(self, idx: np.ndarray) -> np.ndarray:
         """(n, V) bool what the detector reports at the current pose of episodes ``idx``: the
         visibility table, or the noise model's reports keyed by (episode seed, local pose id)."""
-        t, p = self.t, self.pose[idx]
+        return self._detect_at(self.pose[idx], self.scene[idx], self.ep_seed[idx])
+
+    def _detect_at(self, p: np.ndarray, scene: np.ndarray, seed: np.ndarray) -> np.ndarray:
+        """(n, V) bool the reports at global poses ``p`` (n,) in episodes of table rows
+        ``scene`` and seeds ``seed`` (:meth:`detect`); a pose of -1 reads a harmless row."""
+        t = self.t
+        p = np.where(p < 0, t.offset[scene], p)
         if t.detections is None:
             return t.vis[p]
-        return noisy_detections(t.detections, p - t.offset[self.scene[idx]], self.ep_seed[idx], p)
+        return noisy_detections(t.detections, p - t.offset[scene], seed, p)
 
     def _observe(self, idx: np.ndarray) -> np.ndarray:
         """Online update at the current pose of episodes ``idx``; returns their detections."""
@@ -558,66 +568,145 @@ class VecZoneEnv:
         reward: np.ndarray,
         disc: np.ndarray,
     ) -> None:
-        """The controller's walks of episodes ``idx`` in lockstep: anchor walks (greedy on the
-        anchor's distance table) and searches (greedy on the distance to the nearest goal cell,
-        then a full circle of RotateRight), watching for the target at every pose."""
+        """The controller's walks of episodes ``idx``: anchor walks (greedy on the anchor's
+        distance table) and searches (greedy on the distance to the nearest goal cell, then a
+        full circle of RotateRight), watching for the target at every pose.
+
+        A walk's moves do not depend on what it sees, so the poses of all walks are found first,
+        one column per action (:meth:`_walk_poses`); what the walks see there decides where each
+        stops (first sight, then Done, or the step limit), and the episodes' state then takes
+        those actions in order: the same state, float for float, as stepping action by action
+        with a check at every pose (``GridController.go_to``)."""
         if len(idx) == 0:
             return
         t = self.t
         steps0 = self.steps.copy()
         # GridController's first check: the target reported where the walk starts.
-        det = self.detect(idx)
-        live = ~self._done_if_seen(idx, det, steps0, reward, disc)
-        rot_left = np.where(search, 8, 0)
-        arrived = np.zeros(len(idx), bool)
+        live = ~self._done_if_seen(idx, self.detect(idx), steps0, reward, disc)
+        idx, zones, search = idx[live], zones[live], search[live]
+        if len(idx) == 0:
+            return
+        path = self._walk_poses(idx, zones, search, cells[live], goal[live])  # (n, L), -1 after
+        n, length = path.shape
+        left = self.max_steps[idx] - self.steps[idx]  # >= 1: the walkers are not done
+        # Action l (1-based) is taken within the step limit; the pose it reaches is checked
+        # unless that action used up the episode's steps.
+        col = np.arange(1, length + 1)
+        within = (path >= 0) & (col <= left[:, None])
+        ri, ci = np.nonzero(within & (col < left[:, None]))  # the checkable poses, walk order
+        j = idx[ri]
+        det = self._detect_at(path[ri, ci], self.scene[j], self.ep_seed[j])  # (m, V)
+        hit = np.flatnonzero(det[np.arange(len(ri)), self.target[j]])
+        first = np.full(n, length + 1)  # the action whose pose sees the target, 1-based
+        rows, at = np.unique(ri[hit], return_index=True)
+        first[rows] = ci[hit[at]] + 1
+        n_taken = (within & (col <= first[:, None])).sum(1)  # the actions each walk takes
+        # The step penalties, added one action at a time as GridNavEnv.step_raw does (the walks
+        # start the decision, so their reward and discounted reward start at 0).
+        pen = np.full(length, STEP_PENALTY)
+        reward[idx] += np.cumsum(np.concatenate([[0.0], pen]))[n_taken]
+        gam = self.step_gamma ** np.arange(length)
+        disc[idx] += np.cumsum(np.concatenate([[0.0], gam * pen]))[n_taken]
+        # The poses checked are those up to first sight. The online HOZ update reads them in
+        # the walk's order (it is sequential within a zone row); cells and categories seen
+        # are order-free.
+        keep = ci < first[ri]
+        ri, ci, det = ri[keep], ci[keep], det[keep]
+        j, p = idx[ri], path[ri, ci]
+        self.visited_cells[j, t.pose_cell[p]] = True
+        if len(ri):  # ri is sorted (walk order): one OR per walk's run of rows
+            walker, start = np.unique(ri, return_index=True)
+            self.seen[idx[walker]] |= np.logical_or.reduceat(det, start)
+        z, a = t.pose_zone[p], self.alpha
+        order = np.argsort(ci, kind="stable")
+        bounds = np.concatenate([[0], np.cumsum(np.bincount(ci, minlength=length))])
+        for step in range(length):
+            sel = order[bounds[step] : bounds[step + 1]]
+            if len(sel):
+                js, zs = j[sel], z[sel]
+                self.feats[js, zs] = a * det[sel] + (1.0 - a) * self.feats[js, zs]
+        moved = n_taken > 0
+        self.pose[idx[moved]] = path[np.flatnonzero(moved), n_taken[moved] - 1]
+        self.steps[idx] += n_taken
+        self.done[idx] |= self.steps[idx] >= self.max_steps[idx]
+        stop = (first <= n_taken) & ~self.done[idx]  # saw the target at its last action
+        if stop.any():
+            j = idx[stop]
+            self._apply(j, np.full(len(j), int(Action.DONE)), steps0, reward, disc)
+
+    def _walk_poses(
+        self,
+        idx: np.ndarray,
+        zones: np.ndarray,
+        search: np.ndarray,
+        cells: np.ndarray,
+        goal: np.ndarray,
+    ) -> np.ndarray:
+        """(n, L) the global pose after each action of the walks of episodes ``idx`` (-1 once a
+        walk has ended), whatever they see, for at most the actions the episodes have left: the
+        greedy moves toward the zone's walk goal (``walk_rows``), or, for a search, toward the
+        nearest of its ``goal`` (n, U) cells, then 8 RotateRight."""
+        t = self.t
+        n = len(idx)
+        horizon = int((self.max_steps[idx] - self.steps[idx]).max())
+        out = np.full((n, horizon), -1, np.int64)
+        walk = np.flatnonzero(~search)
+        if len(walk):
+            # Every greedy move is one action closer, so a walk to a goal pose takes exactly
+            # its distance in moves (FAR where unreachable: MoveAhead to the step limit).
+            j = idx[walk]
+            dist, move, base, stride = t.walk_rows(self.scene[j], self.target[j], zones[walk])
+            pose = self.pose[j].copy()
+            left = np.minimum(dist[base + pose * stride], horizon).astype(np.int64)
+            for step in range(int(left.max(initial=0))):
+                on = np.flatnonzero(left > step)
+                p = pose[on]
+                pose[on] = t.next_pose[p, move[base[on] + p * stride]]
+                out[walk[on], step] = pose[on]
+        found = np.flatnonzero(search)
+        if len(found):
+            out[found] = self._search_poses(idx[found], cells[found], goal[found], horizon)
+        used = np.flatnonzero((out >= 0).any(0))
+        return out[:, : used[-1] + 1 if len(used) else 0]
+
+    def _search_poses(
+        self, idx: np.ndarray, cells: np.ndarray, goal: np.ndarray, horizon: int
+    ) -> np.ndarray:
+        """(n, horizon) :meth:`_walk_poses` of local searches: greedy on the distance to the
+        nearest of the ``goal`` (n, U) cells ``cells`` (``cell_dist``), then 8 RotateRight."""
+        t = self.t
+        n = len(idx)
+        out = np.full((n, horizon), -1, np.int64)
+        pose = self.pose[idx].copy()
+        rot_left = np.full(n, 8)
+        arrived = np.zeros(n, bool)
+        live = np.ones(n, bool)
         base = t.cd_base[self.scene[idx]]
         width = t.n_poses[self.scene[idx]]
         off = t.offset[self.scene[idx]]
-        cells = np.where(goal, cells, 0)
-        # Walks to a goal pose: its distance and the controller's move are table look-ups.
-        w_dist, w_move, w_base, w_stride = t.walk_rows(self.scene[idx], self.target[idx], zones)
-        while live.any():
+        rows_all = base[:, None] + np.where(goal, cells, 0) * width[:, None]  # (n, U)
+        for step in range(horizon):
             li = np.flatnonzero(live)
-            j = idx[li]
-            p = self.pose[j]
-            d_here = np.empty(len(li), np.int64)
-            first = np.empty(len(li), np.int64)
-            s_mask = search[li]
-            a_li = ~s_mask
-            if a_li.any():
-                at = w_base[li[a_li]] + p[a_li] * w_stride
-                d_here[a_li] = w_dist[at]
-                first[a_li] = w_move[at]
-            if s_mask.any():
-                sl = li[s_mask]
-                g = goal[sl]  # (m, U)
-                rows = base[sl][:, None] + cells[sl] * width[sl][:, None]  # (m, U)
-                loc_here = p[s_mask] - off[sl]
-                dh = t.cell_dist[rows + loc_here[:, None]]
-                d_here[s_mask] = dh_s = np.where(g, dh, FAR).min(1)
-                loc_next = t.next_pose[p[s_mask]] - off[sl][:, None]  # (m, 5)
-                dn = t.cell_dist[rows[:, None, :] + loc_next[:, :, None]]  # (m, 5, U)
-                d_next = np.where(g[:, None, :], dn, FAR).min(2)
-                first[s_mask] = (d_next == (dh_s[:, None] - 1)).argmax(1)
+            if not len(li):
+                break
+            p, g, rows = pose[li], goal[li], rows_all[li]
+            d_here = np.where(g, t.cell_dist[rows + (p - off[li])[:, None]], FAR).min(1)
+            loc_next = t.next_pose[p] - off[li][:, None]  # (m, 5)
+            dn = t.cell_dist[rows[:, None, :] + loc_next[:, :, None]]  # (m, 5, U)
+            first = (np.where(g[:, None, :], dn, FAR).min(2) == (d_here[:, None] - 1)).argmax(1)
             moving = (d_here > 0) & ~arrived[li]
             arrived[li[~moving]] = True
             turning = ~moving & (rot_left[li] > 0)
-            stop = ~moving & ~turning  # arrived, nothing more to do
-            live[li[stop]] = False
             go = moving | turning
+            live[li[~go]] = False
             if not go.any():
                 break
             actions = np.where(moving, first, int(Action.ROTATE_RIGHT))
             rot_left[li[turning]] -= 1
-            gj = j[go]
-            self._apply(gj, actions[go], steps0, reward, disc)
-            ended = self.done[gj]
-            live[li[go][ended]] = False
-            cont = gj[~ended]
-            if len(cont):
-                det = self._observe(cont)
-                seen = self._done_if_seen(cont, det, steps0, reward, disc)
-                live[li[go][~ended][seen]] = False
+            gl = li[go]
+            pose[gl] = t.next_pose[p[go], actions[go]]
+            out[gl, step] = pose[gl]
+        return out
 
 
 @torch.no_grad()
