@@ -389,23 +389,28 @@ class VecZoneEnv:
 
     def _detect_at(self, p: np.ndarray, scene: np.ndarray, seed: np.ndarray) -> np.ndarray:
         """(n, V) bool the reports at global poses ``p`` (n,) in episodes of table rows
-        ``scene`` and seeds ``seed`` (:meth:`detect`); a pose of -1 reads a harmless row."""
+        ``scene`` and seeds ``seed`` (:meth:`detect`)."""
         t = self.t
-        p = np.where(p < 0, t.offset[scene], p)
         if t.detections is None:
             return t.vis[p]
         return noisy_detections(t.detections, p - t.offset[scene], seed, p)
 
     def _observe(self, idx: np.ndarray) -> np.ndarray:
         """Online update at the current pose of episodes ``idx``; returns their detections."""
-        t, p = self.t, self.pose[idx]
         det = self.detect(idx)  # (n, V)
+        self._record(idx, self.pose[idx], det)
+        return det
+
+    def _record(self, idx: np.ndarray, p: np.ndarray, det: np.ndarray) -> None:
+        """What episodes ``idx`` (n,), each once, note at global poses ``p`` (n,) where they
+        detect ``det`` (n, V): the pose's cell reached, HOZ's online update of the pose's zone
+        (``OnlineZoneGraph``), the categories seen."""
+        t = self.t
         self.visited_cells[idx, t.pose_cell[p]] = True
         z = t.pose_zone[p]
         a = self.alpha
         self.feats[idx, z] = a * det + (1.0 - a) * self.feats[idx, z]
         self.seen[idx] |= det
-        return det
 
     # -- observations ----------------------------------------------------------------------
     def located(self) -> np.ndarray:
@@ -579,7 +584,6 @@ class VecZoneEnv:
         with a check at every pose (``GridController.go_to``)."""
         if len(idx) == 0:
             return
-        t = self.t
         steps0 = self.steps.copy()
         # GridController's first check: the target reported where the walk starts.
         live = ~self._done_if_seen(idx, self.detect(idx), steps0, reward, disc)
@@ -607,24 +611,16 @@ class VecZoneEnv:
         reward[idx] += np.cumsum(np.concatenate([[0.0], pen]))[n_taken]
         gam = self.step_gamma ** np.arange(length)
         disc[idx] += np.cumsum(np.concatenate([[0.0], gam * pen]))[n_taken]
-        # The poses checked are those up to first sight. The online HOZ update reads them in
-        # the walk's order (it is sequential within a zone row); cells and categories seen
-        # are order-free.
+        # The poses checked are those up to first sight, recorded action by action (HOZ's
+        # online update is sequential within a zone row).
         keep = ci < first[ri]
         ri, ci, det = ri[keep], ci[keep], det[keep]
-        j, p = idx[ri], path[ri, ci]
-        self.visited_cells[j, t.pose_cell[p]] = True
-        if len(ri):  # ri is sorted (walk order): one OR per walk's run of rows
-            walker, start = np.unique(ri, return_index=True)
-            self.seen[idx[walker]] |= np.logical_or.reduceat(det, start)
-        z, a = t.pose_zone[p], self.alpha
         order = np.argsort(ci, kind="stable")
         bounds = np.concatenate([[0], np.cumsum(np.bincount(ci, minlength=length))])
         for step in range(length):
             sel = order[bounds[step] : bounds[step + 1]]
             if len(sel):
-                js, zs = j[sel], z[sel]
-                self.feats[js, zs] = a * det[sel] + (1.0 - a) * self.feats[js, zs]
+                self._record(idx[ri[sel]], path[ri[sel], step], det[sel])
         moved = n_taken > 0
         self.pose[idx[moved]] = path[np.flatnonzero(moved), n_taken[moved] - 1]
         self.steps[idx] += n_taken
