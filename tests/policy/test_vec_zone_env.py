@@ -113,6 +113,12 @@ def test_matches_zone_env_on_random_choices(graphs, detector, walk_goal):
             assert out.done[i] == res.done and out.success[i] == env.success
             assert vec.called_done[i] == env.called_done
             assert vec.pose[i] - tables.offset[vec.scene[i]] == env.pose_id
+            # What the episode noted along the way, the last decision's included: the online
+            # features, the categories seen and the cells reached.
+            np.testing.assert_allclose(vec.feats[i], zenv.online.features, rtol=1e-6, atol=1e-6)
+            assert np.array_equal(vec.seen[i], zenv.online.seen)
+            n_cells = len(zenv.visited_cells)
+            assert np.array_equal(vec.visited_cells[i, :n_cells], zenv.visited_cells)
             r_j = np.full(res.steps, -0.01)
             if res.success:
                 r_j[-1] = 5.0
