@@ -252,23 +252,16 @@ class ZoneTables:
     def goal_dist(
         self, scene: np.ndarray, target: np.ndarray, pose: np.ndarray, zone: np.ndarray | None
     ) -> np.ndarray:
-        """Actions (int16) from global poses ``pose`` to the walk goals of episodes in table rows
-        ``scene`` (n,) with targets ``target`` (n,): to every zone's, (n, K), when ``zone`` is
-        None and ``pose`` is (n,); else to zone ``zone`` (n,)'s, shaped as ``pose`` ((n,) or
-        (n, m), e.g. each episode's next poses)."""
+        """Actions (int16) from global poses ``pose`` (n,) to the walk goals of episodes in
+        table rows ``scene`` (n,) with targets ``target`` (n,): to every zone's, (n, K), when
+        ``zone`` is None; else to zone ``zone`` (n,)'s, (n,) (:meth:`walk_rows`)."""
+        if zone is not None:
+            dist, _, base, stride = self.walk_rows(scene, target, zone)
+            return dist[base + pose * stride]
         if self.goal_rows is None:
-            if zone is None:
-                return self.anchor_dist[pose]
-            return self.anchor_dist[pose, zone.reshape(zone.shape + (1,) * (pose.ndim - 1))]
+            return self.anchor_dist[pose]
         rows = self.goal_rows[scene, target]  # (n, K)
-        off = self.offset[scene]
-        if zone is None:
-            return self.goal_flat[rows + (pose - off)[:, None]]
-        start = rows[np.arange(len(zone)), zone]
-        lead = (1,) * (pose.ndim - 1)
-        return self.goal_flat[
-            start.reshape(start.shape + lead) + pose - off.reshape(off.shape + lead)
-        ]
+        return self.goal_flat[rows + (pose - self.offset[scene])[:, None]]
 
     def walk_rows(
         self, scene: np.ndarray, target: np.ndarray, zone: np.ndarray
