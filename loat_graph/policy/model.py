@@ -295,29 +295,47 @@ class ZonePolicy(nn.Module):
         # split before the (B, K, V) products, so no (B, K, 2H) tensor is divided or sliced
         # under autograd.
         mean_w = membership / count.clamp_min(1.0)  # (B, K, V)
-        vocab = self.embed_in(self.embeddings)  # (V, 2H)
-        proj_w, proj_p = mean_w @ vocab[:, :hd], mean_w @ vocab[:, hd:]  # (B, K, H) each
+        factor = None
         if self.affinity_mode != "none":
             # LOAT eq. 7, node-wise activation: E_N'[m] = E_N[m] * mean_{o in m} |P| A_F[o].
             factor = node_factor(membership, a_f, obs.present)[..., None]  # (B, K, 1)
-            proj_w, proj_p = proj_w * factor, proj_p * factor
             weights = a_f  # (B, V)
         else:
             weights = present / present.sum(-1, keepdim=True).clamp_min(1.0)  # uniform A_F
-        evidence = obs.features @ weights[:, :, None]  # (B, K, 1)
-        tn = self._target_rows(self.target_nodes, obs.target)[:, None, :]  # (B, 1, 2H)
+        # sum_o f_{k,o} A_F[o], as a product and a sum: a (B, K, V) @ (B, V, 1) batched
+        # matrix-vector product runs at a quarter of its speed on CPUs.
+        evidence = (obs.features * weights[:, None, :]).sum(-1, keepdim=True)  # (B, K, 1)
         scalars = obs.scalars[..., : self.n_scalars]  # (B, K, 5 or 7)
         if self.prior_relative:
             scalars = relative_prior(scalars)
         derived = torch.cat([scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7 or 9)
-        x = torch.relu(
-            proj_w + tn[..., :hd] + proj_p * tn[..., hd:] + self.scalars_in(derived)
-        )  # (B, K, H)
+        vocab = self.embed_in(self.embeddings)  # (V, 2H)
+        if self.target_blind:
+            # The target rows are the biases [b_W, b_Q] for every decision, so the node input
+            # W E_N' + b_W + (P E_N') * b_Q is one projection of the vocabulary,
+            # (W + diag(b_Q) P) E_N' + b_W: one (B, K, V) product, not two.
+            tb = self.target_nodes.bias  # (2H,)
+            proj = mean_w @ (vocab[:, :hd] + vocab[:, hd:] * tb[hd:])  # (B, K, H)
+            if factor is not None:
+                proj = proj * factor
+            x = torch.relu(proj + tb[:hd] + self.scalars_in(derived))  # (B, K, H)
+        else:
+            proj_w, proj_p = mean_w @ vocab[:, :hd], mean_w @ vocab[:, hd:]  # (B, K, H) each
+            if factor is not None:
+                proj_w, proj_p = proj_w * factor, proj_p * factor
+            tn = self._target_rows(self.target_nodes, obs.target)[:, None, :]  # (B, 1, 2H)
+            x = torch.relu(
+                proj_w + tn[..., :hd] + proj_p * tn[..., hd:] + self.scalars_in(derived)
+            )  # (B, K, H)
         for conv in self.gnn:
             x = torch.relu(conv(x, obs.adjacency)) + x  # (B, K, H), residual
         valid = obs.valid[:, :, None]  # (B, K, 1)
-        mean = (x * valid).sum(1) / valid.sum(1).clamp_min(1)  # (B, H)
-        top = x.masked_fill(~valid, float("-inf")).amax(1)  # (B, H)
+        kept = x * valid  # (B, K, H), padded zones 0
+        mean = kept.sum(1) / valid.sum(1).clamp_min(1)  # (B, H)
+        # The max over the valid zones: x >= 0 (a ReLU plus residual ReLUs), so zeroing the
+        # padded zones leaves it unchanged, and saves masking x with -inf (a (B, K, H) copy
+        # forward and backward).
+        top = kept.amax(1)  # (B, H)
         t = torch.relu(self._target_rows(self.target_in, obs.target))  # (B, H)
         pooled = torch.cat([mean, top], -1)  # (B, 2H)
         return x, torch.cat([pooled, t], -1), pooled, gamma, a_f

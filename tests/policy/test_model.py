@@ -156,3 +156,36 @@ def test_checkpoints_keep_the_switches(tmp_path, switch):
         assert (switch in arch) == on
         ck = save_checkpoint(tmp_path / f"m{on}.pt", model, arch, cfg.to_dict(), {})
         assert getattr(ZoneMethod.model_from_checkpoint(read_checkpoint(ck)), switch) == on
+
+
+def test_the_pooled_node_states_are_the_mean_and_max_over_the_valid_zones():
+    """The max pooling zeroes the padded zones instead of masking them with -inf (node states
+    are >= 0); it must still be the max over the valid zones only."""
+    pol = make_policy("none")
+    valid = torch.tensor([[True, False, True, False], [False, False, False, True], [True] * 4])
+    batch = make_batch(3, valid=valid)
+    x, _, pooled, _, _ = pol._encode(batch, pol.initial_hidden(3)[0])
+    assert (x >= 0).all()
+    m = valid[:, :, None]
+    mean = (x * m).sum(1) / m.sum(1)
+    top = x.masked_fill(~m, float("-inf")).amax(1)
+    torch.testing.assert_close(pooled, torch.cat([mean, top], -1))
+
+
+@pytest.mark.parametrize("affinity", ["none", "loat"])
+def test_the_evidence_feature_is_the_affinity_weighted_sum_of_the_zone_features(affinity):
+    """The derived scalar after the zone's own ones is 10 * sum_o f_{k,o} A_F[o] (A_F uniform
+    over the present objects for HOZ), read from the input of the scalar layer."""
+    pol = make_policy(affinity)
+    batch = make_batch(3)
+    seen = []
+    pol.scalars_in.register_forward_hook(lambda mod, inp, out: seen.append(inp[0]))
+    out = pol.act(batch, pol.initial_hidden(3))
+    derived = seen[0]
+    if affinity == "none":
+        present = batch.present.float()
+        weights = present / present.sum(-1, keepdim=True)
+    else:
+        weights = out.affinity
+    expected = 10.0 * torch.einsum("bkv,bv->bk", batch.features, weights)
+    torch.testing.assert_close(derived[..., pol.n_scalars], expected)

@@ -5,6 +5,7 @@ policy tells them apart; checkpoints keep the setting (tests/policy/test_model.p
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from loat_graph.policy.model import ZonePolicy
@@ -50,3 +51,24 @@ def test_the_blind_trunk_trains_and_its_target_weights_get_no_gradient():
     (out.log_prob.sum() + out.value.sum()).backward()
     assert pol.target_nodes.weight.grad is None or not pol.target_nodes.weight.grad.any()
     assert pol.target_nodes.bias.grad is not None and pol.target_nodes.bias.grad.any()
+
+
+@pytest.mark.parametrize("affinity", ["none", "ga"])
+def test_the_blind_trunk_is_the_sighted_trunk_given_a_zero_target_embedding(affinity):
+    """The blind node input is computed as one folded projection of the vocabulary; it must be
+    the sighted trunk's two projections and target rows when the target's embedding is zero
+    (the target absent from the map, so its vocabulary row is never read; H.O.Z. and G.A., whose
+    affinities do not read the embedding)."""
+    blind = _policy(affinity, blind=True)
+    sighted = _policy(affinity, blind=False)
+    sighted.load_state_dict(blind.state_dict())
+    with torch.no_grad():
+        sighted.embeddings[0] = 0.0
+    batch = make_batch(3)
+    feats = batch.features.clone()
+    feats[..., 0] = 0.0  # target 0 is recorded nowhere
+    batch = type(batch)(**{**batch.__dict__, "features": feats, "present": feats.amax(1) > 0})
+    a = blind.act(batch, blind.initial_hidden(3), deterministic=True)
+    b = sighted.act(batch, sighted.initial_hidden(3), deterministic=True)
+    torch.testing.assert_close(a.logits, b.logits, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(a.value, b.value, atol=1e-5, rtol=1e-5)
