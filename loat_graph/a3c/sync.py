@@ -175,7 +175,10 @@ class ZoneTask:
 def minibatch(flat: Any, n_steps: int, n: int, envs: torch.Tensor) -> Any:
     """The episodes ``envs`` of a stacked rollout: ``flat`` (a batch dataclass or a tensor)
     holds T = ``n_steps`` batches of ``n`` episodes time-major (row t * n + i); returns T
-    batches of len(envs), time-major."""
+    batches of len(envs), time-major (``flat`` itself when ``envs`` is every episode in order,
+    A2C's one minibatch: no copy)."""
+    if len(envs) == n and torch.equal(envs, torch.arange(n)):
+        return flat
     steps = torch.arange(n_steps)[:, None] * n  # (T, 1): the first row of each step
     rows = (steps + envs[None, :]).reshape(-1)
     return flat[rows] if isinstance(flat, torch.Tensor) else batch_rows(flat, rows)

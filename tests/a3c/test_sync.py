@@ -129,3 +129,9 @@ def test_a_minibatch_of_a_stacked_rollout_is_its_episodes_step_by_step():
     assert got.x.tolist() == [4, 1, 14, 11, 24, 21]
     assert got.y is None
     assert torch.equal(got.x, stack([rows(b, envs) for b in steps]).x)
+    # A2C's one minibatch, every episode in order, is the stacked rollout itself (no copy);
+    # every episode in another order is not.
+    flat = stack(steps)
+    assert minibatch(flat, n_steps, n, torch.arange(n)) is flat
+    perm = torch.tensor([1, 0, 2, 3, 4])
+    assert minibatch(flat, n_steps, n, perm).x.tolist()[:2] == [1, 0]
