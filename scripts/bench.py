@@ -126,6 +126,39 @@ def _add_train_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def bench_learner(args: argparse.Namespace) -> dict:
+    """The learner's microseconds per decision (rollout forwards, update), one process and
+    thread, optionally alternating with another checkout (``--compare``)."""
+    from loat_graph.bench.training import bench_learner as run
+
+    return run(
+        algos=tuple(args.algos),
+        n_envs=args.envs,
+        rollouts=args.rollouts,
+        rounds=args.rounds,
+        overrides=tuple(args.set),
+        compare=args.compare,
+        ppo_epochs=args.ppo_epochs,
+    )
+
+
+def _add_learner_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--algos", nargs="+", default=["a2c", "ppo"], choices=["a2c", "ppo"])
+    p.add_argument("--envs", type=int, default=128, help="episodes N (default 128)")
+    p.add_argument("--rollouts", type=int, default=20, help="timed rollouts (default 20)")
+    p.add_argument("--rounds", type=int, default=3, help="fresh processes per tree (default 3)")
+    p.add_argument(
+        "--ppo-epochs", type=int, default=None, help="PPO's passes (default 4; the study's: 2)"
+    )
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", help="loat-train overrides")
+    p.add_argument(
+        "--compare",
+        default=None,
+        metavar="DIR",
+        help="root of another checkout, timed in alternation with this one",
+    )
+
+
 def bench_policy(args: argparse.Namespace) -> dict:
     """Inference latency per decision (batch 1, CPU) and parameter counts of the zone policy."""
     from loat_graph.bench.training import bench_policy as run
@@ -181,6 +214,7 @@ BENCHES: dict[
     "env": (bench_env, _add_env_args),
     "graphs": (bench_graphs, None),
     "train": (bench_train, _add_train_args),
+    "learner": (bench_learner, _add_learner_args),
     "policy": (bench_policy, _add_policy_args),
     "runtime": (bench_runtime, _add_runtime_args),
 }

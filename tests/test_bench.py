@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from loat_graph.a3c.sync import PHASES
 from loat_graph.bench import speed
 from loat_graph.scenes import get_scene
@@ -173,3 +175,17 @@ def test_train_bench_composes_the_loat_train_overrides():
     assert out["overrides"] == ["zones.n_zones=16", "algo.epochs=2"]
     assert out["decisions_ppo"] > 0 and out["decisions_per_s"] > 0
     assert tuple(out["phase_seconds_ppo"]) == PHASES  # where rank 0's time went, by phase
+
+
+def test_learner_bench_times_the_phases_of_the_checkout_it_names(tmp_path):
+    """``bench.py learner`` times rollouts and updates of one process in microseconds per
+    decision, and ``--compare`` refuses a folder that is not a checkout (it would time the
+    installed package instead). A short real run: N = 4, one timed rollout."""
+    from loat_graph.bench.training import bench_learner
+
+    out = bench_learner(("a2c",), n_envs=4, rollouts=1, rounds=1)
+    for phase in ("env", "policy", "update"):
+        assert out[f"us_per_decision_{phase}_a2c"] > 0
+        assert len(out[f"us_per_decision_{phase}_a2c_runs"]) == 1
+    with pytest.raises(ValueError, match="not a loat_graph checkout"):
+        bench_learner(("a2c",), n_envs=4, rollouts=1, rounds=1, compare=str(tmp_path))

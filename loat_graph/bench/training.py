@@ -6,11 +6,13 @@ and training actions/s of the low-level baselines (``lowlevel_a2c``, ``lowlevel_
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -69,6 +71,38 @@ def _tree_pss(pid: int) -> float:
 LOWLEVEL = "lowlevel_"
 #: Actions per update and episode of the low-level runs (``conf/experiment/savn.yaml``).
 LOWLEVEL_ROLLOUT = 20
+
+
+LEARNER_SNIPPET = """
+import dataclasses, functools, json, sys, time
+import torch
+from hydra import compose, initialize_config_module
+from loat_graph.a3c import trainer as tr
+from loat_graph.a3c.sync import SyncTrainer
+from loat_graph.cli.train import run_config
+from loat_graph.episodes import EpisodeSampler
+torch.set_num_threads(1)
+out, algo, n_envs, rollouts, overrides = sys.argv[1:6]
+with initialize_config_module("loat_graph.conf", version_base="1.3"):
+    base = ["experiment=hoz", f"algo={algo}", f"out_dir={out}", "name=bench"]
+    rc = run_config(compose("train", overrides=base + json.loads(overrides)))
+cfg = dataclasses.replace(rc, suite="study", val_suites=("small",), val_episodes=8, progress=False,
+    algo=dataclasses.replace(rc.algo, backend="local", workers=1, envs_per_worker=int(n_envs)))
+s = tr.setup(cfg)
+sampler = EpisodeSampler(s.worlds, s.targets, seed=0)
+t = SyncTrainer(cfg, s.model, tr.sync_optimizer(s.model, cfg.algo),
+                functools.partial(s.method.make_sync_task, sampler))
+for _ in range(3):  # warm-up
+    t.update(t.rollout())
+t.seconds = dict.fromkeys(t.seconds, 0.0)
+d0 = t.decisions
+for _ in range(int(rollouts)):
+    t.update(t.rollout())
+n = t.decisions - d0
+import loat_graph
+us = {k: v / n * 1e6 for k, v in t.seconds.items() if k != "sync"}
+print("RESULT", json.dumps({"package": loat_graph.__file__, "us": us}))
+"""
 
 
 def train_run(
@@ -245,4 +279,85 @@ def bench_policy(n_obs: int = 300, repeats: int = 3) -> dict:
             f"{out[f'latency_ms_p50_{mode}']:.2f} ms, p99 {out[f'latency_ms_p99_{mode}']:.2f} ms",
             flush=True,
         )
+    return out
+
+
+def learner_run(algo: str, n_envs: int, rollouts: int, overrides: list[str], tree: str) -> dict:
+    """One process of :func:`bench_learner` with ``tree`` first on its path (its package is
+    timed): microseconds per decision of each phase (``env``, ``policy``, ``update``)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([tree, os.environ.get("PYTHONPATH", "")])}
+    with tempfile.TemporaryDirectory() as tmp:
+        args = [tmp, algo, str(n_envs), str(rollouts), json.dumps(list(overrides))]
+        proc = subprocess.run(
+            [sys.executable, "-c", LEARNER_SNIPPET, *args],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp,
+        )
+    line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+    if proc.returncode != 0 or not line:
+        raise RuntimeError(f"learner benchmark in {tree} failed: {proc.stderr[-2000:]}")
+    res = json.loads(line[0].removeprefix("RESULT "))
+    package = Path(res["package"]).resolve()
+    if not package.is_relative_to(Path(tree).resolve()):  # an installed copy came first
+        raise RuntimeError(f"learner benchmark of {tree} imported {package} instead")
+    return res["us"]
+
+
+def bench_learner(
+    algos: tuple[str, ...] = ("a2c", "ppo"),
+    n_envs: int = 128,
+    rollouts: int = 20,
+    rounds: int = 3,
+    overrides: tuple[str, ...] = (),
+    compare: str | None = None,
+    ppo_epochs: int | None = None,
+) -> dict:
+    """The learner without the machine's other rank: one process, one thread, N = ``n_envs``
+    episodes, ``rollouts`` rollouts and updates after 3 of warm-up, timed by the trainer's own
+    phase clocks, in microseconds per decision (``us_per_decision_<phase>_<algo>``, the median
+    of ``rounds`` fresh processes). ``overrides``: ``loat-train`` overrides on ``experiment=hoz
+    algo=ALGO``. ``compare``: the root of another checkout, timed in the same way in
+    alternation with this one (``compare_us_per_decision_...``), so two versions of the code
+    meet the machine's drifting speed alike. ``ppo_epochs``: PPO's passes over each rollout
+    (None: ``PPOConfig``'s default; the study's: 2)."""
+    here = str(Path(__file__).resolve().parents[2])
+    trees = {"": here}
+    if compare is not None:
+        if not (Path(compare) / "loat_graph" / "__init__.py").is_file():
+            raise ValueError(f"bench learner: --compare {compare} is not a loat_graph checkout")
+        trees["compare_"] = str(Path(compare).resolve())
+    out: dict = {
+        "envs": n_envs,
+        "rollouts": rollouts,
+        "rounds": rounds,
+        "overrides": list(overrides),
+        "ppo_epochs": ppo_epochs,
+    }
+    if compare is not None:
+        out["compare_tree"] = trees["compare_"]
+    for algo in algos:
+        runs: dict[str, list[dict]] = {k: [] for k in trees}
+        sets = list(overrides)
+        if algo == "ppo" and ppo_epochs:
+            sets.append(f"algo.epochs={ppo_epochs}")
+        for _ in range(rounds):
+            for key, tree in trees.items():
+                runs[key].append(learner_run(algo, n_envs, rollouts, sets, tree))
+        for key, rs in runs.items():
+            for phase in rs[0]:
+                us = [r[phase] for r in rs]
+                out[f"{key}us_per_decision_{phase}_{algo}"] = float(np.median(us))
+                out[f"{key}us_per_decision_{phase}_{algo}_runs"] = us
+        line = ", ".join(
+            f"{phase} {out[f'us_per_decision_{phase}_{algo}']:.1f}"
+            + (
+                f" (compared: {out[f'compare_us_per_decision_{phase}_{algo}']:.1f})"
+                if compare
+                else ""
+            )
+            for phase in runs[""][0]
+        )
+        print(f"{algo}: us per decision, median of {rounds}: {line}", flush=True)
     return out
