@@ -292,8 +292,8 @@ class ZonePolicy(nn.Module):
         hd = self.hidden_dim
         # E_N[m] projected: the mean over the zone's objects of the projected embeddings, [W E_N,
         # P E_N]. The constant mean weights are formed first and the vocabulary's projection is
-        # split before the (B, K, V) products, so no (B, K, 2H) tensor is divided or sliced
-        # under autograd.
+        # split (folded, for the blind trunk) before the (B, K, V) products, so no (B, K, 2H)
+        # tensor is divided or sliced under autograd.
         mean_w = membership / count.clamp_min(1.0)  # (B, K, V)
         factor = None
         if self.affinity_mode != "none":
