@@ -73,6 +73,8 @@ LOWLEVEL = "lowlevel_"
 LOWLEVEL_ROLLOUT = 20
 
 
+#: One process of ``bench.py learner``. It uses only APIs that older checkouts have too (it runs
+#: against ``--compare``'s package), so it composes the run itself rather than calling a helper.
 LEARNER_SNIPPET = """
 import dataclasses, functools, json, sys, time
 import torch
@@ -322,12 +324,7 @@ def bench_learner(
     alternation with this one (``compare_us_per_decision_...``), so two versions of the code
     meet the machine's drifting speed alike. ``ppo_epochs``: PPO's passes over each rollout
     (None: ``PPOConfig``'s default; the study's: 2)."""
-    here = str(Path(__file__).resolve().parents[2])
-    trees = {"": here}
-    if compare is not None:
-        if not (Path(compare) / "loat_graph" / "__init__.py").is_file():
-            raise ValueError(f"bench learner: --compare {compare} is not a loat_graph checkout")
-        trees["compare_"] = str(Path(compare).resolve())
+    trees = {"": str(Path(__file__).resolve().parents[2])}
     out: dict = {
         "envs": n_envs,
         "rollouts": rollouts,
@@ -336,7 +333,9 @@ def bench_learner(
         "ppo_epochs": ppo_epochs,
     }
     if compare is not None:
-        out["compare_tree"] = trees["compare_"]
+        if not (Path(compare) / "loat_graph" / "__init__.py").is_file():
+            raise ValueError(f"bench learner: --compare {compare} is not a loat_graph checkout")
+        trees["compare_"] = out["compare_tree"] = str(Path(compare).resolve())
     for algo in algos:
         runs: dict[str, list[dict]] = {k: [] for k in trees}
         sets = list(overrides)
@@ -350,14 +349,9 @@ def bench_learner(
                 us = [r[phase] for r in rs]
                 out[f"{key}us_per_decision_{phase}_{algo}"] = float(np.median(us))
                 out[f"{key}us_per_decision_{phase}_{algo}_runs"] = us
-        line = ", ".join(
-            f"{phase} {out[f'us_per_decision_{phase}_{algo}']:.1f}"
-            + (
-                f" (compared: {out[f'compare_us_per_decision_{phase}_{algo}']:.1f})"
-                if compare
-                else ""
+        for key in trees:
+            line = ", ".join(
+                f"{p} {out[f'{key}us_per_decision_{p}_{algo}']:.1f}" for p in runs[key][0]
             )
-            for phase in runs[""][0]
-        )
-        print(f"{algo}: us per decision, median of {rounds}: {line}", flush=True)
+            print(f"{algo} {trees[key]}: us per decision, median of {rounds}: {line}", flush=True)
     return out
