@@ -129,6 +129,14 @@ class ZoneGraph:
             arr = np.array(getattr(self, name))
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        for name in ("features", "full_features"):
+            f = getattr(self, name)
+            if not ((f >= 0.0) & (f <= 1.0)).all():  # NaN fails both
+                raise ValueError(
+                    f"zone graph of {self.scene}: {name} are frequencies and must lie in "
+                    f"[0, 1]; got values in [{np.nanmin(f)}, {np.nanmax(f)}]"
+                    + (" and NaN" if np.isnan(f).any() else "")
+                )
         k = self.n_zones
         sizes = np.bincount(self.pose_zone, minlength=k)
         if len(sizes) != k or (sizes == 0).any():

@@ -45,7 +45,8 @@ class ZoneBatch:
     """Policy inputs for B decisions over K zones and V categories.
 
     Attributes:
-        features: (B, K, V) online zone features.  present: (B, V) bool objects in the map.
+        features: (B, K, V) online zone features, frequencies in [0, 1].
+        present: (B, V) bool objects in the map.
         scalars: (B, K, N_SCALARS + N_MEMORY).  adjacency: (B, K, K) proximity weights.
         valid: (B, K) bool.  target: (B,) long.  context: (B, 3) fusion context features.
     """
@@ -133,6 +134,18 @@ def relative_prior(scalars: Tensor) -> Tensor:
     return torch.cat(
         [scalars[..., :PRIOR_COLUMN], rel[..., None], scalars[..., PRIOR_COLUMN + 1 :]], -1
     )
+
+
+def gcn_adjacency(adjacency: Tensor) -> Tensor:
+    r"""(B, K, K) the normalised adjacency :math:`D^{-1/2} (A + I) D^{-1/2}` that PyG's
+    ``DenseGCNConv`` forms from (B, K, K) edge weights :math:`A` (the diagonal set to 1, the
+    degrees clamped below at 1), formed once for all the GNN's layers instead of once in each."""
+    k = adjacency.shape[-1]
+    adj = adjacency.clone()
+    idx = torch.arange(k, device=adj.device)
+    adj[..., idx, idx] = 1.0
+    d = adj.sum(-1).clamp(min=1).pow(-0.5)  # (B, K)
+    return d[..., :, None] * adj * d[..., None, :]
 
 
 def _log_probs_entropy(logits: Tensor, valid: Tensor) -> tuple[Tensor, Tensor]:
@@ -285,8 +298,10 @@ class ZonePolicy(nn.Module):
         h (B, H) (read only by LOAT's learned fusion) -> x (B, K, H), the LSTM input (B, 3H),
         the pooled nodes [mean, max] (B, 2H), gamma (B, 1), A_F (B, V)."""
         present = obs.present.float()  # (B, V)
-        # A recorded object (f > 0) is present by construction (``ZoneObs.present``).
-        membership = (obs.features > 0).float()  # (B, K, V)
+        # A recorded object (f > 0) is present by construction (``ZoneObs.present``). The
+        # features are frequencies, f >= 0, so sign(f) is the 0/1 membership: one element-wise
+        # operation instead of a comparison and a bool-to-float copy, each several times slower.
+        membership = torch.sign(obs.features)  # (B, K, V)
         count = membership.sum(-1, keepdim=True)  # (B, K, 1)
         a_f, gamma = self.affinities(obs, h)
         hd = self.hidden_dim
@@ -327,8 +342,11 @@ class ZonePolicy(nn.Module):
             x = torch.relu(
                 proj_w + tn[..., :hd] + proj_p * tn[..., hd:] + self.scalars_in(derived)
             )  # (B, K, H)
+        adj = gcn_adjacency(obs.adjacency)  # (B, K, K)
         for conv in self.gnn:
-            x = torch.relu(conv(x, obs.adjacency)) + x  # (B, K, H), residual
+            # conv(x, obs.adjacency) of DenseGCNConv, its adjacency normalised once for every
+            # layer: (D^-1/2 (A + I) D^-1/2) (x W) + b.
+            x = torch.relu(adj @ conv.lin(x) + conv.bias) + x  # (B, K, H), residual
         valid = obs.valid[:, :, None]  # (B, K, 1)
         kept = x * valid  # (B, K, H), padded zones 0
         mean = kept.sum(1) / valid.sum(1).clamp_min(1)  # (B, H)

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import corridor_world
@@ -107,6 +109,17 @@ def test_bad_input_is_refused(world) -> None:
         ZoneSettings(method="kmeans")
     with pytest.raises(ValueError, match="n_zones=0"):
         ZoneSettings(n_zones=0)
+
+
+@pytest.mark.parametrize("bad", [-0.5, 1.5, np.nan])
+def test_features_outside_the_unit_interval_are_refused(world, bad) -> None:
+    """Zone features are frequencies; the policy's encoder relies on f >= 0."""
+    g = build_zone_graph(world.scene, world, ZoneSettings(n_zones=2))
+    for name in ("features", "full_features"):
+        f = np.array(getattr(g, name))
+        f[0, 0] = bad
+        with pytest.raises(ValueError, match=f"{name} are frequencies"):
+            dataclasses.replace(g, **{name: f})
 
 
 def test_graph_is_read_only(world) -> None:

@@ -1,3 +1,5 @@
+import dataclasses
+
 import pytest
 import torch
 
@@ -175,9 +177,14 @@ def test_the_pooled_node_states_are_the_mean_and_max_over_the_valid_zones():
 @pytest.mark.parametrize("affinity", ["none", "loat"])
 def test_the_evidence_feature_is_the_affinity_weighted_sum_of_the_zone_features(affinity):
     """The derived scalar after the zone's own ones is 10 * sum_o f_{k,o} A_F[o] (A_F uniform
-    over the present objects for HOZ), read from the input of the scalar layer."""
+    over the present objects for HOZ), and the next one the number of objects the zone records
+    / 10, read from the input of the scalar layer. The features are fractional frequencies (an
+    online update's), so the count is of f > 0, not the sum of f."""
     pol = make_policy(affinity)
     batch = make_batch(3)
+    g = torch.Generator().manual_seed(1)
+    frac = batch.features * (0.1 + 0.9 * torch.rand(batch.features.shape, generator=g))
+    batch = dataclasses.replace(batch, features=frac)
     seen = []
     pol.scalars_in.register_forward_hook(lambda mod, inp, out: seen.append(inp[0]))
     out = pol.act(batch, pol.initial_hidden(3))
@@ -189,3 +196,27 @@ def test_the_evidence_feature_is_the_affinity_weighted_sum_of_the_zone_features(
         weights = out.affinity
     expected = 10.0 * torch.einsum("bkv,bv->bk", batch.features, weights)
     torch.testing.assert_close(derived[..., pol.n_scalars], expected)
+    count = (batch.features > 0).float().sum(-1) / 10.0
+    torch.testing.assert_close(derived[..., pol.n_scalars + 1], count)
+
+
+def test_the_gnn_layers_are_pyg_dense_gcn_conv_with_the_adjacency_normalised_once():
+    """The encoder normalises the adjacency once (``gcn_adjacency``) and applies each layer's
+    weights itself: the node states must be those of ``DenseGCNConv.forward`` layer by layer,
+    on weighted edges with a non-zero diagonal (which the self-loops overwrite) and an isolated
+    zone (degree clamped)."""
+    pol = make_policy("loat")
+    batch = make_batch(3)
+    g = torch.Generator().manual_seed(2)
+    adj = torch.rand(3, K, K, generator=g)
+    adj = (adj + adj.transpose(1, 2)) / 2
+    adj[0, 1, :], adj[0, :, 1] = 0.0, 0.0
+    batch = dataclasses.replace(batch, adjacency=adj)
+    x0 = []
+    hook = pol.gnn[0].lin.register_forward_hook(lambda mod, inp, out: x0.append(inp[0]))
+    x = pol._encode(batch, pol.initial_hidden(3)[0])[0]
+    hook.remove()
+    ref = x0[0]
+    for conv in pol.gnn:
+        ref = torch.relu(conv(ref, adj)) + ref
+    torch.testing.assert_close(x, ref, rtol=0, atol=0)
