@@ -345,8 +345,9 @@ class ZonePolicy(nn.Module):
         adj = gcn_adjacency(obs.adjacency)  # (B, K, K)
         for conv in self.gnn:
             # conv(x, obs.adjacency) of DenseGCNConv, its adjacency normalised once for every
-            # layer: (D^-1/2 (A + I) D^-1/2) (x W) + b.
-            x = torch.relu(adj @ conv.lin(x) + conv.bias) + x  # (B, K, H), residual
+            # layer: (D^-1/2 (A + I) D^-1/2) (x W) + b, the bias added by the batched product
+            # and the ReLU in place on its fresh output (two fewer (B, K, H) tensors).
+            x = torch.relu_(torch.baddbmm(conv.bias, adj, conv.lin(x))) + x  # (B, K, H)
         valid = obs.valid[:, :, None]  # (B, K, 1)
         kept = x * valid  # (B, K, H), padded zones 0
         mean = kept.sum(1) / valid.sum(1).clamp_min(1)  # (B, H)

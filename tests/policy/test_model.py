@@ -204,8 +204,11 @@ def test_the_gnn_layers_are_pyg_dense_gcn_conv_with_the_adjacency_normalised_onc
     """The encoder normalises the adjacency once (``gcn_adjacency``) and applies each layer's
     weights itself: the node states must be those of ``DenseGCNConv.forward`` layer by layer,
     on weighted edges with a non-zero diagonal (which the self-loops overwrite) and an isolated
-    zone (degree clamped)."""
+    zone (degree clamped), with non-zero biases (PyG starts them at 0)."""
     pol = make_policy("loat")
+    with torch.no_grad():
+        for conv in pol.gnn:
+            conv.bias.normal_()
     batch = make_batch(3)
     g = torch.Generator().manual_seed(2)
     adj = torch.rand(3, K, K, generator=g)
