@@ -29,14 +29,18 @@ ORDER = ("random", *ZONE_RULES, *LOW_LEVEL, *LEARNED_ZONE, "oracle_zone", "oracl
 #: ("Ninth sweep": HOZ's val best 0.715 / 0.717 / 0.707 against 0.682 / 0.690 / 0.683 with 8
 #: zones and anchor walks), and a trunk that does not read the target's text embedding
 #: ("Thirteenth sweep": on the val episodes of 12 held-out classes, +0.028 [-0.007, +0.077] SPL
-#: over HOZ's trunk, level on trained classes). The training-free zone agents get the walk goal
-#: and the zones as well.
+#: over HOZ's trunk, level on trained classes), and a trunk 32 wide with PPO's update in one
+#: minibatch ("Seventeenth sweep": val best 0.712 / 0.707 / 0.703 against 0.710 / 0.719 / 0.714
+#: at width 64 with 4 minibatches, 2M decisions in 147-165 s of training against 383-468 s).
+#: The training-free zone agents get the walk goal and the zones as well.
 ZONE_SETTINGS = (
     "algo.epochs=2",
+    "algo.minibatches=1",
     "target_prior=pose_model",
     "walk_goal=pose_model",
     "zones.n_zones=16",
     "model.target_blind=true",
+    "model.hidden=32",
 )
 
 
