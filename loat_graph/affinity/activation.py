@@ -90,18 +90,30 @@ def activate_nodes(
 
 
 def node_factor(
-    membership: Tensor, affinity: Tensor, mask: Tensor, empty_value: float = 1.0
+    membership: Tensor,
+    affinity: Tensor,
+    mask: Tensor,
+    empty_value: float = 1.0,
+    count: Tensor | None = None,
 ) -> Tensor:
     r"""The factor of eq. 7 by which :func:`activate_nodes` scales each node embedding,
     :math:`|O_m|^{-1} \sum_{i \in O_m} |\mathcal{P}|\, A_{F,i}` (``empty_value`` for a node with
     no present object). Since it is one scalar per node, a linear map of the activated embedding
     equals the factor times the linear map of the embedding (the zone policy uses this).
 
-    Shapes: membership (*, M, N); affinity, mask (*, N) -> (*, M).
+    ``count``: the caller's :math:`|O_m|`, given with a float ``membership`` that is already 0
+    wherever ``mask`` is false (the zone policy's: a zone records only present objects), which is
+    then used as it is; the same factor, bit for bit, without the (*, M, N) masking product and
+    sum (on CPUs the (*, M, N) products are most of the affinity variants' extra time).
+
+    Shapes: membership (*, M, N); affinity, mask (*, N); count (*, M) -> (*, M).
     """
     w = scaled_affinity(affinity, mask)  # (*, N)
-    member = membership.to(w.dtype) * mask.to(w.dtype)[..., None, :]  # (*, M, N)
-    count = member.sum(-1)  # (*, M)
+    if count is None:
+        member = membership.to(w.dtype) * mask.to(w.dtype)[..., None, :]  # (*, M, N)
+        count = member.sum(-1)  # (*, M)
+    else:
+        member = membership
     total = (member * w[..., None, :]).sum(-1)  # (*, M)
     return torch.where(
         count > 0,

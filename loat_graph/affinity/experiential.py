@@ -102,5 +102,25 @@ class ExperientialAffinity(nn.Module):
             )
         return masked_softmax(s, mask.expand_as(s), dim=-1)
 
+    def of_vocabulary(
+        self, vocab: Tensor, target: Tensor, mask: Tensor, table: bool = False
+    ) -> Tensor:
+        r"""The affinities of targets given as indices into a vocabulary that is also the set of
+        objects: ``self(vocab[target], vocab, mask)``. ``table``: the :math:`V \times V` scores
+        of the vocabulary are formed once and their rows gathered, instead of a query for each
+        of the B targets: the same values up to float rounding, and less work where B is
+        several times V (a training update's T x N decisions).
+
+        Shapes: vocab (V, D); target (B,) long; mask (B, V) bool -> (B, V).
+        """
+        if not table:
+            return self(vocab[target], vocab, mask)
+        s = self.scores(vocab, vocab)[target]  # (B, V)
+        if mask.shape != s.shape:
+            raise ValueError(
+                f"ExperientialAffinity: mask {tuple(mask.shape)} must be {tuple(s.shape)}"
+            )
+        return masked_softmax(s, mask, dim=-1)
+
     def extra_repr(self) -> str:
         return f"embed_dim={self.embed_dim}, key_dim={self.key_dim}"

@@ -83,6 +83,24 @@ class PolicyOutput:
     locate: Tensor | None = None
 
 
+@dataclass(frozen=True)
+class _NodeInputs:
+    """What :meth:`ZonePolicy._node_inputs` forms of B decisions before A_F is known: the 0/1
+    membership (B, K, V), its count (B, K, 1), the scalars the trunk reads (B, K, S), and the
+    projected mean embeddings: (B, K, H) ``proj`` for the target-blind trunk; otherwise [W E_N]
+    ``proj`` and [P E_N] ``proj_p`` (B, K, H) with the target's rows ``tn`` (B, 1, 2H)."""
+
+    membership: Tensor
+    count: Tensor
+    scalars: Tensor
+    proj: Tensor
+    proj_p: Tensor | None
+    tn: Tensor | None
+
+    def index(self, i: int | slice) -> _NodeInputs:
+        return batch_rows(self, i)
+
+
 def fresh_first_mask(obs: ZoneBatch) -> Tensor:
     """(B, K) bool: the zones the training-free zone agents consider, in tensor form. The valid
     zones not visited yet; once there are none, the valid zones with a cell not reached yet (a
@@ -267,18 +285,30 @@ class ZonePolicy(nn.Module):
     def fusion_parameters(self) -> list[nn.Parameter]:
         return [] if self.fusion is None else list(self.fusion.parameters())
 
-    def affinities(self, obs: ZoneBatch, h: Tensor) -> tuple[Tensor, Tensor]:
-        """A_F (B, V) and gamma (B, 1) for the map's present objects."""
-        b = obs.target.shape[0]
+    def affinities(self, obs: ZoneBatch, h: Tensor, table: bool = False) -> tuple[Tensor, Tensor]:
+        """A_F (B, V) and gamma (B, 1) for the map's present objects (``table``: as in
+        :meth:`_affinity_sources`)."""
+        return self._fuse(*self._affinity_sources(obs, table), h, obs)
+
+    def _affinity_sources(self, obs: ZoneBatch, table: bool = False) -> tuple[Tensor, Tensor]:
+        """A_E and A_G (B, V) of the decisions' targets over the present objects; they do not
+        read the LSTM state (zeros where the mode has none). ``table``: E.A.'s scores from the
+        vocabulary's V x V table (``ExperientialAffinity.of_vocabulary``), the training
+        update's form for its T x N decisions; the same values up to float rounding."""
+        zeros = torch.zeros_like(obs.present, dtype=torch.float32)
         if self.affinity_mode == "none":
-            return torch.zeros_like(obs.present, dtype=torch.float32), torch.zeros(b, 1)
-        t_emb = self.embeddings[obs.target]  # (B, D)
+            return zeros, zeros
         a_e = (
-            self.experiential(t_emb, self.embeddings, obs.present)
+            self.experiential.of_vocabulary(self.embeddings, obs.target, obs.present, table)
             if self.experiential is not None
-            else torch.zeros_like(obs.present, dtype=torch.float32)
+            else zeros
         )
-        a_g = generalized_affinity(self.relevance[obs.target], obs.present)  # (B, V)
+        return a_e, generalized_affinity(self.relevance[obs.target], obs.present)  # (B, V)
+
+    def _fuse(self, a_e: Tensor, a_g: Tensor, h: Tensor, obs: ZoneBatch) -> tuple[Tensor, Tensor]:
+        """A_F = gamma A_G + (1 - gamma) A_E (B, V) and gamma (B, 1); zeros for HOZ."""
+        if self.fusion is None:
+            return a_e, torch.zeros(a_e.shape[0], 1)
         fused = self.fusion(a_e, a_g, h, obs.context)
         return fused.affinity, fused.gamma
 
@@ -293,37 +323,32 @@ class ZonePolicy(nn.Module):
             return linear(self.embeddings)[target]
         return linear(self.embeddings[target])
 
-    def _encode(self, obs: ZoneBatch, h: Tensor):
+    def _encode(self, obs: ZoneBatch, h: Tensor, table: bool = False):
         """Node states before the LSTM. Shapes: obs over B decisions, K zones, V categories;
         h (B, H) (read only by LOAT's learned fusion) -> x (B, K, H), the LSTM input (B, 3H),
-        the pooled nodes [mean, max] (B, 2H), gamma (B, 1), A_F (B, V)."""
-        present = obs.present.float()  # (B, V)
+        the pooled nodes [mean, max] (B, 2H), gamma (B, 1), A_F (B, V). ``table``: as in
+        :meth:`_affinity_sources`."""
+        a_f, gamma = self.affinities(obs, h, table)
+        return (*self._nodes(obs, self._node_inputs(obs), a_f), gamma, a_f)
+
+    def _node_inputs(self, obs: ZoneBatch) -> _NodeInputs:
+        """The part of the node input that does not depend on A_F, so not on the LSTM state
+        either: the training update forms it once for a rollout's T x N decisions, also for
+        LOAT, whose A_F reads the previous state."""
         # A recorded object (f > 0) is present by construction (``ZoneObs.present``). The
         # features are frequencies, f >= 0, so sign(f) is the 0/1 membership: one element-wise
         # operation instead of a comparison and a bool-to-float copy, each several times slower.
         membership = torch.sign(obs.features)  # (B, K, V)
         count = membership.sum(-1, keepdim=True)  # (B, K, 1)
-        a_f, gamma = self.affinities(obs, h)
         hd = self.hidden_dim
         # E_N[m] projected: the mean over the zone's objects of the projected embeddings, [W E_N,
         # P E_N]. The constant mean weights are formed first and the vocabulary's projection is
         # split (folded, for the blind trunk) before the (B, K, V) products, so no (B, K, 2H)
         # tensor is divided or sliced under autograd.
         mean_w = membership / count.clamp_min(1.0)  # (B, K, V)
-        factor = None
-        if self.affinity_mode != "none":
-            # LOAT eq. 7, node-wise activation: E_N'[m] = E_N[m] * mean_{o in m} |P| A_F[o].
-            factor = node_factor(membership, a_f, obs.present)[..., None]  # (B, K, 1)
-            weights = a_f  # (B, V)
-        else:
-            weights = present / present.sum(-1, keepdim=True).clamp_min(1.0)  # uniform A_F
-        # sum_o f_{k,o} A_F[o], as a product and a sum: a (B, K, V) @ (B, V, 1) batched
-        # matrix-vector product runs at a quarter of its speed on CPUs.
-        evidence = (obs.features * weights[:, None, :]).sum(-1, keepdim=True)  # (B, K, 1)
         scalars = obs.scalars[..., : self.n_scalars]  # (B, K, 5 or 7)
         if self.prior_relative:
             scalars = relative_prior(scalars)
-        derived = torch.cat([scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7 or 9)
         vocab = self.embed_in(self.embeddings)  # (V, 2H)
         if self.target_blind:
             # The target rows are the biases [b_W, b_Q] for every decision, so the node input
@@ -331,14 +356,38 @@ class ZonePolicy(nn.Module):
             # (W + diag(b_Q) P) E_N' + b_W: one (B, K, V) product, not two.
             tb = self.target_nodes.bias  # (2H,)
             proj = mean_w @ (vocab[:, :hd] + vocab[:, hd:] * tb[hd:])  # (B, K, H)
-            if factor is not None:
-                proj = proj * factor
+            return _NodeInputs(membership, count, scalars, proj, None, None)
+        proj_w, proj_p = mean_w @ vocab[:, :hd], mean_w @ vocab[:, hd:]  # (B, K, H) each
+        tn = self._target_rows(self.target_nodes, obs.target)[:, None, :]  # (B, 1, 2H)
+        return _NodeInputs(membership, count, scalars, proj_w, proj_p, tn)
+
+    def _nodes(self, obs: ZoneBatch, parts: _NodeInputs, a_f: Tensor):
+        """The node states given A_F (B, V): x (B, K, H), the LSTM input (B, 3H), the pooled
+        nodes (B, 2H). ``parts``: :meth:`_node_inputs` of the same decisions."""
+        membership, count = parts.membership, parts.count
+        factor = None
+        if self.affinity_mode != "none":
+            # LOAT eq. 7, node-wise activation: E_N'[m] = E_N[m] * mean_{o in m} |P| A_F[o].
+            # A zone records only present objects, so membership is 0 off obs.present and its
+            # count is the zone's |O_m|: node_factor uses both as they are.
+            factor = node_factor(membership, a_f, obs.present, count=count[..., 0])[..., None]
+            weights = a_f  # (B, V)
+        else:
+            present = obs.present.float()  # (B, V)
+            weights = present / present.sum(-1, keepdim=True).clamp_min(1.0)  # uniform A_F
+        # sum_o f_{k,o} A_F[o], as a product and a sum: a (B, K, V) @ (B, V, 1) batched
+        # matrix-vector product runs at a quarter of its speed on CPUs.
+        evidence = (obs.features * weights[:, None, :]).sum(-1, keepdim=True)  # (B, K, 1)
+        derived = torch.cat([parts.scalars, evidence * 10.0, count / 10.0], -1)  # (B, K, 7|9)
+        hd = self.hidden_dim
+        if self.target_blind:
+            proj = parts.proj if factor is None else parts.proj * factor
+            tb = self.target_nodes.bias  # (2H,)
             x = torch.relu(proj + tb[:hd] + self.scalars_in(derived))  # (B, K, H)
         else:
-            proj_w, proj_p = mean_w @ vocab[:, :hd], mean_w @ vocab[:, hd:]  # (B, K, H) each
+            proj_w, proj_p, tn = parts.proj, parts.proj_p, parts.tn
             if factor is not None:
                 proj_w, proj_p = proj_w * factor, proj_p * factor
-            tn = self._target_rows(self.target_nodes, obs.target)[:, None, :]  # (B, 1, 2H)
             x = torch.relu(
                 proj_w + tn[..., :hd] + proj_p * tn[..., hd:] + self.scalars_in(derived)
             )  # (B, K, H)
@@ -357,7 +406,7 @@ class ZonePolicy(nn.Module):
         top = kept.amax(1)  # (B, H)
         t = torch.relu(self._target_rows(self.target_in, obs.target))  # (B, H)
         pooled = torch.cat([mean, top], -1)  # (B, 2H)
-        return x, torch.cat([pooled, t], -1), pooled, gamma, a_f
+        return x, torch.cat([pooled, t], -1), pooled
 
     def _heads(
         self, x: Tensor, h: Tensor, pooled: Tensor, valid: Tensor, obs: ZoneBatch
@@ -443,8 +492,11 @@ class ZonePolicy(nn.Module):
         The LSTM state is reset inline where an episode starts: ``state * (1 - start)``. Where
         the node states do not depend on the recurrent state (every affinity mode but LOAT's
         learned fusion, whose gamma reads the previous LSTM state), the encoder and the heads
-        run once over all T x B decisions and only the LSTM cell steps through time (the same
-        outputs as T calls of ``act``, in fewer, larger operations).
+        run once over all T x B decisions and only the LSTM cell steps through time; for LOAT,
+        the node inputs, A_E, A_G and the heads run once and the fusion, the activation, the
+        GNN and the LSTM step through time (the same outputs as T calls of ``act`` up to float
+        rounding, in fewer, larger operations; E.A.'s scores come from the vocabulary's table,
+        ``ExperientialAffinity.of_vocabulary``).
 
         Shapes: obs: T batches of B, or one of T * B stacked time-major; actions, episode_start
         (T, B) -> fields stacked as (T, B, ...).
@@ -452,34 +504,41 @@ class ZonePolicy(nn.Module):
         h, c = hidden
         n_t, b = actions.shape
         flat = ZoneBatch.stack(obs) if isinstance(obs, list) else obs  # T * B, time-major
+        choosable = self.choosable(flat)  # (T * B, K)
         if self.affinity_mode == "loat":
-            outs, locs = [], []
-            valid = self.choosable(flat).view(n_t, b, -1)  # (T, B, K)
+            # A_F reads the previous LSTM state, so the node states are formed step by step;
+            # what does not depend on A_F (the node inputs, A_E, A_G) is formed once for the T
+            # x B decisions, and so are the heads.
+            parts = self._node_inputs(flat)
+            a_e, a_g = self._affinity_sources(flat, table=True)  # (T * B, V) each
+            xs, pools, hs, gams, afs = [], [], [], [], []
             for t in range(n_t):
-                ob = flat.index(slice(t * b, (t + 1) * b))
+                rows = slice(t * b, (t + 1) * b)
+                ob = flat.index(rows)
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = h * keep, c * keep
-                logits, value, (h, c), gamma, a_f, x = self._forward(ob, (h, c), valid[t])
-                outs.append((logits, value, gamma, a_f))
-                if self.locate is not None:  # node states are kept only for the head
-                    locs.append(self._locate(x))
-            lg, val, gam, af = (torch.stack(z) for z in zip(*outs, strict=True))
-            loc = torch.stack(locs) if locs else None  # (T, B, K)
+                a_f, gamma = self._fuse(a_e[rows], a_g[rows], h, ob)
+                x_t, lstm_in, pooled_t = self._nodes(ob, parts.index(rows), a_f)
+                h, c = self.lstm(lstm_in, (h, c))
+                xs.append(x_t), pools.append(pooled_t), hs.append(h)
+                gams.append(gamma), afs.append(a_f)
+            x, pooled = torch.cat(xs), torch.cat(pools)
+            gamma, a_f = torch.cat(gams), torch.cat(afs)
         else:
-            x, lstm_in, pooled, gamma, a_f = self._encode(flat, h.new_zeros(n_t * b, h.shape[1]))
+            zeros = h.new_zeros(n_t * b, h.shape[1])  # the state is not read
+            x, lstm_in, pooled, gamma, a_f = self._encode(flat, zeros, table=True)
             lstm_in = lstm_in.view(n_t, b, -1)
             hs = []
             for t in range(n_t):
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = self.lstm(lstm_in[t], (h * keep, c * keep))
                 hs.append(h)
-            choosable = self.choosable(flat)  # (T * B, K)
-            logits, value = self._heads(x, torch.cat(hs), pooled, choosable, flat)
-            lg, val = logits.view(n_t, b, -1), value.view(n_t, b)
-            gam, af = gamma.view(n_t, b, -1), a_f.view(n_t, b, -1)
-            valid = choosable.view(n_t, b, -1)
-            loc = self._locate(x)
-            loc = None if loc is None else loc.view(n_t, b, -1)  # (T, B, K)
+        logits, value = self._heads(x, torch.cat(hs), pooled, choosable, flat)
+        lg, val = logits.view(n_t, b, -1), value.view(n_t, b)
+        gam, af = gamma.view(n_t, b, -1), a_f.view(n_t, b, -1)
+        valid = choosable.view(n_t, b, -1)
+        loc = self._locate(x)
+        loc = None if loc is None else loc.view(n_t, b, -1)  # (T, B, K)
         log_p, ent = _log_probs_entropy(lg, valid)
         lp = log_p.gather(-1, actions[..., None]).squeeze(-1)
         return PolicyOutput(actions, lp, ent, val, (h, c), gam, af, lg, loc)

@@ -5,7 +5,12 @@ from __future__ import annotations
 import pytest
 import torch
 
-from loat_graph.affinity.activation import activate_channels, activate_nodes, scaled_affinity
+from loat_graph.affinity.activation import (
+    activate_channels,
+    activate_nodes,
+    node_factor,
+    scaled_affinity,
+)
 
 MASK = torch.tensor([True, True, False, True])
 A_F = torch.tensor([0.5, 0.25, 0.0, 0.25])  # sums to 1 over the 3 present objects
@@ -61,6 +66,20 @@ def test_batched_shapes_match_per_sample():
     for b in range(B):
         assert torch.allclose(out_n[b], activate_nodes(nodes[b], member[b], a[b], mask[b]))
         assert torch.allclose(out_c[b], activate_channels(smap[b], a[b], mask[b]))
+
+
+def test_node_factor_with_the_callers_count_is_the_same_bit_for_bit():
+    """The zone policy passes its membership (0 off the mask: a zone records only present
+    objects) with its count; the factor is the one node_factor forms itself, exactly."""
+    torch.manual_seed(1)
+    B, M, N = 5, 7, 9
+    mask = torch.rand(B, N) > 0.3
+    a = torch.softmax(torch.randn(B, N), -1) * mask
+    member = ((torch.rand(B, M, N) > 0.5) & mask[:, None, :]).float()
+    member[0, 0] = 0.0  # a node with no object: empty_value
+    given = node_factor(member, a, mask, count=member.sum(-1))
+    assert torch.equal(given, node_factor(member, a, mask))
+    assert given[0, 0].item() == 1.0
 
 
 def test_layer_norm_after_activation_would_cancel_it():

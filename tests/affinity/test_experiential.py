@@ -69,6 +69,25 @@ def test_batched_shapes_and_shared_objects_agree():
         assert torch.allclose(m(target[b : b + 1], vocab, mask[b]), shared[b : b + 1], atol=1e-6)
 
 
+def test_vocabulary_table_agrees_with_the_gathered_targets():
+    """of_vocabulary: without the table exactly the module on the gathered targets; with it
+    (the training update's form) the same values up to rounding, rows summing to 1."""
+    torch.manual_seed(2)
+    V, D, B = 6, 8, 20
+    m = ExperientialAffinity(D, key_dim=4)
+    vocab = torch.randn(V, D)
+    target = torch.randint(0, V, (B,))
+    mask = torch.rand(B, V) > 0.4
+    mask[:, 0] = True
+    direct = m(vocab[target], vocab, mask)
+    assert torch.equal(m.of_vocabulary(vocab, target, mask), direct)
+    table = m.of_vocabulary(vocab, target, mask, table=True)
+    assert torch.allclose(table, direct, atol=1e-6)
+    assert (table[~mask] == 0).all()
+    with pytest.raises(ValueError, match="mask"):
+        m.of_vocabulary(vocab, target, mask[:, :4], table=True)
+
+
 def test_bad_shapes_raise():
     m = ExperientialAffinity(4)
     with pytest.raises(ValueError, match="target must be"):
