@@ -149,6 +149,44 @@ def train_method(method: str, seed: int, args: argparse.Namespace, root: Path) -
     return previous
 
 
+def train_only(args: argparse.Namespace) -> dict:
+    """``--train-only``: train (or find) every method's seeds and write, per method and seed,
+    each stage's decisions and ``train_seconds`` (from its summary.json) and their sums."""
+    # the package the training processes import (``python -m`` from this working directory)
+    which = [sys.executable, "-c", "import loat_graph; print(loat_graph.__file__)"]
+    package = subprocess.run(which, capture_output=True, text=True, check=True).stdout.strip()
+    doc: dict = {
+        "command": " ".join(sys.argv),
+        "package": str(Path(package).resolve().parent),
+        "zone_set": list(args.zone_set),
+        "host": host_info(),
+        "runs": {},
+    }
+    for method in args.methods:
+        for seed in args.seeds if method not in LOW_LEVEL else args.lowlevel_seeds:
+            last = train_method(method, seed, args, args.root)
+            stages = [
+                read_json(last.parent / experiment / "summary.json")
+                for experiment, _ in LEARNED[method]
+            ]
+            rec = {
+                "stages": [
+                    {k: s.get(k) for k in ("name", "decisions", "train_seconds", "best_val_spl")}
+                    for s in stages
+                ],
+                "decisions": sum(s["decisions"] for s in stages),
+                "train_seconds": sum(s["train_seconds"] for s in stages),
+            }
+            doc["runs"].setdefault(method, {})[f"seed{seed}"] = rec
+            print(
+                f"[study] {method} seed {seed}: {rec['decisions']:,} decisions in "
+                f"{rec['train_seconds']:.1f} s of training",
+                flush=True,
+            )
+            atomic_write_json(args.train_only, doc)
+    return doc
+
+
 def _results(doc: dict) -> list[EpisodeResult]:
     return [EpisodeResult(**e) for e in doc["episodes"]]
 
@@ -323,6 +361,15 @@ def main() -> None:
     ap.add_argument("--n-boot", type=int, default=1000)
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument(
+        "--train-only",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="only train the methods' seeds (runs already in --root are kept), print each run's "
+        "training seconds (worker wall time, validations included) and write them to JSON: the "
+        "study's own runs timed, without evaluating or reporting",
+    )
+    ap.add_argument(
         "--numerics",
         choices=NUMERICS,
         default="native",
@@ -344,6 +391,9 @@ def main() -> None:
         m: args.lowlevel_seeds if m in LOW_LEVEL and args.lowlevel_seeds else args.seeds
         for m in args.methods
     }
+    if args.train_only is not None:
+        train_only(args)
+        return
     for method in args.methods:
         runs[method] = []
         for seed in seeds_of[method]:

@@ -49,6 +49,26 @@ def test_zone_settings_reach_every_zone_stage_and_no_low_level_run(tmp_path):
     assert "init_checkpoint=a/best.pt" in loat and "seed=1" in loat
 
 
+def test_train_only_sums_each_seeds_stages_from_their_summaries(tmp_path):
+    """--train-only times the study's runs: runs already in the root are not retrained, and a
+    method's seconds and decisions are the sums over its stages (LOAT's two)."""
+    study = load_script("study")
+    for method, secs in (("hoz", [100.0]), ("loat", [150.0, 60.5])):
+        for (experiment, share), sec in zip(study.LEARNED[method], secs, strict=True):
+            out = tmp_path / method / "seed0" / experiment
+            out.mkdir(parents=True)
+            summary = {"name": method, "decisions": int(2_000_000 * share), "best_val_spl": 0.5}
+            (out / "summary.json").write_text(json.dumps({**summary, "train_seconds": sec}))
+    out = tmp_path / "speed.json"
+    args = _args(methods=["hoz", "loat"], seeds=[0], lowlevel_seeds=[0], root=tmp_path)
+    doc = study.train_only(argparse.Namespace(**vars(args), train_only=out))
+    assert json.loads(out.read_text()) == doc
+    assert doc["runs"]["hoz"]["seed0"]["train_seconds"] == 100.0
+    loat = doc["runs"]["loat"]["seed0"]
+    assert loat["train_seconds"] == 210.5 and loat["decisions"] == 2_000_000
+    assert [s["train_seconds"] for s in loat["stages"]] == [150.0, 60.5]
+
+
 def test_numerics_reach_every_run_low_level_and_zone():
     """``--numerics portable``: every stage of every method trains on the same kernels."""
     study = load_script("study")
