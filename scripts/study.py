@@ -149,6 +149,20 @@ def train_method(method: str, seed: int, args: argparse.Namespace, root: Path) -
     return previous
 
 
+def method_seeds(method: str, args: argparse.Namespace) -> list[int]:
+    """The seeds a method is trained and evaluated on: ``--lowlevel-seeds`` for the low-level
+    baselines (when given), ``--seeds`` for the others."""
+    return args.lowlevel_seeds if method in LOW_LEVEL and args.lowlevel_seeds else args.seeds
+
+
+def stage_summaries(method: str, run: Path) -> list[dict]:
+    """The summary.json of each of a method's stages (``LEARNED``), ``run`` its last stage's
+    folder (as ``train_method`` returns it)."""
+    return [
+        read_json(run.parent / experiment / "summary.json") for experiment, _ in LEARNED[method]
+    ]
+
+
 def train_only(args: argparse.Namespace) -> dict:
     """``--train-only``: train (or find) every method's seeds and write, per method and seed,
     each stage's decisions and ``train_seconds`` (from its summary.json) and their sums."""
@@ -163,12 +177,8 @@ def train_only(args: argparse.Namespace) -> dict:
         "runs": {},
     }
     for method in args.methods:
-        for seed in args.seeds if method not in LOW_LEVEL else args.lowlevel_seeds:
-            last = train_method(method, seed, args, args.root)
-            stages = [
-                read_json(last.parent / experiment / "summary.json")
-                for experiment, _ in LEARNED[method]
-            ]
+        for seed in method_seeds(method, args):
+            stages = stage_summaries(method, train_method(method, seed, args, args.root))
             rec = {
                 "stages": [
                     {k: s.get(k) for k in ("name", "decisions", "train_seconds", "best_val_spl")}
@@ -387,10 +397,7 @@ def main() -> None:
     t_start = time.time()
     results: dict[str, dict[str, list]] = {}
     runs: dict[str, list[Path]] = {}
-    seeds_of = {
-        m: args.lowlevel_seeds if m in LOW_LEVEL and args.lowlevel_seeds else args.seeds
-        for m in args.methods
-    }
+    seeds_of = {m: method_seeds(m, args) for m in args.methods}
     if args.train_only is not None:
         train_only(args)
         return
@@ -445,18 +452,18 @@ def main() -> None:
     for method, paths in runs.items():
         budget[method] = []
         for path in paths:
-            stages = []
-            for experiment, _ in LEARNED[method]:
-                s = read_json(path.parent / experiment / "summary.json")
-                stages.append(
-                    {
-                        "experiment": experiment,
-                        "decisions": s["decisions"],
-                        "train_seconds": s.get("train_seconds"),
-                        "best_val_spl": s["best_val_spl"],
-                        "history": s["history"],
-                    }
+            stages = [
+                {
+                    "experiment": experiment,
+                    "decisions": s["decisions"],
+                    "train_seconds": s.get("train_seconds"),
+                    "best_val_spl": s["best_val_spl"],
+                    "history": s["history"],
+                }
+                for (experiment, _), s in zip(
+                    LEARNED[method], stage_summaries(method, path), strict=True
                 )
+            ]
             budget[method].append(stages)
     released = {}
     args.release.mkdir(parents=True, exist_ok=True)
