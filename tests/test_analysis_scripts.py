@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 
 from loat_graph.a3c.method import load_agent
 from loat_graph.episodes import load_episodes, suite_episode_file
@@ -606,3 +607,48 @@ def test_pose_screen_trains_with_the_given_pose_models(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="in-fold"):
         script.main()
     assert not (tmp_path / "run2").exists()
+
+
+def test_seed_ensemble_takes_the_argmax_of_the_members_mean_log_probabilities():
+    from tests.policy.test_model import make_batch, make_policy
+
+    script = load_script("seed_ensemble")
+    a, b = make_policy("none", seed=0), make_policy("ea", seed=1)
+    ens = script.Ensemble([a, b])
+    obs = make_batch(6)
+    hidden, ha, hb = ens.initial_hidden(6), a.initial_hidden(6), b.initial_hidden(6)
+    differs = False
+    for _ in range(3):  # the members' LSTM states carry through the joined state
+        out = ens.act(obs, hidden, True)
+        oa, ob = a.act(obs, ha, True), b.act(obs, hb, True)
+        mean = (torch.log_softmax(oa.logits, -1) + torch.log_softmax(ob.logits, -1)) / 2
+        assert torch.equal(out.action, mean.argmax(-1))
+        assert torch.allclose(out.logits, mean)
+        assert torch.equal(out.hidden[0], torch.cat([oa.hidden[0], ob.hidden[0]], -1))
+        assert torch.equal(out.hidden[1], torch.cat([oa.hidden[1], ob.hidden[1]], -1))
+        differs |= not torch.equal(oa.action, ob.action)
+        hidden, ha, hb = out.hidden, oa.hidden, ob.hidden
+    assert differs  # the members disagree somewhere, so the mean decides
+    with pytest.raises(ValueError, match="one hidden size"):
+        script.Ensemble([a, policy_of_width(8)])
+
+
+def policy_of_width(hidden: int):  # noqa: ANN201 - a ZonePolicy
+    from loat_graph.policy.model import ZonePolicy
+    from tests.policy.test_model import D, V
+
+    return ZonePolicy(torch.randn(V, D), torch.eye(V), affinity="none", hidden=hidden, key_dim=8)
+
+
+@pytest.mark.slow
+def test_seed_ensemble_of_one_policy_twice_scores_as_the_policy(tmp_path):
+    ck = str(data_dir() / "checkpoints" / "hoz.pt")
+    out = tmp_path / "e.json"
+    assert (
+        load_script("seed_ensemble").main([ck, ck, "--val-episodes", "40", "--json", str(out)]) == 0
+    )
+    s = json.loads(out.read_text())
+    assert s["val_episodes"] == 40
+    assert s["ensemble"] == s["members"][ck]
+    with pytest.raises(SystemExit, match="not found"):
+        load_script("seed_ensemble").main([str(tmp_path / "none.pt")])
