@@ -2,7 +2,9 @@
 """Val SPL of zone policies alone and as one ensemble: each decision takes the argmax of the
 members' mean log-probabilities over the choosable zones, every member stepping its own LSTM
 state (a val-only check of whether combining seeds adds what one seed lacks; docs/training.md,
-"Seed ensembles").
+"Seed ensembles"). ``--rule-weight B`` adds B times the rule's log-score (``rule_logits``, the
+score ``agent=potential_searched`` takes the argmax of) to that mean, a product of the learned
+policies and the rule, each B a row of its own (``--rule-weight 0 0.3 1 3``).
 
     .venv/bin/python scripts/seed_ensemble.py runs/hoz/seed0/hoz/best.pt \\
         runs/hoz/seed1/hoz/best.pt runs/hoz/seed2/hoz/best.pt --json /tmp/ens.json
@@ -30,7 +32,7 @@ from loat_graph.a3c.method import method_class  # noqa: E402
 from loat_graph.a3c.trainer import evaluate_policy, setup  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
 from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
-from loat_graph.policy.model import PolicyOutput, ZoneBatch, ZonePolicy  # noqa: E402
+from loat_graph.policy.model import PolicyOutput, ZoneBatch, ZonePolicy, rule_logits  # noqa: E402
 
 #: The figures kept per agent.
 KEYS = ("sr", "spl", "sr_long", "spl_long")
@@ -40,13 +42,14 @@ class Ensemble(torch.nn.Module):
     """Zone policies of one hidden size acting as one: the LSTM state is the members' states
     joined, (B, M H) each of h and c, so a caller that zeros a row resets every member."""
 
-    def __init__(self, members: list[ZonePolicy]) -> None:
+    def __init__(self, members: list[ZonePolicy], rule_weight: float = 0.0) -> None:
         super().__init__()
         sizes = {m.hidden_dim for m in members}
         if not members or len(sizes) != 1:
             raise ValueError(f"an ensemble needs members of one hidden size, got {sorted(sizes)}")
         self.members = torch.nn.ModuleList(members)
         self.hidden_dim = sizes.pop()
+        self.rule_weight = rule_weight
 
     def initial_hidden(self, batch: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
         hs = [m.initial_hidden(batch) for m in self.members]
@@ -60,7 +63,8 @@ class Ensemble(torch.nn.Module):
         deterministic: bool = True,
         generator: torch.Generator | None = None,
     ) -> PolicyOutput:
-        """The argmax of the members' mean log-probabilities (B,); greedy only."""
+        """The argmax of the members' mean log-probabilities (B,), plus ``rule_weight`` times
+        the rule's log-score over the same choosable zones; greedy only."""
         if not deterministic:
             raise ValueError("the ensemble acts greedily only")
         h = self.hidden_dim
@@ -69,6 +73,8 @@ class Ensemble(torch.nn.Module):
             for i, m in enumerate(self.members)
         ]
         log_p = torch.stack([torch.log_softmax(o.logits, -1) for o in outs]).mean(0)  # (B, K)
+        if self.rule_weight:  # -inf (not choosable) stays -inf
+            log_p = log_p + self.rule_weight * rule_logits(obs)
         action = log_p.argmax(-1)
 
         def mean(field: str) -> torch.Tensor:
@@ -93,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("checkpoints", nargs="+", type=Path, help="the members' best.pt files")
     ap.add_argument("--val-episodes", type=int, help="override the first run's val_episodes")
+    ap.add_argument(
+        "--rule-weight", type=float, nargs="+", default=[0.0], help="the rule's weights, a row each"
+    )
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     docs = []
@@ -116,14 +125,15 @@ def main(argv: list[str] | None = None) -> int:
         res = evaluate_policy(s.method, model, s.val_episodes)
         out["members"][str(path)] = {k: res[k] for k in KEYS}
         print(f"{path}: val SPL {res['spl']:.4f}", flush=True)
-    res = evaluate_policy(s.method, Ensemble(models).eval(), s.val_episodes)
-    out["ensemble"] = {k: res[k] for k in KEYS}
     spls = [m["spl"] for m in out["members"].values()]
     out["members_mean_spl"] = sum(spls) / len(spls)
-    print(
-        f"ensemble of {len(models)}: val SPL {res['spl']:.4f} "
-        f"(members' mean {out['members_mean_spl']:.4f}, best {max(spls):.4f})"
-    )
+    for w in args.rule_weight:
+        res = evaluate_policy(s.method, Ensemble(models, w).eval(), s.val_episodes)
+        out["ensemble" if w == 0 else f"ensemble_rule_{w:g}"] = {k: res[k] for k in KEYS}
+        print(
+            f"ensemble of {len(models)}, rule weight {w:g}: val SPL {res['spl']:.4f} "
+            f"(members' mean {out['members_mean_spl']:.4f}, best {max(spls):.4f})"
+        )
     if args.json:
         atomic_write_json(args.json, out)
     else:

@@ -610,6 +610,7 @@ def test_pose_screen_trains_with_the_given_pose_models(tmp_path, monkeypatch):
 
 
 def test_seed_ensemble_takes_the_argmax_of_the_members_mean_log_probabilities():
+    from loat_graph.policy.model import rule_logits
     from tests.policy.test_model import make_batch, make_policy
 
     script = load_script("seed_ensemble")
@@ -629,6 +630,14 @@ def test_seed_ensemble_takes_the_argmax_of_the_members_mean_log_probabilities():
         differs |= not torch.equal(oa.action, ob.action)
         hidden, ha, hb = out.hidden, oa.hidden, ob.hidden
     assert differs  # the members disagree somewhere, so the mean decides
+    valid = torch.ones(6, 4, dtype=torch.bool)
+    valid[0, 1] = valid[3, 2] = False
+    obs = make_batch(6, valid=valid)
+    out = script.Ensemble([a, b], rule_weight=0.5).act(obs, ens.initial_hidden(6), True)
+    oa, ob = a.act(obs, a.initial_hidden(6), True), b.act(obs, b.initial_hidden(6), True)
+    mean = (torch.log_softmax(oa.logits, -1) + torch.log_softmax(ob.logits, -1)) / 2
+    assert torch.allclose(out.logits, mean + 0.5 * rule_logits(obs))
+    assert torch.equal(torch.isinf(out.logits), ~valid) and valid[range(6), out.action].all()
     with pytest.raises(ValueError, match="one hidden size"):
         script.Ensemble([a, policy_of_width(8)])
 
