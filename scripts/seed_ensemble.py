@@ -2,7 +2,7 @@
 """Val SPL of zone policies alone and as one ensemble: each decision takes the argmax of the
 members' mean log-probabilities over the choosable zones, every member stepping its own LSTM
 state (a val-only check of whether combining seeds adds what one seed lacks; docs/training.md,
-"Seed ensembles"). ``--rule-weight B`` adds B times the rule's log-score (``rule_logits``, the
+"Seed ensembles, and the policy times the rule"). ``--rule-weight B`` adds B times the rule's log-score (``rule_logits``, the
 score ``agent=potential_searched`` takes the argmax of) to that mean, a product of the learned
 policies and the rule, each B a row of its own (``--rule-weight 0 0.3 1 3``).
 
@@ -117,9 +117,11 @@ def main(argv: list[str] | None = None) -> int:
     cfg = cfgs[0]
     if args.val_episodes is not None:
         cfg = dataclasses.replace(cfg, val_episodes=args.val_episodes)
-    s = setup(cfg)
     cls = method_class(cfg.method)
     models = [cls.model_from_checkpoint(d).eval() for d in docs]
+    if not isinstance(models[0], ZonePolicy):
+        raise SystemExit(f"seed_ensemble: {cfg.method!r} is not a zone policy method")
+    s = setup(cfg)
     out: dict = {"val_episodes": len(s.val_episodes), "members": {}}
     for path, model in zip(args.checkpoints, models, strict=True):
         res = evaluate_policy(s.method, model, s.val_episodes)

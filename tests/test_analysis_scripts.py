@@ -661,3 +661,8 @@ def test_seed_ensemble_of_one_policy_twice_scores_as_the_policy(tmp_path):
     assert s["ensemble"] == s["members"][ck]
     with pytest.raises(SystemExit, match="not found"):
         load_script("seed_ensemble").main([str(tmp_path / "none.pt")])
+    savn = str(data_dir() / "checkpoints" / "savn.pt")
+    with pytest.raises(SystemExit, match="not a zone policy"):
+        load_script("seed_ensemble").main([savn])
+    with pytest.raises(SystemExit, match="several methods"):
+        load_script("seed_ensemble").main([ck, savn])
