@@ -27,11 +27,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from loat_graph.a3c.config import RunConfig  # noqa: E402
-from loat_graph.a3c.method import method_class  # noqa: E402
+from loat_graph.a3c.method import load_model  # noqa: E402
 from loat_graph.a3c.trainer import evaluate_policy, setup  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
-from loat_graph.policy.checkpoint import read_checkpoint  # noqa: E402
 from loat_graph.policy.model import PolicyOutput, ZoneBatch, ZonePolicy, rule_logits  # noqa: E402
 
 #: The figures kept per agent.
@@ -80,11 +78,12 @@ class Ensemble(torch.nn.Module):
         def mean(field: str) -> torch.Tensor:
             return torch.stack([getattr(o, field) for o in outs]).mean(0)
 
+        value = mean("value")
         return PolicyOutput(
             action,
             log_p.gather(-1, action[:, None]).squeeze(-1),
-            torch.zeros_like(mean("value")),
-            mean("value"),
+            torch.zeros_like(value),
+            value,
             (
                 torch.cat([o.hidden[0] for o in outs], -1),
                 torch.cat([o.hidden[1] for o in outs], -1),
@@ -104,21 +103,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    docs = []
+    loaded = []
     for path in args.checkpoints:
         try:
-            docs.append(read_checkpoint(path))
+            loaded.append(load_model(path))
         except (FileNotFoundError, ValueError) as exc:
             raise SystemExit(f"seed_ensemble: {exc}") from None
-    cfgs = [RunConfig.from_dict(d["config"]) for d in docs]
-    methods = {c.method for c in cfgs}
+    methods = {c.method for c, _ in loaded}
     if len(methods) != 1:
         raise SystemExit(f"seed_ensemble: the members are of several methods {sorted(methods)}")
-    cfg = cfgs[0]
+    cfg = loaded[0][0]
     if args.val_episodes is not None:
         cfg = dataclasses.replace(cfg, val_episodes=args.val_episodes)
-    cls = method_class(cfg.method)
-    models = [cls.model_from_checkpoint(d).eval() for d in docs]
+    models = [m.eval() for _, m in loaded]
     if not isinstance(models[0], ZonePolicy):
         raise SystemExit(f"seed_ensemble: {cfg.method!r} is not a zone policy method")
     s = setup(cfg)

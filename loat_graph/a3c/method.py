@@ -68,6 +68,12 @@ def load_agent(path: str | Path, deterministic: bool = True):  # noqa: ANN201 - 
     """The evaluation agent of a checkpoint (``loat-eval checkpoint=PATH``), with the settings
     (zone graphs, ...) the model was trained with. Every error is one ``ValueError`` line that
     names the file (``FileNotFoundError`` for a missing one)."""
+    cfg, model = load_model(path)
+    return method_class(cfg.method)(cfg).make_agent(model, deterministic=deterministic)
+
+
+def load_model(path: str | Path) -> tuple[RunConfig, nn.Module]:
+    """A checkpoint's run settings and model, with :func:`load_agent`'s errors."""
     doc = read_checkpoint(path)
     try:
         cfg = RunConfig.from_dict(doc["config"])
@@ -80,4 +86,4 @@ def load_agent(path: str | Path, deterministic: bool = True):  # noqa: ANN201 - 
         model = cls.model_from_checkpoint(doc)
     except (KeyError, RuntimeError) as exc:
         raise ValueError(f"{path}: the weights do not fit method {cfg.method!r} ({exc})") from None
-    return cls(cfg).make_agent(model, deterministic=deterministic)
+    return cfg, model
