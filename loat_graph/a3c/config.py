@@ -263,6 +263,13 @@ class RunConfig:
             partitions of the same room into the same number of zones, each with the
             room-type prior of its own clustering); 1 = off. Validation and evaluation use
             the run's own graphs.
+        progress_reward: a training reward of the synchronous trainers (zone method):
+            potential-based shaping (Ng et al. 1999) with the potential -c d(s), d the fewest
+            actions from the agent's pose to a pose that sees the target (train scenes'
+            ground truth, a reward and never an input). A decision of k actions from s to s'
+            earns c (d(s) - gamma^k d(s')) more, with d = 0 once the episode has ended, so an
+            episode's shaping sums, discounted, to c d(s_0) whatever the policy does: the
+            optimal policy is unchanged. c = this value, per action (0 = off).
         eval_every: decisions between validation runs.  val_suites: whose committed val
             episodes select the checkpoint (default: ``suite``'s).  val_episodes: how many of
             them, spread evenly over the lists (None = all).
@@ -294,6 +301,7 @@ class RunConfig:
     walk_goal: str = "anchor"
     map_dropout: float = 0.0
     zone_variants: int = 1
+    progress_reward: float = 0.0
     init_checkpoint: str | None = None
     train_only_fusion: bool = False
     eval_every: int = 5_000
@@ -324,6 +332,12 @@ class RunConfig:
                     f"is an augmentation of the zone method's algo=a2c|ppo, not of method="
                     f"{self.method} algo={self.algo.name}",
                 )
+        if self.progress_reward > 0 and not synchronous_zone:
+            raise SettingError(
+                "progress_reward",
+                f"is a training reward of the zone method's algo=a2c|ppo, not of method="
+                f"{self.method} algo={self.algo.name}",
+            )
         if self.target_prior == "pose_model" and (self.method != "zone" or not self.use_prior):
             raise SettingError(
                 "target_prior",
@@ -427,6 +441,7 @@ RUN_RULES = {
     "log_every_episodes": at_least(1),
     "map_dropout": between(0, 1, high_open=True),
     "zone_variants": between(1, 16),
+    "progress_reward": at_least(0),
     "target_prior": one_of(TARGET_PRIORS),
     "walk_goal": one_of(WALK_GOALS),
     "numerics": one_of(NUMERICS),

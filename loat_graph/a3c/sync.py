@@ -110,6 +110,7 @@ class TrainingEpisodes:
         self.rng = np.random.default_rng(seed)
         self.map_dropout = float(map_dropout)
         self.zone_variants = int(zone_variants)
+        self.slot_dist: dict[int, np.ndarray] = {}  # slot -> its target's (P,) distances
 
     def fill(self, env: VecZoneEnv, slots: np.ndarray) -> None:
         for i in slots.tolist():
@@ -123,11 +124,24 @@ class TrainingEpisodes:
             if self.map_dropout > 0:  # drawn only then: p = 0 keeps the episode stream
                 hide = self.rng.random(env.t.v) < self.map_dropout
             env.reset_one(i, scene, target, start, int(dist[start]), hide=hide, observe=False)
+            self.slot_dist[i] = dist
         env.observe_started(slots)  # one batched observation of every new episode's start
+
+    def distances(self, env: VecZoneEnv) -> np.ndarray:
+        """(N,) float the fewest actions (Done counted) from each episode's pose to a pose that
+        sees its target; NaN where none can be reached. Train scenes' ground truth, for the
+        shaped reward (``progress_reward``) only."""
+        local = env.pose - env.t.offset[env.scene]
+        d = np.array([self.slot_dist[i][p] for i, p in enumerate(local.tolist())], np.float64)
+        return np.where(d < 0, np.nan, d)
 
 
 class ZoneTask:
-    """The zone policy's task: N ``VecZoneEnv`` episodes, one zone decision per step."""
+    """The zone policy's task: N ``VecZoneEnv`` episodes, one zone decision per step.
+
+    ``progress_reward`` c > 0 adds potential-based shaping to each decision's reward,
+    c (d - gamma^k d'), with d, d' the actions to the target before and after the decision's k
+    actions and d' = 0 once the episode has ended (``RunConfig.progress_reward``)."""
 
     def __init__(
         self,
@@ -139,8 +153,10 @@ class ZoneTask:
         map_dropout: float = 0.0,
         locate_labels: bool = False,
         zone_variants: int = 1,
+        progress_reward: float = 0.0,
     ) -> None:
         self.gamma, self.n, self.locate_labels = gamma, n, locate_labels
+        self.progress_reward = float(progress_reward)
         self.env = VecZoneEnv(tables, n, step_gamma=gamma, seed=seed)
         self.episodes = TrainingEpisodes(sampler, seed, map_dropout, zone_variants)
         self.episodes.fill(self.env, np.arange(n))
@@ -156,7 +172,15 @@ class ZoneTask:
 
     def step(self, actions: np.ndarray) -> Transition:
         env = self.env
+        c = self.progress_reward
+        before = self.episodes.distances(env) if c > 0 else None
         res = env.step(actions)
+        discount = self.gamma ** res.steps.astype(np.float64)
+        reward = res.discounted_reward
+        if before is not None:  # before the ended episodes' slots are filled again
+            after = np.where(res.done, 0.0, self.episodes.distances(env))
+            shaping = c * (before - discount * after)
+            reward = reward + np.where(np.isnan(shaping), 0.0, shaping)
         ended = np.flatnonzero(res.done)
         finished = [
             {
@@ -168,8 +192,7 @@ class ZoneTask:
         ]
         if len(ended):
             self.episodes.fill(env, ended)
-        discount = self.gamma ** res.steps.astype(np.float64)
-        return Transition(res.discounted_reward, discount, res.done.copy(), finished)
+        return Transition(reward, discount, res.done.copy(), finished)
 
 
 def minibatch(flat: Any, n_steps: int, n: int, envs: torch.Tensor) -> Any:

@@ -96,6 +96,7 @@ class ZoneMethod:
             self.cfg.map_dropout,
             locate_labels=a.aux_coef > 0,
             zone_variants=self.cfg.zone_variants,
+            progress_reward=self.cfg.progress_reward,
         )
 
     def build_model(self) -> ZonePolicy:

@@ -107,6 +107,36 @@ def test_map_dropout_hides_categories_of_training_episodes_only(small_set):
     assert not (shown & ~rec & ~seen_at_start).any()  # nothing new appears in the map
 
 
+def test_progress_reward_is_potential_based_shaping(small_set):
+    """The same episodes and zone choices with and without ``progress_reward``: the shaped
+    rewards differ by c (d - gamma^k d') alone, so an ended episode's shaping, discounted by its
+    decisions' gamma^k, sums to c d(s_0) whatever the choices were (the telescoping sum behind
+    Ng et al. 1999's invariance of the optimal policy)."""
+    worlds, tables, targets = small_set
+    sampler = EpisodeSampler(worlds, targets, 0)
+    c, n = 0.05, 16
+    plain = sync.ZoneTask(tables, sampler, n, 0.99, 3)
+    shaped = sync.ZoneTask(tables, sampler, n, 0.99, 3, progress_reward=c)
+    start = shaped.episodes.distances(shaped.env)  # d(s_0) of each slot's episode
+    assert np.isfinite(start).all() and (start > 0).all()
+    total, scale = np.zeros(n), np.ones(n)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(60):
+        zones = rng.integers(tables.k, size=n)
+        a, b = plain.step(zones), shaped.step(zones)
+        assert np.array_equal(a.discount, b.discount) and np.array_equal(a.done, b.done)
+        total += scale * (b.reward - a.reward)
+        scale *= b.discount
+        for i in np.flatnonzero(b.done):
+            assert total[i] == pytest.approx(c * start[i], abs=1e-9), i
+            ended += 1
+        start = np.where(b.done, shaped.episodes.distances(shaped.env), start)
+        total, scale = np.where(b.done, 0.0, total), np.where(b.done, 1.0, scale)
+    assert ended >= 20
+    assert not np.allclose(total, 0.0)  # the running episodes were shaped too
+
+
 @pytest.mark.parametrize(
     ("key", "on", "out_of_range", "message"),
     [
@@ -122,6 +152,15 @@ def test_augmentations_are_refused_where_they_do_nothing(key, on, out_of_range, 
     with pytest.raises(ValueError, match=f"{key}: is an augmentation"):
         RunConfig(algo=PPOConfig(), method="lowlevel", **{key: on})
     assert getattr(RunConfig(algo=PPOConfig(), **{key: on}), key) == on
+
+
+def test_progress_reward_is_refused_where_it_does_nothing():
+    with pytest.raises(ValueError, match=r"progress_reward: must be >= 0"):
+        RunConfig(algo=PPOConfig(), progress_reward=-0.1)
+    for kw in ({"algo": A3CConfig()}, {"algo": PPOConfig(), "method": "lowlevel"}):
+        with pytest.raises(ValueError, match="progress_reward: is a training reward"):
+            RunConfig(progress_reward=0.05, **kw)
+    assert RunConfig(algo=A2CConfig(), progress_reward=0.05).progress_reward == 0.05
 
 
 def _tiny_run(tmp_path, **changes) -> RunConfig:
