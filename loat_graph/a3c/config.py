@@ -441,7 +441,7 @@ RUN_RULES = {
     "log_every_episodes": at_least(1),
     "map_dropout": between(0, 1, high_open=True),
     "zone_variants": between(1, 16),
-    "progress_reward": at_least(0),
+    "progress_reward": between(0, 100),
     "target_prior": one_of(TARGET_PRIORS),
     "walk_goal": one_of(WALK_GOALS),
     "numerics": one_of(NUMERICS),

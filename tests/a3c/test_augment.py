@@ -155,8 +155,11 @@ def test_augmentations_are_refused_where_they_do_nothing(key, on, out_of_range, 
 
 
 def test_progress_reward_is_refused_where_it_does_nothing():
-    with pytest.raises(ValueError, match=r"progress_reward: must be >= 0"):
-        RunConfig(algo=PPOConfig(), progress_reward=-0.1)
+    for bad in (-0.1, float("inf"), float("nan")):
+        with pytest.raises(
+            ValueError, match=r"progress_reward: (must be in \[0, 100\]|expected a finite)"
+        ):
+            RunConfig(algo=PPOConfig(), progress_reward=bad)
     for kw in ({"algo": A3CConfig()}, {"algo": PPOConfig(), "method": "lowlevel"}):
         with pytest.raises(ValueError, match="progress_reward: is a training reward"):
             RunConfig(progress_reward=0.05, **kw)
