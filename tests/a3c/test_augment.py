@@ -1,6 +1,7 @@
-"""The synchronous trainers' options against over-fitting the training scenes: the learning rate
-annealed linearly over the budget (continued by a resumed run), decoupled weight decay and the
-map-prior dropout of training episodes (validation and evaluation keep the whole map)."""
+"""The synchronous trainers' training options: against over-fitting the training scenes, the
+learning rate annealed linearly over the budget (continued by a resumed run), decoupled weight
+decay, the map-prior dropout and the zone-graph variants of training episodes (validation and
+evaluation keep the whole map); and the potential-based progress reward (``progress_reward``)."""
 
 from __future__ import annotations
 
