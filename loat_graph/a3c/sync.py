@@ -127,12 +127,16 @@ class TrainingEpisodes:
             self.slot_dist[i] = dist
         env.observe_started(slots)  # one batched observation of every new episode's start
 
-    def distances(self, env: VecZoneEnv) -> np.ndarray:
-        """(N,) float the fewest actions (Done counted) from each episode's pose to a pose that
-        sees its target; NaN where none can be reached. Train scenes' ground truth, for the
-        shaped reward (``progress_reward``) only."""
-        local = env.pose - env.t.offset[env.scene]
-        d = np.array([self.slot_dist[i][p] for i, p in enumerate(local.tolist())], np.float64)
+    def distances(self, env: VecZoneEnv, slots: np.ndarray | None = None) -> np.ndarray:
+        """(n,) float the fewest actions (Done counted) from the pose of each episode in
+        ``slots`` (default: all N) to a pose that sees its target; NaN where none can be
+        reached. Train scenes' ground truth, for the shaped reward (``progress_reward``) only."""
+        slots = np.arange(env.n) if slots is None else np.asarray(slots)
+        local = env.pose[slots] - env.t.offset[env.scene[slots]]
+        d = np.array(
+            [self.slot_dist[i][p] for i, p in zip(slots.tolist(), local.tolist(), strict=True)],
+            np.float64,
+        )
         return np.where(d < 0, np.nan, d)
 
 
@@ -160,6 +164,8 @@ class ZoneTask:
         self.env = VecZoneEnv(tables, n, step_gamma=gamma, seed=seed)
         self.episodes = TrainingEpisodes(sampler, seed, map_dropout, zone_variants)
         self.episodes.fill(self.env, np.arange(n))
+        #: (N,) each episode's distance to its target now, kept from step to step (shaping only)
+        self.dist = self.episodes.distances(self.env) if self.progress_reward > 0 else None
 
     def observe(self):  # noqa: ANN201 - a ZoneBatch
         return self.env.batch()
@@ -172,15 +178,14 @@ class ZoneTask:
 
     def step(self, actions: np.ndarray) -> Transition:
         env = self.env
-        c = self.progress_reward
-        before = self.episodes.distances(env) if c > 0 else None
         res = env.step(actions)
         discount = self.gamma ** res.steps.astype(np.float64)
         reward = res.discounted_reward
-        if before is not None:  # before the ended episodes' slots are filled again
-            after = np.where(res.done, 0.0, self.episodes.distances(env))
-            shaping = c * (before - discount * after)
+        if self.dist is not None:  # before the ended episodes' slots are filled again
+            after = self.episodes.distances(env)
+            shaping = self.progress_reward * (self.dist - discount * np.where(res.done, 0.0, after))
             reward = reward + np.where(np.isnan(shaping), 0.0, shaping)
+            self.dist = after
         ended = np.flatnonzero(res.done)
         finished = [
             {
@@ -192,6 +197,8 @@ class ZoneTask:
         ]
         if len(ended):
             self.episodes.fill(env, ended)
+            if self.dist is not None:
+                self.dist[ended] = self.episodes.distances(env, ended)
         return Transition(reward, discount, res.done.copy(), finished)
 
 
