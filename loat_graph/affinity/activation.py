@@ -102,9 +102,11 @@ def node_factor(
     equals the factor times the linear map of the embedding (the zone policy uses this).
 
     ``count``: the caller's :math:`|O_m|`, given with a float ``membership`` that is already 0
-    wherever ``mask`` is false (the zone policy's: a zone records only present objects), which is
-    then used as it is; the same factor, bit for bit, without the (*, M, N) masking product and
-    sum (on CPUs the (*, M, N) products are most of the affinity variants' extra time).
+    wherever ``mask`` is false, which is then used as it is; the same factor, bit for bit, without
+    the (*, M, N) masking product and sum (on CPUs the (*, M, N) products are most of the affinity
+    variants' extra time). The zone policy (a zone records only present objects) passes each
+    zone's mean weights, its membership divided by :math:`|O_m|`, with a count of 1 (0 for a zone
+    with no object): the same factor up to float rounding.
 
     Shapes: membership (*, M, N); affinity, mask (*, N); count (*, M) -> (*, M).
     """

@@ -15,7 +15,7 @@ from loat_graph.affinity import (
     generalized_affinity,
     node_factor,
 )
-from loat_graph.batching import batch_rows, stack_batches
+from loat_graph.batching import batch_rows, split_rows, stack_batches
 
 AFFINITY_MODES = ("none", "ea", "ga", "loat")
 #: Per-zone scalar inputs besides the embedding: agent in zone, visited, anchor distance,
@@ -85,20 +85,18 @@ class PolicyOutput:
 
 @dataclass(frozen=True)
 class _NodeInputs:
-    """What :meth:`ZonePolicy._node_inputs` forms of B decisions before A_F is known: the 0/1
-    membership (B, K, V), its count (B, K, 1), the scalars the trunk reads (B, K, S), and the
-    projected mean embeddings: (B, K, H) ``proj`` for the target-blind trunk; otherwise [W E_N]
-    ``proj`` and [P E_N] ``proj_p`` (B, K, H) with the target's rows ``tn`` (B, 1, 2H)."""
+    """What :meth:`ZonePolicy._node_inputs` forms of B decisions before A_F is known: the mean
+    weights (B, K, V), each zone's 0/1 membership divided by its count, the count (B, K, 1), the
+    scalars the trunk reads (B, K, S), and the projected mean embeddings: (B, K, H) ``proj`` for
+    the target-blind trunk; otherwise [W E_N] ``proj`` and [P E_N] ``proj_p`` (B, K, H) with the
+    target's rows ``tn`` (B, 1, 2H). LOAT's update cuts it into its T steps (``split_rows``)."""
 
-    membership: Tensor
+    mean_w: Tensor
     count: Tensor
     scalars: Tensor
     proj: Tensor
     proj_p: Tensor | None
     tn: Tensor | None
-
-    def index(self, i: int | slice) -> _NodeInputs:
-        return batch_rows(self, i)
 
 
 def fresh_first_mask(obs: ZoneBatch) -> Tensor:
@@ -345,7 +343,9 @@ class ZonePolicy(nn.Module):
         # P E_N]. The constant mean weights are formed first and the vocabulary's projection is
         # split (folded, for the blind trunk) before the (B, K, V) products, so no (B, K, 2H)
         # tensor is divided or sliced under autograd.
-        mean_w = membership / count.clamp_min(1.0)  # (B, K, V)
+        # In place: the 0/1 membership is not needed once divided (the node factor reads the
+        # mean weights), which saves a (B, K, V) tensor's allocation.
+        mean_w = membership.div_(count.clamp_min(1.0))  # (B, K, V)
         scalars = obs.scalars[..., : self.n_scalars]  # (B, K, 5 or 7)
         if self.prior_relative:
             scalars = relative_prior(scalars)
@@ -356,21 +356,23 @@ class ZonePolicy(nn.Module):
             # (W + diag(b_Q) P) E_N' + b_W: one (B, K, V) product, not two.
             tb = self.target_nodes.bias  # (2H,)
             proj = mean_w @ (vocab[:, :hd] + vocab[:, hd:] * tb[hd:])  # (B, K, H)
-            return _NodeInputs(membership, count, scalars, proj, None, None)
+            return _NodeInputs(mean_w, count, scalars, proj, None, None)
         proj_w, proj_p = mean_w @ vocab[:, :hd], mean_w @ vocab[:, hd:]  # (B, K, H) each
         tn = self._target_rows(self.target_nodes, obs.target)[:, None, :]  # (B, 1, 2H)
-        return _NodeInputs(membership, count, scalars, proj_w, proj_p, tn)
+        return _NodeInputs(mean_w, count, scalars, proj_w, proj_p, tn)
 
     def _nodes(self, obs: ZoneBatch, parts: _NodeInputs, a_f: Tensor):
         """The node states given A_F (B, V): x (B, K, H), the LSTM input (B, 3H), the pooled
         nodes (B, 2H). ``parts``: :meth:`_node_inputs` of the same decisions."""
-        membership, count = parts.membership, parts.count
+        count = parts.count
         factor = None
         if self.affinity_mode != "none":
             # LOAT eq. 7, node-wise activation: E_N'[m] = E_N[m] * mean_{o in m} |P| A_F[o].
-            # A zone records only present objects, so membership is 0 off obs.present and its
-            # count is the zone's |O_m|: node_factor uses both as they are.
-            factor = node_factor(membership, a_f, obs.present, count=count[..., 0])[..., None]
+            # A zone records only present objects, so its mean weights are 0 off obs.present
+            # and sum to 1 over its |O_m| objects: the weighted sum is the mean, and node_factor
+            # takes them with a count of 1 (0 for a zone with no object, whose factor is 1).
+            nonempty = (count[..., 0] > 0).float()  # (B, K)
+            factor = node_factor(parts.mean_w, a_f, obs.present, count=nonempty)[..., None]
             weights = a_f  # (B, V)
         else:
             present = obs.present.float()  # (B, V)
@@ -509,16 +511,18 @@ class ZonePolicy(nn.Module):
             # A_F reads the previous LSTM state, so the node states are formed step by step;
             # what does not depend on A_F (the node inputs, A_E, A_G) is formed once for the T
             # x B decisions, and so are the heads.
-            parts = self._node_inputs(flat)
+            # The steps' rows are cut by torch.split (``split_rows``), whose backward is one
+            # concatenation, not a zero-filled T x B gradient per step as slicing gives.
+            parts = split_rows(self._node_inputs(flat), b)
             a_e, a_g = self._affinity_sources(flat, table=True)  # (T * B, V) each
+            a_e, a_g = a_e.split(b), a_g.split(b)
             xs, pools, hs, gams, afs = [], [], [], [], []
             for t in range(n_t):
-                rows = slice(t * b, (t + 1) * b)
-                ob = flat.index(rows)
+                ob = flat.index(slice(t * b, (t + 1) * b))
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = h * keep, c * keep
-                a_f, gamma = self._fuse(a_e[rows], a_g[rows], h, ob)
-                x_t, lstm_in, pooled_t = self._nodes(ob, parts.index(rows), a_f)
+                a_f, gamma = self._fuse(a_e[t], a_g[t], h, ob)
+                x_t, lstm_in, pooled_t = self._nodes(ob, parts[t], a_f)
                 h, c = self.lstm(lstm_in, (h, c))
                 xs.append(x_t), pools.append(pooled_t), hs.append(h)
                 gams.append(gamma), afs.append(a_f)
