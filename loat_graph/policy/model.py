@@ -342,9 +342,9 @@ class ZonePolicy(nn.Module):
         # E_N[m] projected: the mean over the zone's objects of the projected embeddings, [W E_N,
         # P E_N]. The constant mean weights are formed first and the vocabulary's projection is
         # split (folded, for the blind trunk) before the (B, K, V) products, so no (B, K, 2H)
-        # tensor is divided or sliced under autograd.
-        # In place: the 0/1 membership is not needed once divided (the node factor reads the
-        # mean weights), which saves a (B, K, V) tensor's allocation.
+        # tensor is divided or sliced under autograd. The division is in place: the 0/1
+        # membership is not needed once divided (the node factor reads the mean weights), and a
+        # fresh (B, K, V) tensor's allocation costs more than the division.
         mean_w = membership.div_(count.clamp_min(1.0))  # (B, K, V)
         scalars = obs.scalars[..., : self.n_scalars]  # (B, K, 5 or 7)
         if self.prior_relative:
@@ -511,14 +511,14 @@ class ZonePolicy(nn.Module):
             # A_F reads the previous LSTM state, so the node states are formed step by step;
             # what does not depend on A_F (the node inputs, A_E, A_G) is formed once for the T
             # x B decisions, and so are the heads.
-            # The steps' rows are cut by torch.split (``split_rows``), whose backward is one
-            # concatenation, not a zero-filled T x B gradient per step as slicing gives.
-            parts = split_rows(self._node_inputs(flat), b)
+            # Every T x B tensor is cut into its T steps by torch.split (``split_rows``), whose
+            # backward is one concatenation, not a zero-filled T x B gradient per step as
+            # slicing gives.
+            steps, parts = split_rows(flat, b), split_rows(self._node_inputs(flat), b)
             a_e, a_g = self._affinity_sources(flat, table=True)  # (T * B, V) each
             a_e, a_g = a_e.split(b), a_g.split(b)
             xs, pools, hs, gams, afs = [], [], [], [], []
-            for t in range(n_t):
-                ob = flat.index(slice(t * b, (t + 1) * b))
+            for t, ob in enumerate(steps):
                 keep = (1.0 - episode_start[t].float())[:, None]
                 h, c = h * keep, c * keep
                 a_f, gamma = self._fuse(a_e[t], a_g[t], h, ob)
