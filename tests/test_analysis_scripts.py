@@ -666,3 +666,82 @@ def test_seed_ensemble_of_one_policy_twice_scores_as_the_policy(tmp_path):
         load_script("seed_ensemble").main([savn])
     with pytest.raises(SystemExit, match="several methods"):
         load_script("seed_ensemble").main([ck, savn])
+
+
+def test_walk_paths_tie_break_keeps_the_shortest_paths_and_passes_the_valued_poses():
+    """scripts/walk_paths.py: with a constant value the tie-broken moves are the controller's
+    greedy walk (``greedy_action``'s, at every pose that can reach the goal); with a value on
+    the poses of one shortest path only, every walk still takes the shortest path's number of
+    actions, and the walks that can pass those poses do pass them."""
+    from loat_graph.sim.controller import greedy_action
+    from loat_graph.sim.paths import distance_to_goals
+    from loat_graph.sim.world import load_world
+
+    script = load_script("walk_paths")
+    ep = load_episodes(suite_episode_file("small", "val"))[0]
+    world = load_world(ep.scene)
+    nxt = world.graph.next_pose
+    goal = np.zeros(len(nxt), bool)
+    goal[len(nxt) // 2] = True
+    dist = distance_to_goals(nxt, goal, count_done=False, reverse=world.reverse)
+    moves = script.tie_broken_moves(nxt, dist, np.ones(len(nxt)))
+    ok = dist > 0
+    assert ok.sum() > 100
+    assert all(moves[p] == greedy_action(nxt, dist, p) for p in np.flatnonzero(ok))
+    assert (moves[~ok] == -1).all()
+
+    def walk(start: int, table: np.ndarray) -> list[int]:
+        path = [start]
+        while dist[path[-1]] > 0:
+            path.append(int(nxt[path[-1], table[path[-1]]]))
+        return path
+
+    # The poses of the greedy walk from the farthest pose: value 0 there, 1 everywhere else, so
+    # a walk that can avoid them does.
+    far = int(np.flatnonzero(dist == dist.max())[0])
+    greedy = walk(far, moves)
+    value = np.ones(len(nxt))
+    value[greedy[1:-1]] = 0.0
+    other = walk(far, script.tie_broken_moves(nxt, dist, value))
+    assert len(other) == len(greedy) == dist[far] + 1
+    assert other != greedy
+    assert value[other].sum() > value[greedy].sum()
+
+
+@pytest.mark.slow
+def test_walk_paths_fixed_walks_are_the_packages_and_the_patch_is_undone(tmp_path):
+    """scripts/walk_paths.py's ``fixed`` rows are the agent's own outcomes on the trainer's val
+    episodes, its other modes change them, and the patched methods are restored after."""
+    from loat_graph.a3c.config import RunConfig
+    from loat_graph.a3c.trainer import validation_episodes
+    from loat_graph.graph import ZoneSettings
+    from loat_graph.policy.zone_env import ZoneRules
+    from loat_graph.sim import controller
+    from loat_graph.sim.controller import GridController
+    from loat_graph.study.methods import training_free_agent
+
+    script = load_script("walk_paths")
+    decide, go_to, greedy = ZoneRules.decide, GridController.go_to, controller.greedy_action
+    out = tmp_path / "w.json"
+    args = ["--val-episodes", "40", "--rules", "potential_pose", "--modes", "ties", "near"]
+    assert script.main([*args, "--json", str(out)]) == 0
+    assert ZoneRules.decide is decide and GridController.go_to is go_to
+    assert controller.greedy_action is greedy
+    rows = {r["walks"]: r for r in json.loads(out.read_text())["rows"]}
+    run = RunConfig(
+        suite="study",
+        val_suites=("hoz22", "small"),
+        val_episodes=40,
+        graph=ZoneSettings(n_zones=16),
+        target_prior="pose_model",
+        walk_goal="pose_model",
+    )
+    episodes = validation_episodes(run)
+    agent = training_free_agent("potential_pose", ["n_zones=16"], "pose_model")
+    want = summarize(run_episodes(agent, episodes, progress=False), n_boot=0)
+    assert rows["fixed"]["spl"] == pytest.approx(want["spl"])
+    for mode in ("ties", "near"):
+        assert rows[mode]["spl"] != rows["fixed"]["spl"], mode
+        d = rows[mode]["diff"]
+        assert d["n"] == 40
+        assert d["mean"] == pytest.approx(rows[mode]["spl"] - rows["fixed"]["spl"])

@@ -1,0 +1,263 @@
+#!/usr/bin/env python
+"""Which poses should a walk to a zone pass, and where should it end? An analysis of the
+controller's walks (``walk_goal=pose_model``), not an agent to compare and not a setting.
+
+With ``walk_goal=pose_model`` a walk to a zone ends at the zone's pose that the shipped pose
+model rates most likely to see the target, whatever the pose the agent starts from. It follows
+the first shortest path in SAVN's action order (MoveAhead first, LookUp and LookDown last). This
+script changes only the controller's walks to zones, on the trainer's validation episodes, and
+leaves everything the agents read as it is. Their distance inputs still read the walk goals'
+distances, so a trained policy meets walks it was not trained with, and its figures are
+zero-shot. The walk modes:
+
+- ``fixed``: the package's walks (the reference of every paired difference);
+- ``ties``: the same goal and the same number of actions, the tie between shortest paths broken
+  by the largest sum of the pose model's probabilities over the poses passed (dynamic
+  programming over the goal's distance table);
+- ``ties_truth``: the same with the poses that truly see the target (privileged: a ceiling of
+  what tie-breaking can give);
+- ``near`` with ``--lam L``: the end pose depends on where the agent stands: the zone's pose
+  maximising p - L * d, where p is the pose model's probability and d is the actions from the
+  agent's pose (``near`` + ``ties``: ``near_ties``).
+
+For every agent and mode it prints SR / SPL (all and long trials) and the paired difference from
+``fixed`` (``loat_graph.metrics.paired_difference``: a bootstrap clustered by room type and
+scene). Its runs patch ``ZoneRules.decide`` and ``GridController.go_to`` in this process only
+(the batched trainer's environment does not change). Val only: nothing here is run on test, and
+``--lam``'s default (0.01) was picked on these val episodes from 0.005, 0.01 and 0.02
+(docs/training.md, "Walks that depend on where the agent stands").
+
+    .venv/bin/python scripts/walk_paths.py --json docs/walk_paths.json \\
+        --checkpoints RUN/seed0/hoz/best.pt ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from loat_graph.a3c.config import RunConfig  # noqa: E402
+from loat_graph.a3c.method import load_agent  # noqa: E402
+from loat_graph.a3c.trainer import validation_episodes  # noqa: E402
+from loat_graph.baselines.pose_belief import (  # noqa: E402
+    load_pose_models,
+    pose_probabilities,
+    pose_views,
+)
+from loat_graph.eval.evaluate import run_episodes  # noqa: E402
+from loat_graph.graph import ZoneSettings  # noqa: E402
+from loat_graph.io import atomic_write_json  # noqa: E402
+from loat_graph.metrics import paired_difference, summarize  # noqa: E402
+from loat_graph.policy import zone_env  # noqa: E402
+from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
+from loat_graph.sim import controller as ctl  # noqa: E402
+from loat_graph.sim.grid import POSES_PER_CELL  # noqa: E402
+from loat_graph.sim.paths import reversed_graph  # noqa: E402
+from loat_graph.study.methods import training_free_agent  # noqa: E402
+
+MODES = ("fixed", "ties", "ties_truth", "near", "near_ties")
+_MOVES = np.array([int(a) for a in ctl.MOVES])
+
+
+def tie_broken_moves(next_pose: np.ndarray, dist: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """(P,) the controller's move at every pose toward a goal: among the moves that lower
+    ``dist`` (P,) by one (every shortest path), the one whose path on to the goal has the largest
+    sum of ``value`` (P,) over the poses it passes, the goal included; ties in SAVN's action order
+    (:data:`loat_graph.sim.controller.MOVES`), so a constant ``value`` gives the greedy walk.
+    -1 at the goal and where it is unreachable."""
+    d = dist.astype(np.int64)
+    total = np.full(len(d), -np.inf)
+    moves = np.full(len(d), -1, np.int64)
+    total[d == 0] = value[d == 0]
+    nxt = next_pose[:, _MOVES]  # (P, 5)
+    for level in range(1, int(d.max(initial=0)) + 1):
+        at = np.flatnonzero(d == level)
+        if not len(at):
+            continue
+        to = nxt[at]
+        cand = np.where(d[to] == level - 1, total[to], -np.inf)  # (n, 5)
+        best = cand.max(1)
+        pick = (cand >= best[:, None] - 1e-9).argmax(1)
+        total[at] = value[at] + best
+        moves[at] = _MOVES[pick]
+    return moves
+
+
+class Walks:
+    """The controller's walks to zones under one mode (module docstring)."""
+
+    def __init__(self, mode: str, lam: float, zones: ZoneSettings) -> None:
+        if mode not in MODES:
+            raise SystemExit(f"walk mode {mode!r}: expected one of {', '.join(MODES)}")
+        self.mode, self.lam = mode, lam
+        self.graphs = SceneGraphs(zones)
+        self._belief: dict = {}
+        self._moves: dict = {}
+        self._forward: dict = {}
+
+    def belief(self, env, truth: bool = False) -> np.ndarray:  # noqa: ANN001 - a GridNavEnv
+        """(P,) the pose model's probability that each pose sees the target (``truth``: whether
+        it does)."""
+        key = (env.world.scene.name, env.target, truth)
+        if key not in self._belief:
+            w = env.world
+            if truth:
+                p = w.visibility.categories[:, env.target_idx]
+            else:
+                g = self.graphs.graph(w.scene.name)
+                room = self.graphs.room_prior(w.scene.name)
+                model = load_pose_models().for_scene(w.scene.name)[0]
+                c = np.array([g.vocab.index(env.target)])
+                p = pose_probabilities(model, g, room, pose_views(g, w), c)[0]
+            self._belief[key] = np.asarray(p, np.float64)
+        return self._belief[key]
+
+    def moves(self, env, dist: np.ndarray) -> np.ndarray | None:  # noqa: ANN001
+        """The walk's move table toward ``dist``'s goal, None for the greedy walk."""
+        if self.mode not in ("ties", "ties_truth", "near_ties"):
+            return None
+        key = (env.world.scene.name, env.target, hash(dist.tobytes()))
+        if key not in self._moves:
+            value = self.belief(env, truth=self.mode == "ties_truth")
+            self._moves[key] = tie_broken_moves(env.next_pose, dist, value)
+        return self._moves[key]
+
+    def from_here(self, env) -> np.ndarray:  # noqa: ANN001
+        """(P,) actions from the agent's pose to every pose (inf where unreachable)."""
+        scene = env.world.scene.name
+        if scene not in self._forward:
+            self._forward[scene] = reversed_graph(env.world.graph.next_pose).T.tocsr()
+        return dijkstra(
+            self._forward[scene], directed=True, indices=[env.pose_id], unweighted=True
+        )[0]
+
+    @contextlib.contextmanager
+    def patched(self) -> Iterator[None]:
+        """``ZoneRules.decide``, ``GridController.go_to`` and the controller's
+        ``greedy_action`` with this mode's walks."""
+        walks = self
+        decide, go_to, greedy = (
+            zone_env.ZoneRules.decide,
+            ctl.GridController.go_to,
+            ctl.greedy_action,
+        )
+        current: list = [None]  # the move table of the walk under way (None: greedy)
+
+        def go_to_(self, env, goal, on_pose=None, dist=None):  # noqa: ANN001, ANN202
+            if dist is None:
+                dist = self.distances(env, goal)
+            current[0] = walks.moves(env, dist)
+            try:
+                return go_to(self, env, goal, on_pose=on_pose, dist=dist)
+            finally:
+                current[0] = None
+
+        def greedy_(next_pose: np.ndarray, dist: np.ndarray, pose_id: int) -> int:
+            moves = current[0]
+            return greedy(next_pose, dist, pose_id) if moves is None else int(moves[pose_id])
+
+        def decide_(self, env, zone, visited, visited_cells, controller, search, on_pose=None):  # noqa: ANN001, ANN202
+            kind, _ = self.plan(zone, env.pose_id, visited, visited_cells)
+            if kind != "anchor" or walks.mode not in ("near", "near_ties"):
+                return decide(self, env, zone, visited, visited_cells, controller, search, on_pose)
+
+            def reach(pose_id: int, detected: np.ndarray) -> None:  # as ZoneRules.decide's
+                visited_cells[pose_id // POSES_PER_CELL] = True
+                if on_pose is not None:
+                    on_pose(pose_id, detected)
+
+            members = np.flatnonzero(self.graph.pose_zone == zone)
+            d = walks.from_here(env)[members]
+            score = walks.belief(env)[members] - walks.lam * np.where(np.isfinite(d), d, 1e9)
+            goal = np.zeros(self.graph.n_poses, bool)
+            goal[members[score.argmax()]] = True
+            res = controller.go_to(env, goal, on_pose=reach)
+            visited[zone] = True
+            return res
+
+        zone_env.ZoneRules.decide, ctl.GridController.go_to = decide_, go_to_
+        ctl.greedy_action = greedy_
+        try:
+            yield
+        finally:
+            zone_env.ZoneRules.decide, ctl.GridController.go_to = decide, go_to
+            ctl.greedy_action = greedy
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
+    ap.add_argument("--lam", type=float, default=0.01, help="near: actions' weight against p")
+    ap.add_argument("--rules", nargs="*", default=["potential_pose", "potential_searched"])
+    ap.add_argument("--checkpoints", nargs="*", default=[], help="best.pt of zone policies")
+    ap.add_argument("--n-zones", type=int, default=16, help="the rules' zones (the study's)")
+    ap.add_argument("--val-episodes", type=int, default=1000)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    zones = ZoneSettings(n_zones=args.n_zones)
+    run = RunConfig(
+        suite="study",
+        val_suites=("hoz22", "small"),
+        val_episodes=args.val_episodes,
+        graph=zones,
+        target_prior="pose_model",
+        walk_goal="pose_model",
+    )
+    episodes = validation_episodes(run)
+    makers = {
+        name: (lambda n=name: training_free_agent(n, [f"n_zones={args.n_zones}"], "pose_model"))
+        for name in args.rules
+    }
+    makers.update({str(ck): (lambda c=ck: load_agent(c)) for ck in args.checkpoints})
+    modes = ["fixed", *(m for m in args.modes if m != "fixed")]
+    rows, fixed = [], {}
+    print("| agent | walks | SR | SPL | SR (L>=5) | SPL (L>=5) | SPL - fixed | L>=5 - fixed |")
+    print("|---|---|---|---|---|---|---|---|")
+    for mode in modes:
+        walks = Walks(mode, args.lam, zones)
+        for name, make in makers.items():
+            with walks.patched():
+                results = run_episodes(make(), episodes, progress=False)
+            # The two suites' episode ids overlap: pair by position in the one episode list.
+            results = [dataclasses.replace(r, id=str(i)) for i, r in enumerate(results)]
+            s = summarize(results, n_boot=0)
+            row = {"agent": name, "walks": mode, "lam": args.lam if "near" in mode else None}
+            row.update({k: s[k] for k in ("n", "n_long", "sr", "spl", "sr_long", "spl_long")})
+            if mode == "fixed":
+                fixed[name] = results
+                diff = ""
+            else:
+                row["diff"] = paired_difference(results, fixed[name], "spl")
+                row["diff_long"] = paired_difference(results, fixed[name], "spl", long_only=True)
+                diff = " | ".join(
+                    f"{d['mean']:+.3f} [{d['ci'][0]:+.3f}, {d['ci'][1]:+.3f}]"
+                    for d in (row["diff"], row["diff_long"])
+                )
+            rows.append(row)
+            print(
+                f"| {name} | {mode} | {row['sr']:.3f} | {row['spl']:.3f} | {row['sr_long']:.3f} "
+                f"| {row['spl_long']:.3f} | {diff or ' | '} |",
+                flush=True,
+            )
+    if args.json:
+        meta = {
+            "episodes": len(episodes),
+            "n_zones": args.n_zones,
+            "lam": args.lam,
+            "pose_model": load_pose_models().digest,
+        }
+        atomic_write_json(args.json, {**meta, "rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
