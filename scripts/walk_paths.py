@@ -21,13 +21,14 @@ zero-shot. The walk modes:
   agent's pose (``near`` + ``ties``: ``near_ties``).
 
 For every agent and mode it prints SR / SPL (all and long trials) and the paired difference from
-``fixed`` (``loat_graph.metrics.paired_difference``: a bootstrap clustered by room type and
-scene). Its runs patch ``ZoneRules.decide`` and ``GridController.go_to`` in this process only
-(the batched trainer's environment does not change). Val only: nothing here is run on test, and
-``--lam``'s default (0.01) was picked on these val episodes from 0.005, 0.01 and 0.02
-(docs/training.md, "Walks that depend on where the agent stands").
+``fixed`` (``loat_graph.metrics.paired_difference``: a bootstrap clustered by room type and scene).
+Its runs patch ``ZoneRules.decide``, ``GridController.go_to`` and ``greedy_action`` in this process
+only (the batched trainer's environment does not change). ``--suite S --split test`` runs a suite's
+test episodes instead, once the modes and ``--lam`` are fixed: ``--lam``'s default (0.01) was
+picked on the trainer's val episodes from 0.005, 0.01 and 0.02 (docs/training.md, "Where a walk
+passes and where it ends").
 
-    .venv/bin/python scripts/walk_paths.py --json docs/walk_paths.json \\
+    .venv/bin/python scripts/walk_paths.py --json docs/walk_paths/val.json \\
         --checkpoints RUN/seed0/hoz/best.pt ...
 """
 
@@ -53,6 +54,7 @@ from loat_graph.baselines.pose_belief import (  # noqa: E402
     pose_probabilities,
     pose_views,
 )
+from loat_graph.episodes import load_episodes, suite_episode_file  # noqa: E402
 from loat_graph.eval.evaluate import run_episodes  # noqa: E402
 from loat_graph.graph import ZoneSettings  # noqa: E402
 from loat_graph.io import atomic_write_json  # noqa: E402
@@ -201,6 +203,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoints", nargs="*", default=[], help="best.pt of zone policies")
     ap.add_argument("--n-zones", type=int, default=16, help="the rules' zones (the study's)")
     ap.add_argument("--val-episodes", type=int, default=1000)
+    ap.add_argument(
+        "--suite", default=None, help="a suite's own episodes instead of the trainer's val ones"
+    )
+    ap.add_argument("--split", default="val", choices=["val", "test"], help="with --suite")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     zones = ZoneSettings(n_zones=args.n_zones)
@@ -212,7 +218,12 @@ def main(argv: list[str] | None = None) -> int:
         target_prior="pose_model",
         walk_goal="pose_model",
     )
-    episodes = validation_episodes(run)
+    if args.suite is None:
+        if args.split != "val":
+            raise SystemExit("--split test needs --suite: the trainer's episodes are val ones")
+        episodes = validation_episodes(run)
+    else:
+        episodes = load_episodes(suite_episode_file(args.suite, args.split))
     makers = {
         name: (lambda n=name: training_free_agent(n, [f"n_zones={args.n_zones}"], "pose_model"))
         for name in args.rules
@@ -251,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         meta = {
             "episodes": len(episodes),
+            "suite": args.suite or "the trainer's val episodes (hoz22, small)",
+            "split": args.split,
             "n_zones": args.n_zones,
             "lam": args.lam,
             "pose_model": load_pose_models().digest,

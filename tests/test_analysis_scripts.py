@@ -721,6 +721,8 @@ def test_walk_paths_fixed_walks_are_the_packages_and_the_patch_is_undone(tmp_pat
     from loat_graph.study.methods import training_free_agent
 
     script = load_script("walk_paths")
+    with pytest.raises(SystemExit, match="--split test needs --suite"):
+        script.main(["--split", "test"])  # the trainer's episodes are val ones
     decide, go_to, greedy = ZoneRules.decide, GridController.go_to, controller.greedy_action
     out = tmp_path / "w.json"
     args = ["--val-episodes", "40", "--rules", "potential_pose", "--modes", "ties", "near"]
