@@ -18,7 +18,8 @@ zero-shot. The walk modes:
   what tie-breaking can give);
 - ``near`` with ``--lam L``: the end pose depends on where the agent stands: the zone's pose
   maximising p - L * d, where p is the pose model's probability and d is the actions from the
-  agent's pose (``near`` + ``ties``: ``near_ties``).
+  agent's pose (``near`` + ``ties``: ``near_ties``); ``--candidates M`` restricts the choice to
+  the zone's M poses of highest p (a table a batched environment could hold).
 
 For every agent and mode it prints SR / SPL (all and long trials) and the paired difference from
 ``fixed`` (``loat_graph.metrics.paired_difference``: a bootstrap clustered by room type and scene).
@@ -97,10 +98,12 @@ def tie_broken_moves(next_pose: np.ndarray, dist: np.ndarray, value: np.ndarray)
 class Walks:
     """The controller's walks to zones under one mode (module docstring)."""
 
-    def __init__(self, mode: str, lam: float, zones: ZoneSettings) -> None:
+    def __init__(self, mode: str, lam: float, zones: ZoneSettings, candidates: int = 0) -> None:
         if mode not in MODES:
             raise SystemExit(f"walk mode {mode!r}: expected one of {', '.join(MODES)}")
-        self.mode, self.lam = mode, lam
+        if candidates < 0:
+            raise SystemExit(f"--candidates {candidates}: expected 0 (every pose) or more")
+        self.mode, self.lam, self.candidates = mode, lam, candidates
         self.graphs = SceneGraphs(zones)
         self._belief: dict = {}
         self._moves: dict = {}
@@ -178,8 +181,16 @@ class Walks:
                     on_pose(pose_id, detected)
 
             members = np.flatnonzero(self.graph.pose_zone == zone)
+            b = walks.belief(env)[members]
+            if walks.candidates:
+                # The zone's M poses of highest belief, best first; ties as the package's walk
+                # goals break them (the anchor, then the lowest pose id), so M = 1 is its goal
+                # and the argmax below keeps that order.
+                order = np.lexsort((members, members != self.graph.anchor_pose[zone], -b))
+                keep = order[: walks.candidates]
+                members, b = members[keep], b[keep]
             d = walks.from_here(env)[members]
-            score = walks.belief(env)[members] - walks.lam * np.where(np.isfinite(d), d, 1e9)
+            score = b - walks.lam * np.where(np.isfinite(d), d, 1e9)
             goal = np.zeros(self.graph.n_poses, bool)
             goal[members[score.argmax()]] = True
             res = controller.go_to(env, goal, on_pose=reach)
@@ -200,6 +211,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
     ap.add_argument("--lam", type=float, default=0.01, help="near: actions' weight against p")
     ap.add_argument("--rules", nargs="*", default=["potential_pose", "potential_searched"])
+    ap.add_argument(
+        "--candidates",
+        type=int,
+        default=0,
+        help="near: choose among each zone's M poses of highest belief (0: all of them)",
+    )
     ap.add_argument("--checkpoints", nargs="*", default=[], help="best.pt of zone policies")
     ap.add_argument("--n-zones", type=int, default=16, help="the rules' zones (the study's)")
     ap.add_argument("--val-episodes", type=int, default=1000)
@@ -234,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| agent | walks | SR | SPL | SR (L>=5) | SPL (L>=5) | SPL - fixed | L>=5 - fixed |")
     print("|---|---|---|---|---|---|---|---|")
     for mode in modes:
-        walks = Walks(mode, args.lam, zones)
+        walks = Walks(mode, args.lam, zones, args.candidates)
         for name, make in makers.items():
             with walks.patched():
                 results = run_episodes(make(), episodes, progress=False)
@@ -266,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
             "split": args.split,
             "n_zones": args.n_zones,
             "lam": args.lam,
+            "candidates": args.candidates,
             "pose_model": load_pose_models().digest,
         }
         atomic_write_json(args.json, {**meta, "rows": rows})

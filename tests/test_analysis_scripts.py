@@ -747,3 +747,8 @@ def test_walk_paths_fixed_walks_are_the_packages_and_the_patch_is_undone(tmp_pat
         d = rows[mode]["diff"]
         assert d["n"] == 40
         assert d["mean"] == pytest.approx(rows[mode]["spl"] - rows["fixed"]["spl"])
+    # One candidate per zone, its best pose: the package's walk goal, so the package's walks.
+    assert script.main([*args[:4], "--modes", "near", "--candidates", "1", "--json", str(out)]) == 0
+    rows = {r["walks"]: r for r in json.loads(out.read_text())["rows"]}
+    assert rows["near"]["spl"] == pytest.approx(rows["fixed"]["spl"])
+    assert rows["near"]["diff"]["mean"] == 0.0
