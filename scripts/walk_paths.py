@@ -13,7 +13,8 @@ zero-shot. The walk modes:
 - ``fixed``: the package's walks (the reference of every paired difference);
 - ``ties``: the same goal and the same number of actions, the tie between shortest paths broken
   by the largest sum of the pose model's probabilities over the poses passed (dynamic
-  programming over the goal's distance table);
+  programming over the goal's distance table; a local search's walk to its nearest unreached
+  cell is tie-broken the same way);
 - ``ties_truth``: the same with the poses that truly see the target (privileged: a ceiling of
   what tie-breaking can give);
 - ``near`` with ``--lam L``: the end pose depends on where the agent stands: the zone's pose
