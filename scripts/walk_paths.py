@@ -64,7 +64,6 @@ from loat_graph.metrics import paired_difference, summarize  # noqa: E402
 from loat_graph.policy import zone_env  # noqa: E402
 from loat_graph.policy.graphs import SceneGraphs  # noqa: E402
 from loat_graph.sim import controller as ctl  # noqa: E402
-from loat_graph.sim.grid import POSES_PER_CELL  # noqa: E402
 from loat_graph.sim.paths import reversed_graph  # noqa: E402
 from loat_graph.study.methods import training_free_agent  # noqa: E402
 
@@ -97,7 +96,8 @@ def tie_broken_moves(next_pose: np.ndarray, dist: np.ndarray, value: np.ndarray)
 
 
 class Walks:
-    """The controller's walks to zones under one mode (module docstring)."""
+    """The controller's walks to zones under ``mode`` (module docstring). ``mode`` may change
+    between runs: the scenes' graphs, beliefs and move tables are kept for every mode."""
 
     def __init__(self, mode: str, lam: float, zones: ZoneSettings, candidates: int = 0) -> None:
         if mode not in MODES:
@@ -109,6 +109,7 @@ class Walks:
         self._belief: dict = {}
         self._moves: dict = {}
         self._forward: dict = {}
+        self._goal: np.ndarray | None = None  # the near walk's goal mask, for go_to
 
     def belief(self, env, truth: bool = False) -> np.ndarray:  # noqa: ANN001 - a GridNavEnv
         """(P,) the pose model's probability that each pose sees the target (``truth``: whether
@@ -131,10 +132,10 @@ class Walks:
         """The walk's move table toward ``dist``'s goal, None for the greedy walk."""
         if self.mode not in ("ties", "ties_truth", "near_ties"):
             return None
-        key = (env.world.scene.name, env.target, hash(dist.tobytes()))
+        truth = self.mode == "ties_truth"
+        key = (env.world.scene.name, env.target, truth, hash(dist.tobytes()))
         if key not in self._moves:
-            value = self.belief(env, truth=self.mode == "ties_truth")
-            self._moves[key] = tie_broken_moves(env.next_pose, dist, value)
+            self._moves[key] = tie_broken_moves(env.next_pose, dist, self.belief(env, truth))
         return self._moves[key]
 
     def from_here(self, env) -> np.ndarray:  # noqa: ANN001
@@ -145,6 +146,25 @@ class Walks:
         return dijkstra(
             self._forward[scene], directed=True, indices=[env.pose_id], unweighted=True
         )[0]
+
+    def near_goal(self, rules: zone_env.ZoneRules, env, zone: int) -> np.ndarray:  # noqa: ANN001
+        """(P,) bool the near walk's goal in ``zone``: the pose maximising p - lam * d over the
+        zone's poses (its ``candidates`` best, with ``--candidates``)."""
+        graph = rules.graph
+        members = np.flatnonzero(graph.pose_zone == zone)
+        b = self.belief(env)[members]
+        if self.candidates:
+            # The zone's M poses of highest belief, best first; ties as the package's walk
+            # goals break them (the anchor, then the lowest pose id), so M = 1 is its goal
+            # and the argmax below keeps that order.
+            order = np.lexsort((members, members != graph.anchor_pose[zone], -b))
+            keep = order[: self.candidates]
+            members, b = members[keep], b[keep]
+        d = self.from_here(env)[members]
+        score = b - self.lam * np.where(np.isfinite(d), d, 1e9)
+        goal = np.zeros(graph.n_poses, bool)
+        goal[members[score.argmax()]] = True
+        return goal
 
     @contextlib.contextmanager
     def patched(self) -> Iterator[None]:
@@ -159,6 +179,8 @@ class Walks:
         current: list = [None]  # the move table of the walk under way (None: greedy)
 
         def go_to_(self, env, goal, on_pose=None, dist=None):  # noqa: ANN001, ANN202
+            if walks._goal is not None:  # decide_'s near walk: to its goal, not the table's
+                goal, dist, walks._goal = walks._goal, None, None
             if dist is None:
                 dist = self.distances(env, goal)
             current[0] = walks.moves(env, dist)
@@ -173,30 +195,12 @@ class Walks:
 
         def decide_(self, env, zone, visited, visited_cells, controller, search, on_pose=None):  # noqa: ANN001, ANN202
             kind, _ = self.plan(zone, env.pose_id, visited, visited_cells)
-            if kind != "anchor" or walks.mode not in ("near", "near_ties"):
+            if kind == "anchor" and walks.mode in ("near", "near_ties"):
+                walks._goal = walks.near_goal(self, env, zone)  # ZoneRules.decide walks there
+            try:
                 return decide(self, env, zone, visited, visited_cells, controller, search, on_pose)
-
-            def reach(pose_id: int, detected: np.ndarray) -> None:  # as ZoneRules.decide's
-                visited_cells[pose_id // POSES_PER_CELL] = True
-                if on_pose is not None:
-                    on_pose(pose_id, detected)
-
-            members = np.flatnonzero(self.graph.pose_zone == zone)
-            b = walks.belief(env)[members]
-            if walks.candidates:
-                # The zone's M poses of highest belief, best first; ties as the package's walk
-                # goals break them (the anchor, then the lowest pose id), so M = 1 is its goal
-                # and the argmax below keeps that order.
-                order = np.lexsort((members, members != self.graph.anchor_pose[zone], -b))
-                keep = order[: walks.candidates]
-                members, b = members[keep], b[keep]
-            d = walks.from_here(env)[members]
-            score = b - walks.lam * np.where(np.isfinite(d), d, 1e9)
-            goal = np.zeros(self.graph.n_poses, bool)
-            goal[members[score.argmax()]] = True
-            res = controller.go_to(env, goal, on_pose=reach)
-            visited[zone] = True
-            return res
+            finally:
+                walks._goal = None
 
         zone_env.ZoneRules.decide, ctl.GridController.go_to = decide_, go_to_
         ctl.greedy_action = greedy_
@@ -251,8 +255,9 @@ def main(argv: list[str] | None = None) -> int:
     rows, fixed = [], {}
     print("| agent | walks | SR | SPL | SR (L>=5) | SPL (L>=5) | SPL - fixed | L>=5 - fixed |")
     print("|---|---|---|---|---|---|---|---|")
+    walks = Walks("fixed", args.lam, zones, args.candidates)
     for mode in modes:
-        walks = Walks(mode, args.lam, zones, args.candidates)
+        walks.mode = mode
         for name, make in makers.items():
             with walks.patched():
                 results = run_episodes(make(), episodes, progress=False)
