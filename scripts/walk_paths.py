@@ -1,6 +1,9 @@
 #!/usr/bin/env python
 """Which poses should a walk to a zone pass, and where should it end? An analysis of the
-controller's walks (``walk_goal=pose_model``), not an agent to compare and not a setting.
+controller's walks (``walk_goal=pose_model``), not an agent to compare. Its ``ties`` and
+``near_ties`` modes (with ``--candidates 16``) were then built into the package as the settings
+``walk_goal=pose_model_ties`` and ``walk_goal=near`` (:mod:`loat_graph.policy.walks`; there a
+local search keeps its greedy walk); this script still patches ``walk_goal=pose_model``'s walks.
 
 With ``walk_goal=pose_model`` a walk to a zone ends at the zone's pose that the shipped pose
 model rates most likely to see the target, whatever the pose the agent starts from. It follows
@@ -68,31 +71,6 @@ from loat_graph.sim.paths import reversed_graph  # noqa: E402
 from loat_graph.study.methods import training_free_agent  # noqa: E402
 
 MODES = ("fixed", "ties", "ties_truth", "near", "near_ties")
-_MOVES = np.array([int(a) for a in ctl.MOVES])
-
-
-def tie_broken_moves(next_pose: np.ndarray, dist: np.ndarray, value: np.ndarray) -> np.ndarray:
-    """(P,) the controller's move at every pose toward a goal: among the moves that lower
-    ``dist`` (P,) by one (every shortest path), the one whose path on to the goal has the largest
-    sum of ``value`` (P,) over the poses it passes, the goal included; ties in SAVN's action order
-    (:data:`loat_graph.sim.controller.MOVES`), so a constant ``value`` gives the greedy walk.
-    -1 at the goal and where it is unreachable."""
-    d = dist.astype(np.int64)
-    total = np.full(len(d), -np.inf)
-    moves = np.full(len(d), -1, np.int64)
-    total[d == 0] = value[d == 0]
-    nxt = next_pose[:, _MOVES]  # (P, 5)
-    for level in range(1, int(d.max(initial=0)) + 1):
-        at = np.flatnonzero(d == level)
-        if not len(at):
-            continue
-        to = nxt[at]
-        cand = np.where(d[to] == level - 1, total[to], -np.inf)  # (n, 5)
-        best = cand.max(1)
-        pick = (cand >= best[:, None] - 1e-9).argmax(1)
-        total[at] = value[at] + best
-        moves[at] = _MOVES[pick]
-    return moves
 
 
 class Walks:
@@ -135,7 +113,8 @@ class Walks:
         truth = self.mode == "ties_truth"
         key = (env.world.scene.name, env.target, truth, hash(dist.tobytes()))
         if key not in self._moves:
-            self._moves[key] = tie_broken_moves(env.next_pose, dist, self.belief(env, truth))
+            value = self.belief(env, truth)
+            self._moves[key] = ctl.tie_broken_moves(env.next_pose, dist[None], value)[0]
         return self._moves[key]
 
     def from_here(self, env) -> np.ndarray:  # noqa: ANN001
@@ -178,7 +157,9 @@ class Walks:
         )
         current: list = [None]  # the move table of the walk under way (None: greedy)
 
-        def go_to_(self, env, goal, on_pose=None, dist=None):  # noqa: ANN001, ANN202
+        def go_to_(self, env, goal, on_pose=None, dist=None, moves=None):  # noqa: ANN001, ANN202
+            if moves is not None:
+                raise SystemExit("walk_paths.py changes the walks of walk_goal=pose_model only")
             if walks._goal is not None:  # decide_'s near walk: to its goal, not the table's
                 goal, dist, walks._goal = walks._goal, None, None
             if dist is None:

@@ -668,46 +668,6 @@ def test_seed_ensemble_of_one_policy_twice_scores_as_the_policy(tmp_path):
         load_script("seed_ensemble").main([ck, savn])
 
 
-def test_walk_paths_tie_break_keeps_the_shortest_paths_and_passes_the_valued_poses():
-    """scripts/walk_paths.py: with a constant value the tie-broken moves are the controller's
-    greedy walk (``greedy_action``'s, at every pose that can reach the goal); with a value on
-    the poses of one shortest path only, every walk still takes the shortest path's number of
-    actions, and the walks that can pass those poses do pass them."""
-    from loat_graph.sim.controller import greedy_action
-    from loat_graph.sim.paths import distance_to_goals
-    from loat_graph.sim.world import load_world
-
-    script = load_script("walk_paths")
-    ep = load_episodes(suite_episode_file("small", "val"))[0]
-    world = load_world(ep.scene)
-    nxt = world.graph.next_pose
-    goal = np.zeros(len(nxt), bool)
-    goal[len(nxt) // 2] = True
-    dist = distance_to_goals(nxt, goal, count_done=False, reverse=world.reverse)
-    moves = script.tie_broken_moves(nxt, dist, np.ones(len(nxt)))
-    ok = dist > 0
-    assert ok.sum() > 100
-    assert all(moves[p] == greedy_action(nxt, dist, p) for p in np.flatnonzero(ok))
-    assert (moves[~ok] == -1).all()
-
-    def walk(start: int, table: np.ndarray) -> list[int]:
-        path = [start]
-        while dist[path[-1]] > 0:
-            path.append(int(nxt[path[-1], table[path[-1]]]))
-        return path
-
-    # The poses of the greedy walk from the farthest pose: value 0 there, 1 everywhere else, so
-    # a walk that can avoid them does.
-    far = int(np.flatnonzero(dist == dist.max())[0])
-    greedy = walk(far, moves)
-    value = np.ones(len(nxt))
-    value[greedy[1:-1]] = 0.0
-    other = walk(far, script.tie_broken_moves(nxt, dist, value))
-    assert len(other) == len(greedy) == dist[far] + 1
-    assert other != greedy
-    assert value[other].sum() > value[greedy].sum()
-
-
 @pytest.mark.slow
 def test_walk_paths_fixed_walks_are_the_packages_and_the_patch_is_undone(tmp_path):
     """scripts/walk_paths.py's ``fixed`` rows are the agent's own outcomes on the trainer's val

@@ -10,7 +10,7 @@ from loat_graph.graph import ZoneSettings
 from loat_graph.numerics import NUMERICS
 from loat_graph.policy.build import PolicyConfig
 from loat_graph.policy.graphs import TARGET_PRIORS
-from loat_graph.policy.zone_env import WALK_GOALS
+from loat_graph.policy.walks import WALK_GOALS
 from loat_graph.sim.detector import NoiseModel
 from loat_graph.sim.visibility import DetectorConfig
 from loat_graph.validation import (
@@ -247,13 +247,16 @@ class RunConfig:
             probability of seeing the target from the landmarks the map records there
             (:mod:`loat_graph.baselines.pose_belief`; zone method, needs ``use_prior``).
             Checkpoints written before the field existed are ``room``.
-        walk_goal: where a walk to a zone ends (:mod:`loat_graph.policy.zone_env`): ``anchor``
+        walk_goal: where a walk to a zone ends (:mod:`loat_graph.policy.walks`): ``anchor``
             (default; HOZ's, the zone's one anchor pose whatever the target) or
             ``pose_model``, the zone's pose the shipped pose model rates most likely to see the
             target from the map and the room-type prior (zone method; the controller reads the
-            prior whatever ``use_prior`` says of the policy's inputs). Training, validation and
-            the checkpoint's ``loat-eval`` agent all walk so. Checkpoints written before the
-            field existed are ``anchor``.
+            prior whatever ``use_prior`` says of the policy's inputs); ``pose_model_ties`` (the
+            same goals, shortest paths tie-broken toward the pose model's likely poses) or
+            ``near`` (the end pose among the zone's likely poses chosen with the agent's
+            distance to them, paths as ``pose_model_ties``; :mod:`loat_graph.policy.walks`).
+            Training, validation and the checkpoint's ``loat-eval`` agent all walk so.
+            Checkpoints written before the field existed are ``anchor``.
         map_dropout: training augmentation of the synchronous trainers (``algo=a2c|ppo``,
             zone method): each training episode's map prior hides each category with this
             probability (0 = off); validation and evaluation see the whole map.

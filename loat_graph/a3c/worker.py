@@ -70,10 +70,10 @@ class A3CWorker:
         env = GridNavEnv(world, target, start, seed=int(self.sampler.rng.integers(2**31)))
         env.reset()
         graph, prior = self.graphs.get(world.scene.name)
-        goals = None
+        walks = None
         if self.cfg.walk_goal != "anchor":
-            goals = self.graphs.walk_goals(world.scene.name, self.cfg.walk_goal)
-        zenv = ZoneNavEnv(graph, prior, look_around=self.cfg.look_around, walk_goals=goals)
+            walks = self.graphs.scene_walks(world.scene.name, self.cfg.walk_goal)
+        zenv = ZoneNavEnv(graph, prior, look_around=self.cfg.look_around, walks=walks)
         return _Episode(env, zenv, zenv.reset(env))
 
     def _batch(self) -> ZoneBatch:

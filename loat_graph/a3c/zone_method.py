@@ -18,6 +18,7 @@ from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.model import LAYOUT, ZonePolicy
 from loat_graph.policy.vec_zone_env import ZoneTables, evaluate_vec
 from loat_graph.sim.world import load_world
+from loat_graph.suites import load_suite
 
 
 def run_tables(cfg: RunConfig, worlds: Sequence, target_prior: str | None = None) -> ZoneTables:
@@ -46,12 +47,15 @@ class ZoneMethod:
             names = {w.scene.name for w in worlds}
             extra = sorted({ep.scene for ep in episodes} - names)
             det = self.cfg.detector  # the val scenes meet the run's detector too
+            # the walks tabled per target: the suite's training targets and the val episodes'
+            targets = {*load_suite(self.cfg.suite).seen, *(ep.target for ep in episodes)}
             self.tables = ZoneTables(
                 [*worlds, *(load_world(n, det) for n in extra)],
                 self.graphs,
                 variants=self.variant_graphs(),
                 variant_scenes=names,
                 walk_goal=self.cfg.walk_goal,
+                targets=targets,
             )
 
     def variant_graphs(self) -> list[SceneGraphs]:

@@ -32,6 +32,7 @@ import argparse
 import hashlib
 import multiprocessing as mp
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,22 @@ def pose_probabilities(
         )
         out[i : i + len(c)] = torch.sigmoid(logits).numpy()
     return out
+
+
+def target_pose_probabilities(graph, prior: np.ndarray, world) -> Callable[[int], np.ndarray]:  # noqa: ANN001
+    """target index -> (P,) float32 :func:`pose_probabilities` of the shipped model for
+    ``graph``'s scene (a train scene's out-of-fold one), with ``prior`` (K, V) the matched
+    room-type prior: what the ``pose_model_ties`` and ``near`` walks read
+    (:mod:`loat_graph.policy.walks`)."""
+    model = load_pose_models().for_scene(graph.scene)[0]
+    views: list[np.ndarray] = []
+
+    def belief(t: int) -> np.ndarray:
+        if not views:
+            views.append(pose_views(graph, world))
+        return pose_probabilities(model, graph, prior, views[0], np.array([int(t)]))[0]
+
+    return belief
 
 
 def zone_means(graph, p: np.ndarray) -> np.ndarray:  # noqa: ANN001 - ZoneGraph

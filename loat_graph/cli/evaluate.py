@@ -19,7 +19,7 @@ from loat_graph.io import atomic_write_json
 from loat_graph.metrics import LONG_TRIAL, results_to_json
 from loat_graph.numerics import NUMERICS, restart_pinned, use_numerics
 from loat_graph.policy.graphs import use_graphs
-from loat_graph.policy.zone_env import WALK_GOALS
+from loat_graph.policy.walks import WALK_GOALS
 from loat_graph.scenes import default_scene_file, scene_file_setting, use_scene_file
 from loat_graph.suites import suite_from_config
 from loat_graph.validation import at_least, check_call, check_value, one_of
@@ -89,10 +89,10 @@ def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN
 
 
 def apply_walk_goal(agent, walk_goal: str | None) -> None:  # noqa: ANN001 - any Agent
-    """``walk_goal=anchor|pose_model`` (conf/eval.yaml, null: the agent's own, a checkpoint's
-    run setting or ``anchor``): where a zone agent's walks to zones end
-    (``loat_graph.policy.zone_env``). ``anchor`` is accepted for every agent, ``pose_model``
-    only for zone agents."""
+    """``walk_goal=anchor|pose_model|pose_model_ties|near`` (conf/eval.yaml, null: the agent's
+    own, a checkpoint's run setting or ``anchor``): where a zone agent's walks to zones end and
+    the paths they take (``loat_graph.policy.walks``). ``anchor`` is accepted for every agent,
+    the others only for zone agents."""
     if walk_goal is None:
         return
     from loat_graph.policy.agent import ZoneAgent

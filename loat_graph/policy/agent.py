@@ -20,7 +20,7 @@ class ZoneAgent(ABC):
 
     #: Re-perception settings of the zone environment (default off); settable on any zone agent.
     reperception: Reperception = Reperception()
-    #: Where a walk to a zone ends (``loat_graph.policy.zone_env.WALK_GOALS``; default its
+    #: Where a walk to a zone ends (``loat_graph.policy.walks.WALK_GOALS``; default its
     #: anchor); settable on any zone agent (``loat-eval walk_goal=``).
     walk_goal: str = "anchor"
 
@@ -50,15 +50,15 @@ class ZoneAgent(ABC):
         action, Done included), ``actions``, and whatever ``choose`` put in ``self.info``."""
         scene = env.world.scene.name
         graph, prior = self.graphs.get(scene)
-        goals = (
-            None if self.walk_goal == "anchor" else self.graphs.walk_goals(scene, self.walk_goal)
+        walks = (
+            None if self.walk_goal == "anchor" else self.graphs.scene_walks(scene, self.walk_goal)
         )
         zenv = ZoneNavEnv(
             graph,
             prior,
             look_around=self.look_around,
             reperception=self.reperception,
-            walk_goals=goals,
+            walks=walks,
         )
         walk = _PathRecorder(env)
         obs = zenv.reset(walk)  # type: ignore[arg-type]  # a GridNavEnv in all but name

@@ -30,6 +30,7 @@ from loat_graph.graph.prior import (
 )
 from loat_graph.io import check_format, read_json
 from loat_graph.paths import cache_dir
+from loat_graph.policy.walks import SceneWalks
 from loat_graph.scenes import (
     default_scene_file,
     get_scene,
@@ -212,6 +213,7 @@ class SceneGraphs:
         self._prior_feats: dict[str, np.ndarray] = {}
         self._room_feats: dict[str, np.ndarray] = {}
         self._walk_goals: dict[tuple[str, str], np.ndarray] = {}
+        self._scene_walks: dict[tuple[str, str], SceneWalks] = {}
         self._priors = None
 
     def graph(self, scene: str) -> ZoneGraph:
@@ -288,6 +290,42 @@ class SceneGraphs:
             self._walk_goals[key] = self.walk_goal_table(g, room, world, walk_goal)
         return self._walk_goals[key]
 
+    def scene_walks(self, scene: str, walk_goal: str = "anchor") -> SceneWalks:
+        """``scene``'s walks to its zones for every target under ``walk_goal`` (:meth:`walks_of`;
+        memoised)."""
+        key = (scene, walk_goal)
+        if key not in self._scene_walks:
+            g = self.graph(scene)
+            room = self.room_prior(scene) if walk_goal != "anchor" else None
+            world = load_world(scene, self.detector)
+            self._scene_walks[key] = self.walks_of(g, room, world, walk_goal)
+        return self._scene_walks[key]
+
+    def walks_of(
+        self,
+        graph: ZoneGraph,
+        room: np.ndarray | None,
+        world: World,
+        walk_goal: str,
+        cache: bool = True,
+    ) -> SceneWalks:
+        """The :class:`~loat_graph.policy.walks.SceneWalks` of ``graph`` under ``walk_goal``
+        (:data:`~loat_graph.policy.walks.WALK_GOALS`), from the matched room-type prior ``room``
+        (K, V) and the scene's map (``world``), as :meth:`walk_goal_table`: the one place the
+        scenes here and the runtime's map get them from; ``cache``: keep tables on disk."""
+        from loat_graph.policy.walks import BELIEF_WALKS, WALK_GOALS
+
+        if walk_goal not in WALK_GOALS:
+            raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
+        goals = belief = None
+        if walk_goal == "pose_model":
+            goals = self.walk_goal_table(graph, room, world, walk_goal, cache)
+        if walk_goal in BELIEF_WALKS:
+            from loat_graph.baselines.pose_belief import target_pose_probabilities
+
+            belief = target_pose_probabilities(graph, room, world)
+        return SceneWalks(graph, world, walk_goal, goals, belief, cache)
+
     def walk_goal_table(
         self,
         graph: ZoneGraph,
@@ -301,11 +339,18 @@ class SceneGraphs:
         (``pose_model``, :func:`~loat_graph.baselines.pose_belief.pose_walk_goals`; reads the
         matched room-type prior ``room`` (K, V), whatever the agent's ``use_prior``: the walk
         goal is the controller's, the same for every agent). The one place the scenes here and
-        the runtime's map get them from; ``cache``: keep the result on disk."""
-        from loat_graph.policy.zone_env import WALK_GOALS
+        the runtime's map get them from; ``cache``: keep the result on disk.
+        ``pose_model_ties`` ends at ``pose_model``'s goals; ``near``'s end pose depends on the
+        agent's pose and has no such table (:meth:`walks_of`)."""
+        from loat_graph.policy.walks import WALK_GOALS
 
         if walk_goal not in WALK_GOALS:
             raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
+        if walk_goal == "near":
+            raise ValueError(
+                "walk_goal=near: the end pose depends on where the agent stands; its walks are "
+                "SceneGraphs.scene_walks'"
+            )
         if walk_goal == "anchor":
             v = graph.features.shape[1]
             return np.repeat(np.asarray(graph.anchor_pose, np.int64)[:, None], v, axis=1)

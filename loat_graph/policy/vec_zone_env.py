@@ -32,6 +32,7 @@ import torch
 from loat_graph.io import array_digest, cached_array
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.model import ZoneBatch
+from loat_graph.policy.walks import BELIEF_WALKS
 from loat_graph.policy.zone_env import anchor_distances, check_walk_goals, pose_distances
 from loat_graph.sim.detector import DetectionTable, detection_table, noisy_detections
 from loat_graph.sim.env import STEP_PENALTY, SUCCESS_REWARD
@@ -120,14 +121,18 @@ class ZoneTables:
     ``variant_scenes`` (default: every world) is one more table row, keyed
     :func:`variant_key` (scene, j), for ``VecZoneEnv.reset_one``.
 
-    ``walk_goal``: where a walk to a zone ends (``loat_graph.policy.zone_env.WALK_GOALS``).
+    ``walk_goal``: where a walk to a zone ends (``loat_graph.policy.walks.WALK_GOALS``).
     ``anchor`` (default): ``anchor_dist`` above. Otherwise each (scene, target, zone) has its own
     walk goal (``SceneGraphs.walk_goals``), and the distances to them are rows of
     ``goal_flat`` (int16, the distinct goal poses of each scene, one row of that scene's poses
     each) starting at ``goal_rows`` (S, V, K) int64; :meth:`goal_dist` reads either.
     ``anchor_move`` (P, K) int8 and ``goal_move`` (as ``goal_flat``) hold the controller's next
     move toward each walk goal (:func:`greedy_moves`), so a walk's step is one look-up
-    (:meth:`walk_rows`).
+    (:meth:`walk_rows`). The walks that read the target's pose probabilities
+    (``pose_model_ties``, ``near``: :class:`~loat_graph.policy.walks.WalkTable`) have one row of
+    distances and one of moves per (scene, target, zone), for the ``targets`` each scene shows
+    (None: every category it shows); ``goal_rows`` is -1 for the others, and an episode with
+    such a target is refused (:meth:`VecZoneEnv.reset_one`).
     """
 
     def __init__(
@@ -138,6 +143,7 @@ class ZoneTables:
         variants: Sequence[SceneGraphs] = (),
         variant_scenes: Collection[str] | None = None,
         walk_goal: str = "anchor",
+        targets: Collection[str] | None = None,
     ) -> None:
         self.walk_goal = walk_goal
         self.worlds = list(worlds)
@@ -224,7 +230,9 @@ class ZoneTables:
                 [detection_table(w, self.noise) for w in self.worlds]
             )
         self.goal_rows: np.ndarray | None = None
-        if walk_goal != "anchor":
+        if walk_goal in BELIEF_WALKS:
+            self._belief_tables(gs, sources, walk_goal, targets)
+        elif walk_goal != "anchor":
             self._goal_tables(gs, sources, walk_goal)
         self.cell_dist = None
         if with_cell_dist:
@@ -248,6 +256,33 @@ class ZoneTables:
         self.goal_rows = np.ascontiguousarray(self.goal_rows.transpose(0, 2, 1))  # (S, V, K)
         self.goal_flat = np.concatenate(blocks)
         self.goal_move = np.concatenate(moves)  # the controller's next move, as goal_flat
+
+    def _belief_tables(
+        self, gs: list, sources: list[SceneGraphs], walk_goal: str, targets: Collection[str] | None
+    ) -> None:
+        """``goal_flat``, ``goal_move`` and ``goal_rows`` of the belief walks: one row per
+        (scene, target, zone) (class docstring)."""
+        wanted = np.ones(self.v, bool)
+        if targets is not None:
+            unknown = sorted(set(targets) - set(self.vocab))
+            if unknown:
+                raise ValueError(f"ZoneTables: targets {unknown[:3]} are not in the vocabulary")
+            wanted = np.isin(np.array(self.vocab), list(targets))
+        dists, moves, base = [], [], 0
+        self.goal_rows = np.full((len(gs), self.v, self.k), -1, np.int64)
+        for s, ((g, _), w, src) in enumerate(zip(gs, self.worlds, sources, strict=True)):
+            walks = src.scene_walks(w.scene.name, walk_goal)
+            if walks.graph is not g:
+                raise ValueError(f"ZoneTables: {w.scene.name}'s walks are of another zone graph")
+            for t in np.flatnonzero(wanted & w.visibility.categories.any(0)):
+                table = walks.table(int(t))
+                d = np.clip(np.where(table.dist < 0, FAR, table.dist), 0, FAR).astype(np.int16)
+                dists.append(d.reshape(-1))
+                moves.append(table.moves.reshape(-1))
+                self.goal_rows[s, t] = base + np.arange(self.k) * g.n_poses
+                base += d.size
+        self.goal_flat = np.concatenate(dists or [np.zeros(0, np.int16)])
+        self.goal_move = np.concatenate(moves or [np.zeros(0, np.int8)])
 
     def goal_dist(
         self, scene: np.ndarray, target: np.ndarray, pose: np.ndarray, zone: np.ndarray | None
@@ -355,6 +390,11 @@ class VecZoneEnv:
         self.ep_seed[i] = drawn if seed is None else int(seed)
         s = t.index[scene]
         ti = t.vocab.index(target)
+        if t.goal_rows is not None and t.goal_rows[s, ti, 0] < 0:
+            raise ValueError(
+                f"VecZoneEnv: no walk_goal={t.walk_goal} tables for {target} in {scene} (the "
+                "tables hold the targets ZoneTables(targets=...) named that the scene shows)"
+            )
         self.scene[i], self.target[i] = s, ti
         self.pose[i] = t.offset[s] + start_pose_id
         self.steps[i], self.done[i], self.success[i] = 0, False, False

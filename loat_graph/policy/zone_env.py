@@ -4,7 +4,9 @@ controller walks there, action by action, stopping with Done when the target is 
 Choosing a zone walks to its *walk goal*: its anchor pose (``walk_goal=anchor``, HOZ's and the
 default), or, with ``walk_goal=pose_model``, the zone's pose the shipped pose model rates most
 likely to see the episode's target from the map (:func:`~loat_graph.baselines.pose_belief.
-pose_walk_goals`; non-privileged). Everything below that says "anchor" means the walk goal.
+pose_walk_goals`; non-privileged); ``pose_model_ties`` and ``near`` change the path and, for
+``near``, the end pose with where the agent stands (:mod:`loat_graph.policy.walks`). Everything
+below that says "anchor" means the walk goal.
 Choosing the zone the agent already stands at the walk goal of (or has reached before) starts a
 *local search*: the controller walks to the nearest
 cell of that zone not yet visited in the episode and turns a full circle there. This reaches
@@ -26,15 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from loat_graph.graph import OnlineZoneGraph, ZoneGraph
+from loat_graph.policy.walks import SceneWalks, WalkTable
 from loat_graph.sim.controller import GridController, WalkResult
 from loat_graph.sim.detector_confirm import ConfirmingController, ConfirmState, Reperception
 from loat_graph.sim.env import GridNavEnv
 from loat_graph.sim.grid import POSES_PER_CELL
 from loat_graph.sim.paths import distance_to_goals
 from loat_graph.sim.world import World
-
-#: where a walk to a zone ends (``walk_goal``): its anchor, or the pose model's best pose.
-WALK_GOALS = ("anchor", "pose_model")
 
 _POSE_DIST: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _ANCHOR_DIST: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -108,13 +108,17 @@ class ZoneRules:
         anchor_dist: (K, P) actions from every pose to each zone's walk goal (its anchor by
             default, :func:`anchor_distances`; :func:`goal_distances`).
         zone_cells: the cell ids of each zone.
-        goal_pose: (K,) each zone's walk goal (None: the anchors, ``graph.anchor_pose``).
+        goal_pose: (K,) each zone's walk goal (None: the anchors, ``graph.anchor_pose``, or
+            where ``moves`` leads).
+        moves: (K, P) int8 the walks' action at every pose (``WalkTable.moves``); None: the
+            controller's greedy action on ``anchor_dist``.
     """
 
     graph: ZoneGraph
     anchor_dist: np.ndarray
     zone_cells: tuple[np.ndarray, ...]
     goal_pose: np.ndarray | None = None
+    moves: np.ndarray | None = None
 
     @staticmethod
     def of(
@@ -131,10 +135,21 @@ class ZoneRules:
         goals = np.asarray(goals, np.int64)
         return ZoneRules(graph, goal_distances(graph, world, goals), cells, goals)
 
-    def goal(self, zone: int) -> int:
-        """The pose a walk to ``zone`` ends at."""
-        goals = self.graph.anchor_pose if self.goal_pose is None else self.goal_pose
-        return int(goals[zone])
+    @staticmethod
+    def of_table(
+        graph: ZoneGraph, table: WalkTable, cells: tuple[np.ndarray, ...] | None = None
+    ) -> ZoneRules:
+        """The rules of ``graph`` with the walks of ``table`` (:class:`~loat_graph.policy.
+        walks.WalkTable`)."""
+        cells = zone_cells(graph) if cells is None else cells
+        return ZoneRules(graph, table.dist, cells, moves=table.moves)
+
+    def end(self, zone: int, pose_id: int, next_pose: np.ndarray) -> int:
+        """The pose a walk to ``zone`` from ``pose_id`` ends at (``next_pose``: (P, 6) the
+        scene's transitions)."""
+        if self.goal_pose is not None:
+            return int(self.goal_pose[zone])
+        return WalkTable(self.anchor_dist, self.moves).end(zone, pose_id, next_pose)
 
     def coverage(self, visited_cells: np.ndarray) -> np.ndarray:
         """(K,) float32 share of each zone's cells reached (1 for a zone without cells)."""
@@ -181,7 +196,10 @@ class ZoneRules:
         elif kind == "turn":
             res = controller.turn(env, on_pose=reach)
         else:
-            res = controller.go_to(env, None, on_pose=reach, dist=self.anchor_dist[zone])
+            moves = None if self.moves is None else self.moves[zone]
+            res = controller.go_to(
+                env, None, on_pose=reach, dist=self.anchor_dist[zone], moves=moves
+            )
         visited[zone] = True
         return res
 
@@ -260,6 +278,8 @@ class ZoneNavEnv:
             contradict (:class:`~loat_graph.sim.detector_confirm.Reperception`; default off).
         walk_goals: (K, V) each zone's walk goal for every target category
             (:meth:`~loat_graph.policy.graphs.SceneGraphs.walk_goals`); None: the anchors.
+        walks: the scene's walks for every target (:meth:`~loat_graph.policy.graphs.
+            SceneGraphs.scene_walks`, any ``walk_goal``); given, ``walk_goals`` must be None.
     """
 
     def __init__(
@@ -270,8 +290,14 @@ class ZoneNavEnv:
         alpha: float = 0.5,
         reperception: Reperception | None = None,
         walk_goals: np.ndarray | None = None,
+        walks: SceneWalks | None = None,
     ) -> None:
+        if walks is not None and walk_goals is not None:
+            raise ValueError("ZoneNavEnv: give walk_goals or walks, not both")
+        if walks is not None and walks.graph is not graph:
+            raise ValueError(f"ZoneNavEnv: walks of {walks.graph.scene} given for {graph.scene}")
         self.graph = graph
+        self.walks = walks
         self.walk_goals = None if walk_goals is None else check_walk_goals(graph, walk_goals)
         self.reperception = reperception or Reperception()
         self.online = OnlineZoneGraph(
@@ -298,8 +324,12 @@ class ZoneNavEnv:
         self.online.reset()
         if self.confirm is not None:
             self.confirm.reset()
-        goals = None if self.walk_goals is None else self.walk_goals[:, env.target_idx]
-        self.rules = ZoneRules.of(self.graph, env.world, goals, self.zone_cells)
+        if self.walks is not None:
+            table = self.walks.table(env.target_idx)
+            self.rules = ZoneRules.of_table(self.graph, table, self.zone_cells)
+        else:
+            goals = None if self.walk_goals is None else self.walk_goals[:, env.target_idx]
+            self.rules = ZoneRules.of(self.graph, env.world, goals, self.zone_cells)
         self._dist = self.rules.anchor_dist  # (K, P)
         self.visited_cells = np.zeros(len(self.graph.cells), dtype=bool)
         self.visited = np.zeros(self.graph.n_zones, dtype=bool)

@@ -208,9 +208,9 @@ class Navigator:
         # where walks to zones end (the run's ``walk_goal``) and the zones' target prior as the
         # agent's scenes get them (``target_prior``), from this map and its matched room prior
         self.walk_goal = agent.walk_goal
-        self._walk_goals = None
+        self._walks = None
         if self.walk_goal != "anchor":
-            self._walk_goals = agent.graphs.walk_goal_table(
+            self._walks = agent.graphs.walks_of(
                 self.map.graph, self.map.prior, self.map.world, self.walk_goal, cache=False
             )
         self.map.prior = agent.graphs.target_features(
@@ -233,9 +233,8 @@ class Navigator:
         t = self.resolver.resolve(target, "target")
         g = self.map.graph
         self._target = t
-        if self._walk_goals is not None:  # the env's rules for this target's walk goals
-            goals = self._walk_goals[:, t]
-            self._rules = ZoneRules.of(g, self.map.world, goals, self._rules.zone_cells)
+        if self._walks is not None:  # the env's rules for this target's walks
+            self._rules = ZoneRules.of_table(g, self._walks.table(t), self._rules.zone_cells)
         self.online = OnlineZoneGraph(
             g,
             forget_after=self.rule.forget_after,
@@ -467,7 +466,8 @@ class Navigator:
             )
         else:
             dist = self._rules.anchor_dist[zone]
-            self._walk = _Walk(zone, "anchor", dist, self._rules.goal(zone), spin=self.look_around)
+            end = self._rules.end(zone, pid, self._next)  # near: moves with the pose
+            self._walk = _Walk(zone, "anchor", dist, end, spin=self.look_around)
         if self._walk.kind != "turn" or self.rule.confirms:  # the controller's check on starting
             self._check(pid, *self._last, at_start=True)
             if self._probe is None and not self._stop:

@@ -51,6 +51,42 @@ def greedy_action(next_pose: np.ndarray, dist: np.ndarray, pose_id: int) -> int:
     raise ValueError(f"pose {pose_id} has no move towards the goal (distance {here})")
 
 
+_MOVE_IDS = np.array([int(a) for a in MOVES])
+
+
+def tie_broken_moves(next_pose: np.ndarray, dist: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """(G, P) int8 the controller's move at every pose toward the goal of each distance row
+    ``dist`` (G, P) (actions, no Done; negative where unreachable): among the moves that lower
+    the distance by one (every shortest path), the one whose path on to the goal has the largest
+    sum of ``value`` (P,) or (G, P) over the poses it passes, the goal included (dynamic
+    programming, level by level); ties in SAVN's action order (:data:`MOVES`), so a constant
+    ``value`` gives :func:`greedy_action`'s walk. 0 (MoveAhead) at the goal and where it is
+    unreachable, as the batched tables' ``greedy_moves``."""
+    d = np.atleast_2d(np.asarray(dist)).astype(np.int64)
+    g, p = d.shape
+    val = np.broadcast_to(np.asarray(value, np.float64), (g, p))
+    total = np.where(d == 0, val, -np.inf)
+    moves = np.zeros((g, p), np.int8)
+    nxt = next_pose[:, _MOVE_IDS]  # (P, 5)
+    flat = np.flatnonzero(d.reshape(-1) > 0)
+    order = flat[np.argsort(d.reshape(-1)[flat], kind="stable")]
+    levels = d.reshape(-1)[order]
+    bounds = np.searchsorted(levels, np.arange(1, int(levels.max(initial=0)) + 2))
+    tot, mv, dd, vv = total.reshape(-1), moves.reshape(-1), d.reshape(-1), val.reshape(-1)
+    for level in range(1, len(bounds)):
+        at = order[bounds[level - 1] : bounds[level]]
+        if not len(at):
+            continue
+        row, pose = np.divmod(at, p)
+        to = row[:, None] * p + nxt[pose]  # (n, 5) flat indices of the next poses
+        cand = np.where(dd[to] == level - 1, tot[to], -np.inf)
+        best = cand.max(1)
+        pick = (cand >= best[:, None] - 1e-9).argmax(1)
+        tot[at] = vv[at] + best
+        mv[at] = _MOVE_IDS[pick]
+    return moves
+
+
 class GridController:
     """Walk to goal poses on a ``GridNavEnv``, watching for the target at every pose.
 
@@ -82,12 +118,15 @@ class GridController:
         goal: np.ndarray | None,
         on_pose: Callable[[int, np.ndarray], object] | None = None,
         dist: np.ndarray | None = None,
+        moves: np.ndarray | None = None,
     ) -> WalkResult:
         """Walk from ``env``'s pose to the nearest pose of ``goal`` (P,) bool.
 
         ``on_pose(pose_id, detected)`` is called at every pose the walk reaches (the zone-level
         environment updates its online graph with it). ``dist``: the goal's distance table
         (actions, no Done), when the caller has it already; then ``goal`` may be None.
+        ``moves``: (P,) the move to take at every pose, each one action closer on ``dist``
+        (:func:`tie_broken_moves`, ``loat_graph.policy.walks``); None: :func:`greedy_action`.
         """
         if dist is None:
             dist = self.distances(env, goal)
@@ -95,7 +134,10 @@ class GridController:
             raise ValueError(f"{env.world.scene.name}: goal unreachable from pose {env.pose}")
         plan = self.make_walk(env, on_pose)
         while not plan.finished and dist[env.pose_id] > 0:
-            plan.step(greedy_action(env.next_pose, dist, env.pose_id))
+            if moves is None:
+                plan.step(greedy_action(env.next_pose, dist, env.pose_id))
+            else:
+                plan.step(int(moves[env.pose_id]))
         arrived = not plan.finished
         if arrived and self.look_around:
             for _ in range(N_HEADINGS):

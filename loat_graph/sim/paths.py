@@ -51,3 +51,20 @@ def distance_to_goals(
     ok = np.isfinite(dist)
     out[ok] = dist[ok].astype(np.int32) + (1 if count_done else 0)
     return out
+
+
+def distances_to_poses(
+    next_pose: np.ndarray, poses: np.ndarray, reverse: csr_matrix | None = None
+) -> np.ndarray:
+    """(G, P) int32 fewest actions (no Done) from every pose to each of ``poses`` (G,) pose ids,
+    one search per pose; ``UNREACHABLE`` (-1) where a pose cannot reach it."""
+    poses = np.asarray(poses, np.int64)
+    n = next_pose.shape[0]
+    out = np.full((len(poses), n), UNREACHABLE, dtype=np.int32)
+    if len(poses) == 0:
+        return out
+    rev = reversed_graph(next_pose) if reverse is None else reverse
+    dist = np.atleast_2d(dijkstra(rev, directed=True, indices=poses, unweighted=True))
+    ok = np.isfinite(dist)
+    out[ok] = dist[ok].astype(np.int32)
+    return out

@@ -325,10 +325,14 @@ def test_walk_goal_pose_model_round_trip(tmp_path):
 
 
 def test_walk_goal_is_refused_where_it_does_not_apply():
-    with pytest.raises(ValueError, match=r"walk_goal: expected one of \('anchor', 'pose_model'\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"walk_goal: expected one of \('anchor', 'pose_model', 'pose_model_ties', 'near'\)",
+    ):
         RunConfig(walk_goal="goal")
-    with pytest.raises(ValueError, match="walk_goal: pose_model ends the zone method's walks"):
-        RunConfig(algo=PPOConfig(), method="lowlevel", walk_goal="pose_model")
+    for walk in ("pose_model", "near"):
+        with pytest.raises(ValueError, match=f"walk_goal: {walk} ends the zone method's walks"):
+            RunConfig(algo=PPOConfig(), method="lowlevel", walk_goal=walk)
     assert RunConfig(walk_goal="pose_model", use_prior=False).walk_goal == "pose_model"
 
 

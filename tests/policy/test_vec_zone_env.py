@@ -44,12 +44,20 @@ def _tables(graphs, detector: str, walk_goal: str = "anchor"):
 
 @pytest.mark.parametrize(
     ("detector", "walk_goal"),
-    [*((d, "anchor") for d in DETECTORS), ("exact", "pose_model"), ("realistic", "pose_model")],
+    [
+        *((d, "anchor") for d in DETECTORS),
+        ("exact", "pose_model"),
+        ("realistic", "pose_model"),
+        ("exact", "pose_model_ties"),
+        ("exact", "near"),
+        ("realistic", "near"),
+    ],
 )
 def test_matches_zone_env_on_random_choices(graphs, detector, walk_goal):
     """Random zone choices (re-choosing the current zone often, so local searches run) give the
     same poses, steps, rewards and inputs in both; with ``walk_goal=pose_model`` the walks end
-    at per-target goals, most of them not the anchors."""
+    at per-target goals, most of them not the anchors; ``pose_model_ties`` and ``near`` walk
+    their (K, P) move tables (``near``'s end pose moving with the agent's)."""
     worlds, tables = _tables(graphs, detector, walk_goal)
     assert (tables.detections is None) == (detector == "exact")
     n = 48
@@ -63,10 +71,18 @@ def test_matches_zone_env_on_random_choices(graphs, detector, walk_goal):
         env = GridNavEnv(world, target, start, seed=seed)
         env.reset()
         graph, prior = graphs.get(world.scene.name)
-        goals = None if walk_goal == "anchor" else graphs.walk_goals(world.scene.name, walk_goal)
-        zenv = ZoneNavEnv(graph, prior, walk_goals=goals)
+        if walk_goal in ("anchor", "pose_model"):
+            goals = (
+                None if walk_goal == "anchor" else graphs.walk_goals(world.scene.name, walk_goal)
+            )
+            zenv = ZoneNavEnv(graph, prior, walk_goals=goals)
+        else:
+            zenv = ZoneNavEnv(graph, prior, walks=graphs.scene_walks(world.scene.name, walk_goal))
         obs = zenv.reset(env)
-        moved += int((zenv.rules.goal_pose != graph.anchor_pose).sum()) if goals is not None else 0
+        assert (zenv.rules.moves is not None) == (walk_goal in ("pose_model_ties", "near"))
+        nxt, pid = world.graph.next_pose, env.pose_id
+        ends = [zenv.rules.end(z, pid, nxt) for z in range(graph.n_zones)]
+        moved += int((np.array(ends) != graph.anchor_pose).sum())
         vec.reset_one(
             i, world.scene.name, target, world.graph.pose_id(start), env.shortest_path, seed=seed
         )

@@ -27,12 +27,16 @@ def untrained(tmp_path_factory) -> dict:
         target_prior="pose_model",
         walk_goal="pose_model",
     )
+    # and walks whose end pose moves with the agent's, tie-broken paths (walk_goal=near)
+    out["near"] = untrained_checkpoint(
+        folder / "untrained-near.pt", affinity="none", target_prior="pose_model", walk_goal="near"
+    )
     return out
 
 
 def checkpoint_params() -> list:
     """pytest params: the untrained policies, then every released zone checkpoint that loads."""
-    untrained = ("loat", "none", "pose", "walk")
+    untrained = ("loat", "none", "pose", "walk", "near")
     return [pytest.param(f"untrained-{a}", id=f"untrained-{a}") for a in untrained] + [
         pytest.param(str(p), id=p.stem) for p in RELEASED
     ]

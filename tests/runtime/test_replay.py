@@ -135,29 +135,43 @@ def test_the_runtime_map_gets_the_scenes_target_prior(untrained):
     assert not np.allclose(nav.map.prior, SceneGraphs().get(ep.scene)[1], atol=1e-3)
 
 
-def test_the_runtime_walks_end_at_the_scenes_walk_goals(untrained):
-    """``walk_goal=pose_model``: the navigator's map gets the simulated scene's walk goals (the
-    one function both call), its walks to zones end there, and it takes the simulated agent's
-    decisions on episodes whose walks differ from the anchor walks."""
+@pytest.mark.parametrize("walk_goal", ["pose_model", "near"])
+def test_the_runtime_walks_end_at_the_scenes_walk_goals(untrained, walk_goal):
+    """``walk_goal=pose_model`` and ``near``: the navigator's map gets the simulated scene's
+    walks (the one function both call), its walks to zones end where the scene's do, and it
+    takes the simulated agent's decisions on episodes whose walks differ from the anchor walks.
+    ``pose_model``'s walks end at one goal per zone; ``near``'s end moves with the start pose
+    (its distance field is 0 at more than one pose of some zone)."""
     import numpy as np
 
-    agent = load_agent(untrained["walk"])
-    assert agent.walk_goal == "pose_model"
-    differ = 0
+    path = untrained["walk" if walk_goal == "pose_model" else "near"]
+    agent = load_agent(path)
+    assert agent.walk_goal == walk_goal
+    differ = several = 0
     for ep in _episodes(8):
         traj = record_episode(agent, ep, DetectorConfig())
         agent.walk_goal = "anchor"
         anchored = record_episode(agent, ep, DetectorConfig())
-        agent.walk_goal = "pose_model"
+        agent.walk_goal = walk_goal
         differ += len(traj.steps) != len(anchored.steps)
-        nav = navigator_for(traj, untrained["walk"])
+        nav = navigator_for(traj, path)
         g = nav.map.graph
-        want = agent.graphs.walk_goals(ep.scene, "pose_model")
-        assert (nav._walk_goals == want).all()
         nav.reset(ep.target)
-        assert (nav._rules.goal_pose == want[:, nav._target]).all()
-        assert (nav._rules.goal_pose != g.anchor_pose).any()
-        for z in range(g.n_zones):  # each walk's distance field is 0 at its goal only
-            assert np.flatnonzero(nav._rules.anchor_dist[z] == 0).tolist() == [want[z, nav._target]]
-        _check(traj, navigator_for(traj, untrained["walk"]))
+        want = agent.graphs.scene_walks(ep.scene, walk_goal).table(nav._target)
+        assert (nav._rules.anchor_dist == want.dist).all()
+        assert (want.moves is None) == (walk_goal == "pose_model")
+        if want.moves is not None:
+            assert (nav._rules.moves == want.moves).all()
+        nxt = nav.map.world.graph.next_pose
+        start = nav.map.world.graph.pose_id(ep.start)
+        ends = np.array([nav._rules.end(z, start, nxt) for z in range(g.n_zones)])
+        assert (ends != g.anchor_pose).any()
+        for z in range(g.n_zones):  # each walk ends where its distance field is 0
+            assert want.dist[z, ends[z]] == 0 and g.pose_zone[ends[z]] == z
+            goals = np.flatnonzero(want.dist[z] == 0).tolist()
+            if walk_goal == "pose_model":
+                assert goals == [agent.graphs.walk_goals(ep.scene, walk_goal)[z, nav._target]]
+            several += len(goals) > 1
+        _check(traj, navigator_for(traj, path))
     assert differ >= 2, differ
+    assert (several > 0) == (walk_goal == "near"), several

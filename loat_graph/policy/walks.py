@@ -1,0 +1,226 @@
+"""Where the controller's walk to a zone goes (``walk_goal``): the pose it ends at and the
+shortest path it takes there. One scene's walks for one target are a :class:`WalkTable`, (K, P)
+tables the zone environments read (``ZoneRules``, the batched ``ZoneTables``, the runtime's
+``Navigator``), so every environment walks alike.
+
+``walk_goal`` values:
+
+- ``anchor`` (HOZ's, the default): the zone's anchor pose, along the controller's first shortest
+  path in SAVN's action order (MoveAhead first, LookUp and LookDown last);
+- ``pose_model``: the zone's pose the shipped pose model rates most likely to see the target
+  from the map (:func:`~loat_graph.baselines.pose_belief.pose_walk_goals`), the same path rule;
+- ``pose_model_ties``: the same goal and the same number of actions, the tie between shortest
+  paths broken by the largest sum of the pose model's probabilities over the poses passed
+  (:func:`~loat_graph.sim.controller.tie_broken_moves`);
+- ``near``: the end pose depends on where the agent stands: among the zone's
+  :data:`NEAR_CANDIDATES` poses of highest probability p (ties as ``pose_model``'s goals break
+  them, so one candidate is its goal), the one maximising p - :data:`NEAR_COST` * d, d the
+  actions from the agent's pose; paths tie-broken as ``pose_model_ties``.
+
+Every value reads only the map (the pose model's out-of-fold probabilities for a train scene),
+never the true visibility. The ``near`` choice is made at every pose, so a walk needs no state:
+walking one action toward the chosen pose raises its score by exactly NEAR_COST and any other
+candidate's by at most that, so the choice stays the same along the walk (scores are compared
+as integers, in units of 2**-20, so the argument holds exactly), and a walk from pose q takes
+exactly ``dist[q]`` actions. ``scripts/walk_paths.py`` measured these walks zero-shot before
+they were a setting (docs/training.md, "Where a walk passes and where it ends"); local searches
+inside a zone keep the greedy walk to their nearest unreached cell.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from loat_graph.graph import ZoneGraph
+from loat_graph.sim.controller import tie_broken_moves
+from loat_graph.sim.paths import distances_to_poses
+from loat_graph.sim.world import World
+
+#: where a walk to a zone ends and which path it takes (module docstring).
+WALK_GOALS = ("anchor", "pose_model", "pose_model_ties", "near")
+#: the walk goals whose tables need the target's pose probabilities.
+BELIEF_WALKS = ("pose_model_ties", "near")
+#: ``near``: the candidate poses per zone (those of highest probability) and the weight of an
+#: action against the probability (picked on the trainer's val episodes, docs/training.md).
+NEAR_CANDIDATES = 16
+NEAR_COST = 0.01
+_UNITS = 2**20  # the near score's integer units: p and the cost rounded to 2**-20
+TABLE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class WalkTable:
+    """One scene's walks to its zones for one target (K zones, P poses).
+
+    Attributes:
+        dist: (K, P) int32 actions from every pose to where a walk to each zone ends (-1 where
+            unreachable); 0 at the walk's end.
+        moves: (K, P) int8 the action a walk takes at every pose, each one action closer on
+            ``dist``; None: the controller's greedy action on ``dist``.
+    """
+
+    dist: np.ndarray
+    moves: np.ndarray | None = None
+
+    def end(self, zone: int, pose_id: int, next_pose: np.ndarray) -> int:
+        """The pose a walk to ``zone`` from ``pose_id`` ends at (``next_pose``: (P, 6) the
+        scene's transitions)."""
+        from loat_graph.sim.controller import greedy_action
+
+        d = self.dist[zone]
+        if d[pose_id] < 0:
+            raise ValueError(f"zone {zone}: unreachable from pose {pose_id}")
+        while d[pose_id] > 0:
+            a = (
+                greedy_action(next_pose, d, pose_id)
+                if self.moves is None
+                else int(self.moves[zone, pose_id])
+            )
+            pose_id = int(next_pose[pose_id, a])
+        return pose_id
+
+
+def candidate_poses(graph: ZoneGraph, belief: np.ndarray, m: int) -> list[np.ndarray]:
+    """Each zone's ``m`` member poses of highest ``belief`` (P,), best first; ties go to the
+    zone's anchor, then to the lowest pose id (the order of ``pose_model``'s walk goals, so the
+    first is its goal)."""
+    out = []
+    for z in range(graph.n_zones):
+        members = np.flatnonzero(graph.pose_zone == z)
+        b = belief[members]
+        order = np.lexsort((members, members != graph.anchor_pose[z], -b))
+        out.append(members[order[:m]])
+    return out
+
+
+def belief_walks(
+    graph: ZoneGraph, world: World, belief: np.ndarray, candidates: int, cost: float = NEAR_COST
+) -> WalkTable:
+    """The walks of ``pose_model_ties`` (``candidates`` 1) and ``near`` (``candidates``
+    :data:`NEAR_CANDIDATES`) for a target whose pose probabilities are ``belief`` (P,): at every
+    pose, the candidate maximising p - ``cost`` * d (integer units, the first candidate on a
+    tie), reached along the shortest path of largest summed ``belief``."""
+    belief = np.asarray(belief, np.float64)
+    k, p = graph.n_zones, graph.n_poses
+    next_pose = world.graph.next_pose
+    cands = candidate_poses(graph, belief, candidates)
+    every = np.concatenate(cands)
+    d_all = distances_to_poses(next_pose, every, world.reverse)  # (sum M, P)
+    units = np.round(belief * _UNITS).astype(np.int64)
+    step = int(round(cost * _UNITS))
+    dist = np.full((k, p), -1, np.int32)
+    picks, rows, start = [], [], 0
+    for z, c in enumerate(cands):
+        d = d_all[start : start + len(c)]  # (M, P)
+        reach = d >= 0
+        score = np.where(reach, units[c][:, None] - step * d, np.iinfo(np.int64).min)
+        pick = score.argmax(0)  # (P,) the first best candidate
+        dist[z] = np.where(reach.any(0), np.take_along_axis(d, pick[None], 0)[0], -1)
+        picks.append(pick + start)
+        rows.append(np.unique(pick) + start)
+        start += len(c)
+    won = np.concatenate(rows)  # the candidates some pose walks to
+    m = tie_broken_moves(next_pose, d_all[won], belief)  # (W, P)
+    moves = np.stack([m[np.searchsorted(won, pk), np.arange(p)] for pk in picks])
+    return WalkTable(dist, moves)
+
+
+def table_key(graph: ZoneGraph, world: World, belief: np.ndarray, walk_goal: str) -> str:
+    """A digest of what a belief walk table is computed from (its disk cache's key)."""
+    h = hashlib.sha256(f"{walk_goal}:{NEAR_CANDIDATES}:{NEAR_COST}:v{TABLE_VERSION}".encode())
+    for arr in (
+        world.graph.next_pose,
+        graph.pose_zone.astype(np.int64),
+        np.asarray(graph.anchor_pose, np.int64),
+        np.asarray(belief, np.float32),
+    ):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    return h.hexdigest()[:16]
+
+
+class SceneWalks:
+    """One scene's :class:`WalkTable` for every target under ``walk_goal``, memoised per target.
+
+    Args:
+        graph: the scene's zone graph.
+        world: the scene's World (its pose graph).
+        walk_goal: one of :data:`WALK_GOALS`.
+        goals: (K, V) each zone's walk goal for every category (``anchor``, ``pose_model``).
+        belief: target index -> (P,) the pose model's probabilities (the belief walks).
+        cache: keep the belief walks' tables on disk (``cache_dir()/walk_tables``).
+    """
+
+    def __init__(
+        self,
+        graph: ZoneGraph,
+        world: World,
+        walk_goal: str,
+        goals: np.ndarray | None = None,
+        belief: Callable[[int], np.ndarray] | None = None,
+        cache: bool = True,
+    ) -> None:
+        if walk_goal not in WALK_GOALS:
+            raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
+        if walk_goal in BELIEF_WALKS and belief is None:
+            raise ValueError(f"walk_goal={walk_goal}: needs the pose model's probabilities")
+        if walk_goal == "pose_model" and goals is None:
+            raise ValueError("walk_goal=pose_model: needs the walk goals")
+        self.graph, self.world, self.walk_goal = graph, world, walk_goal
+        self.goals, self.belief, self.cache = goals, belief, cache
+        self._tables: dict[int, WalkTable] = {}
+
+    def table(self, target: int) -> WalkTable:
+        """The walks toward ``target`` (a vocabulary index)."""
+        t = int(target)
+        if t not in self._tables:
+            self._tables[t] = self._build(t)
+        return self._tables[t]
+
+    def _build(self, t: int) -> WalkTable:
+        from loat_graph.policy.zone_env import anchor_distances, goal_distances
+
+        g, w = self.graph, self.world
+        if self.walk_goal == "anchor":
+            return WalkTable(anchor_distances(g, w))
+        if self.walk_goal == "pose_model":
+            return WalkTable(goal_distances(g, w, self.goals[:, t]))
+        belief = self.belief(t)
+        m = 1 if self.walk_goal == "pose_model_ties" else NEAR_CANDIDATES
+        if not self.cache:
+            return belief_walks(g, w, belief, m)
+        from loat_graph.io import cached_array
+        from loat_graph.paths import cache_dir
+
+        key = table_key(g, w, belief, self.walk_goal)
+        path = cache_dir() / "walk_tables" / f"{g.scene}-{w.vocab[t]}-{key}.npz"
+        memo: list[WalkTable] = []
+
+        def build(part: str) -> np.ndarray:
+            if not memo:
+                memo.append(belief_walks(g, w, belief, m))
+            return getattr(memo[0], part)
+
+        shape = (g.n_zones, g.n_poses)
+        dist = cached_array(
+            path.with_suffix(".dist.npz"),
+            lambda: build("dist"),
+            shape,
+            np.int32,
+            "walk-table",
+            key="dist",
+            checksum=True,
+        )
+        moves = cached_array(
+            path.with_suffix(".moves.npz"),
+            lambda: build("moves"),
+            shape,
+            np.int8,
+            "walk-table",
+            key="moves",
+            checksum=True,
+        )
+        return WalkTable(dist, moves)
