@@ -200,21 +200,36 @@ def pose_walk_goals(model: nn.Module, graph, prior: np.ndarray, world) -> np.nda
     return walk_goal_poses(graph, p).T.copy()
 
 
-def _cache_path(kind: str, graph, prior: np.ndarray, world, model_path) -> tuple[Path, nn.Module]:  # noqa: ANN001
-    """The cache file of one of this module's per-scene results, keyed by a digest of the model
-    file and which model, the map's views, the zones (and anchors) and the matched prior."""
-    from loat_graph.paths import cache_dir
-
+def pose_inputs_digest(
+    graph,  # noqa: ANN001 - ZoneGraph
+    prior: np.ndarray,
+    world,  # noqa: ANN001 - World
+    model_path=None,  # noqa: ANN001
+    anchors: bool = True,
+) -> tuple[str, nn.Module]:
+    """(a sha256 hex digest of what the pose model's results for ``graph``'s scene are computed
+    from: the model file and which model, the map's views, the zones (and, with ``anchors``, the
+    anchors) and the matched prior; the model): the key of this module's disk caches and of the
+    walk tables' (:mod:`loat_graph.policy.walks`)."""
     models = load_pose_models(model_path)
     model, which = models.for_scene(graph.scene)
     views = pose_views(graph, world)
     h = hashlib.sha256(f"{models.digest}:{which}".encode())
     arrays = [views, graph.pose_zone.astype(np.int64), np.asarray(prior, np.float32)]
-    if kind != "pose_belief":  # kept out of the belief's key, so its existing files stay valid
+    if anchors:
         arrays.append(np.asarray(graph.anchor_pose, np.int64))
     for arr in arrays:
         h.update(np.ascontiguousarray(arr).tobytes())
-    return cache_dir() / kind / f"{graph.scene}-{h.hexdigest()[:16]}.npz", model
+    return h.hexdigest(), model
+
+
+def _cache_path(kind: str, graph, prior: np.ndarray, world, model_path) -> tuple[Path, nn.Module]:  # noqa: ANN001
+    """The cache file of one of this module's per-scene results (:func:`pose_inputs_digest`)."""
+    from loat_graph.paths import cache_dir
+
+    # the anchors are kept out of the belief's key, so its existing files stay valid
+    digest, model = pose_inputs_digest(graph, prior, world, model_path, kind != "pose_belief")
+    return cache_dir() / kind / f"{graph.scene}-{digest[:16]}.npz", model
 
 
 def _cached_pose_results(graph, prior: np.ndarray, world, model_path=None):  # noqa: ANN001

@@ -317,14 +317,18 @@ class SceneGraphs:
 
         if walk_goal not in WALK_GOALS:
             raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
-        goals = belief = None
+        goals = belief = inputs = None
         if walk_goal == "pose_model":
             goals = self.walk_goal_table(graph, room, world, walk_goal, cache)
         if walk_goal in BELIEF_WALKS:
-            from loat_graph.baselines.pose_belief import target_pose_probabilities
+            from loat_graph.baselines.pose_belief import (
+                pose_inputs_digest,
+                target_pose_probabilities,
+            )
 
             belief = target_pose_probabilities(graph, room, world)
-        return SceneWalks(graph, world, walk_goal, goals, belief, cache)
+            inputs = pose_inputs_digest(graph, room, world)[0] if cache else None
+        return SceneWalks(graph, world, walk_goal, goals, belief, cache, inputs)
 
     def walk_goal_table(
         self,

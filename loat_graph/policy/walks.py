@@ -129,16 +129,15 @@ def belief_walks(
     return WalkTable(dist, moves)
 
 
-def table_key(graph: ZoneGraph, world: World, belief: np.ndarray, walk_goal: str) -> str:
-    """A digest of what a belief walk table is computed from (its disk cache's key)."""
-    h = hashlib.sha256(f"{walk_goal}:{NEAR_CANDIDATES}:{NEAR_COST}:v{TABLE_VERSION}".encode())
-    for arr in (
-        world.graph.next_pose,
-        graph.pose_zone.astype(np.int64),
-        np.asarray(graph.anchor_pose, np.int64),
-        np.asarray(belief, np.float32),
-    ):
-        h.update(np.ascontiguousarray(arr).tobytes())
+def table_key(world: World, inputs: str, walk_goal: str, target: int) -> str:
+    """A digest of what one belief walk table is computed from (its disk cache's key):
+    ``inputs``, the digest of the pose model's inputs
+    (:func:`~loat_graph.baselines.pose_belief.pose_inputs_digest`), the pose graph, the walk
+    goal's settings and the target."""
+    h = hashlib.sha256(
+        f"{inputs}:{walk_goal}:{target}:{NEAR_CANDIDATES}:{NEAR_COST}:v{TABLE_VERSION}".encode()
+    )
+    h.update(np.ascontiguousarray(world.graph.next_pose).tobytes())
     return h.hexdigest()[:16]
 
 
@@ -151,7 +150,10 @@ class SceneWalks:
         walk_goal: one of :data:`WALK_GOALS`.
         goals: (K, V) each zone's walk goal for every category (``anchor``, ``pose_model``).
         belief: target index -> (P,) the pose model's probabilities (the belief walks).
-        cache: keep the belief walks' tables on disk (``cache_dir()/walk_tables``).
+        cache: keep the belief walks' tables on disk (``cache_dir()/walk_tables``), keyed by
+            ``inputs`` (:func:`table_key`; needed then).
+        inputs: the digest of the pose model's inputs for this scene
+            (:func:`~loat_graph.baselines.pose_belief.pose_inputs_digest`).
     """
 
     def __init__(
@@ -162,6 +164,7 @@ class SceneWalks:
         goals: np.ndarray | None = None,
         belief: Callable[[int], np.ndarray] | None = None,
         cache: bool = True,
+        inputs: str | None = None,
     ) -> None:
         if walk_goal not in WALK_GOALS:
             raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
@@ -170,7 +173,9 @@ class SceneWalks:
         if walk_goal == "pose_model" and goals is None:
             raise ValueError("walk_goal=pose_model: needs the walk goals")
         self.graph, self.world, self.walk_goal = graph, world, walk_goal
-        self.goals, self.belief, self.cache = goals, belief, cache
+        if walk_goal in BELIEF_WALKS and cache and inputs is None:
+            raise ValueError(f"walk_goal={walk_goal}: a disk cache needs the inputs' digest")
+        self.goals, self.belief, self.cache, self.inputs = goals, belief, cache, inputs
         self._tables: dict[int, WalkTable] = {}
 
     def table(self, target: int) -> WalkTable:
@@ -188,20 +193,19 @@ class SceneWalks:
             return WalkTable(anchor_distances(g, w))
         if self.walk_goal == "pose_model":
             return WalkTable(goal_distances(g, w, self.goals[:, t]))
-        belief = self.belief(t)
         m = 1 if self.walk_goal == "pose_model_ties" else NEAR_CANDIDATES
         if not self.cache:
-            return belief_walks(g, w, belief, m)
+            return belief_walks(g, w, self.belief(t), m)
         from loat_graph.io import cached_array
         from loat_graph.paths import cache_dir
 
-        key = table_key(g, w, belief, self.walk_goal)
+        key = table_key(w, self.inputs, self.walk_goal, t)
         path = cache_dir() / "walk_tables" / f"{g.scene}-{w.vocab[t]}-{key}.npz"
         memo: list[WalkTable] = []
 
         def build(part: str) -> np.ndarray:
             if not memo:
-                memo.append(belief_walks(g, w, belief, m))
+                memo.append(belief_walks(g, w, self.belief(t), m))
             return getattr(memo[0], part)
 
         shape = (g.n_zones, g.n_poses)
