@@ -197,6 +197,19 @@ def _add_runtime_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", default="val", choices=["val", "test"])
 
 
+def bench_walks(args: argparse.Namespace) -> dict:
+    """Build time and size of the batched trainer's walk tables (cold and warm cache)."""
+    from loat_graph.bench.training import bench_walk_tables
+
+    return bench_walk_tables(args.walk_goal, args.n_zones, args.scenes)
+
+
+def _add_walks_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--walk-goal", default="near", help="walk_goal (default near)")
+    p.add_argument("--n-zones", type=int, default=16, help="zones per room (default 16)")
+    p.add_argument("--scenes", type=int, default=None, help="first N training rooms only")
+
+
 RUNTIME_GOALS = {"p99_ms": ("<=", 10.0)}
 
 POLICY_GOALS = {
@@ -217,6 +230,7 @@ BENCHES: dict[
     "learner": (bench_learner, _add_learner_args),
     "policy": (bench_policy, _add_policy_args),
     "runtime": (bench_runtime, _add_runtime_args),
+    "walks": (bench_walks, _add_walks_args),
 }
 
 

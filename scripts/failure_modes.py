@@ -9,7 +9,7 @@ It runs the policy greedily over the committed episodes with ``evaluate_vec`` (t
 environment: the same outcomes as ``loat-eval``'s agent, ``tests/a3c/test_sync.py``; ``--sample
 SEED`` samples instead), counts the failures (all
 at the step limit: the controller's Done is only issued on sight) and, for failed and
-successful episodes, the decisions and actions of each kind, the episodes that end in a loop
+successful episodes, their rooms, the decisions and actions of each kind, the episodes that end in a loop
 (the last 6 decisions choose at most 2 zones) and the decisions that took one action (a turn
 in a zone with no cell left to reach). Val split by default: analysis, not selection.
 """
@@ -73,6 +73,7 @@ def summary(results, log) -> dict:
             loops += len(tail) == 6 and len(set(tail)) <= 2
         out[name] = {
             "episodes": len(idx),
+            "scenes": dict(Counter(results[i].scene for i in idx).most_common()),
             "decisions": dict(decisions),
             "actions": dict(actions),
             "ending_in_a_loop": loops,

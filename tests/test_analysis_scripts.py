@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import sys
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -33,6 +34,8 @@ def test_failure_modes_counts_the_agents_own_outcomes(tmp_path):
     ref = summarize(results, n_boot=0)
     assert s["n"] == 60 and s["failed"]["episodes"] + s["succeeded"]["episodes"] == 60
     assert s["failed"]["episodes"] == sum(not r.success for r in results)
+    for name, ok in (("failed", False), ("succeeded", True)):  # the rooms of each group
+        assert s[name]["scenes"] == dict(Counter(r.scene for r in results if r.success == ok))
     assert s["spl"] == pytest.approx(ref["spl"])
     decisions = sum(sum(g["decisions"].values()) for g in (s["failed"], s["succeeded"]))
     assert decisions >= 60  # every episode made at least one decision

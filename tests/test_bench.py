@@ -189,3 +189,17 @@ def test_learner_bench_times_the_phases_of_the_checkout_it_names(tmp_path):
         assert len(out[f"us_per_decision_{phase}_a2c_runs"]) == 1
     with pytest.raises(ValueError, match="not a loat_graph checkout"):
         bench_learner(("a2c",), n_envs=4, rollouts=1, rounds=1, compare=str(tmp_path))
+
+
+@pytest.mark.slow
+def test_walk_table_bench_builds_then_reads_the_cache():
+    """``bench.py walks --scenes 1``: the cold start builds a table per (room, target) it holds,
+    the warm start reads them back from the cache folder in a fraction of the time (fresh
+    processes, an empty cache folder of their own)."""
+    from loat_graph.bench.training import bench_walk_tables
+
+    out = bench_walk_tables("pose_model_ties", scenes=1)
+    assert out["walk_goal"] == "pose_model_ties" and out["scenes"] == 2  # a train and a val room
+    assert out["rows"] > 5 and out["goal_flat_mb"] > 0 and out["goal_move_mb"] > 0
+    assert 0 < out["warm_build_s"] < out["cold_build_s"] / 2
+    assert out["cold_s_per_table"] > 0

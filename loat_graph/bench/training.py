@@ -355,3 +355,70 @@ def bench_learner(
             )
             print(f"{algo} {trees[key]}: us per decision, median of {rounds}: {line}", flush=True)
     return out
+
+
+def bench_walk_tables(
+    walk_goal: str = "near", n_zones: int = 16, scenes: int | None = None
+) -> dict:
+    """Time and size of the batched trainer's walk tables (``ZoneTables``, as
+    ``ZoneMethod.prepare`` builds them for the ``study`` suite's training rooms, their targets
+    and the trainer's 1000 val episodes) under ``walk_goal``: built from an empty cache folder,
+    then read back from it, each in a fresh process (a cold and a warm start). ``scenes``: the
+    first N training rooms only (a quick look)."""
+    snippet = """
+import json, resource, sys, time
+from loat_graph.a3c.config import PPOConfig, RunConfig
+from loat_graph.a3c.trainer import validation_episodes
+from loat_graph.a3c.zone_method import ZoneMethod
+from loat_graph.graph import ZoneSettings
+from loat_graph.policy.vec_zone_env import cell_distances
+from loat_graph.scenes import load_scenes
+from loat_graph.sim.world import load_world
+walk_goal, n_zones, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+cfg = RunConfig(suite="study", val_suites=("hoz22", "small"), val_episodes=1000,
+                graph=ZoneSettings(n_zones=n_zones), target_prior="pose_model",
+                walk_goal=walk_goal, algo=PPOConfig())
+scenes = load_scenes(split="train")
+worlds = [load_world(s.name) for s in (scenes[:n] if n else scenes)]
+val = validation_episodes(cfg)
+if n:  # a quick look: the val episodes of the first n val rooms
+    keep = sorted({e.scene for e in val})[:n]
+    val = [e for e in val if e.scene in keep]
+method = ZoneMethod(cfg)
+# what every walk goal needs (zone graphs, priors, pose belief, cell distances) is built first
+for w in [*worlds, *(load_world(s) for s in sorted({e.scene for e in val}))]:
+    method.graphs.get(w.scene.name)
+    cell_distances(w)
+t = time.perf_counter()
+method.prepare(worlds, val)
+seconds = time.perf_counter() - t
+tb = method.tables
+rows = int((tb.goal_rows[:, :, 0] >= 0).sum()) if tb.goal_rows is not None else 0
+flat = getattr(tb, "goal_flat", None)
+moves = getattr(tb, "goal_move", None)
+print(json.dumps({"seconds": seconds, "rows": rows, "scenes": len(tb.names),
+                  "goal_flat_mb": 0.0 if flat is None else flat.nbytes / 2**20,
+                  "goal_move_mb": 0.0 if moves is None else moves.nbytes / 2**20,
+                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+    out: dict = {"walk_goal": walk_goal, "n_zones": n_zones}
+    with tempfile.TemporaryDirectory() as cache:
+        # the zone graphs and priors are the same for every walk goal: keep them out of the time
+        env = {**os.environ, "LOAT_GRAPH_CACHE": cache}
+        for start in ("cold", "warm"):
+            res = subprocess.run(
+                [sys.executable, "-c", snippet, walk_goal, str(n_zones), str(scenes or 0)],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=False,
+            )
+            if res.returncode:
+                raise RuntimeError(f"walk-table bench ({start}) failed:\n{res.stderr[-2000:]}")
+            fig = json.loads(res.stdout.strip().splitlines()[-1])
+            out[f"{start}_build_s"] = fig.pop("seconds")
+            out[f"{start}_peak_rss_mb"] = fig.pop("peak_rss_mb")
+            out.update(fig)
+    if out["rows"]:
+        out["cold_s_per_table"] = out["cold_build_s"] / out["rows"]
+    return out

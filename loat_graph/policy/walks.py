@@ -117,7 +117,9 @@ def belief_walks(
     for z, c in enumerate(cands):
         d = d_all[start : start + len(c)]  # (M, P)
         reach = d >= 0
-        score = np.where(reach, units[c][:, None] - step * d, np.iinfo(np.int64).min)
+        score = np.where(
+            reach, units[c][:, None] - step * d.astype(np.int64), np.iinfo(np.int64).min
+        )
         pick = score.argmax(0)  # (P,) the first best candidate
         dist[z] = np.where(reach.any(0), np.take_along_axis(d, pick[None], 0)[0], -1)
         picks.append(pick + start)
