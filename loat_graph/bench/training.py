@@ -402,8 +402,7 @@ print(json.dumps({"seconds": seconds, "rows": rows, "scenes": len(tb.names),
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
     out: dict = {"walk_goal": walk_goal, "n_zones": n_zones}
-    with tempfile.TemporaryDirectory() as cache:
-        # the zone graphs and priors are the same for every walk goal: keep them out of the time
+    with tempfile.TemporaryDirectory() as cache:  # the cold start's empty cache folder
         env = {**os.environ, "LOAT_GRAPH_CACHE": cache}
         for start in ("cold", "warm"):
             res = subprocess.run(

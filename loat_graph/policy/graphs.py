@@ -30,7 +30,7 @@ from loat_graph.graph.prior import (
 )
 from loat_graph.io import check_format, read_json
 from loat_graph.paths import cache_dir
-from loat_graph.policy.walks import SceneWalks
+from loat_graph.policy.walks import BELIEF_WALKS, WALK_GOALS, SceneWalks
 from loat_graph.scenes import (
     default_scene_file,
     get_scene,
@@ -312,11 +312,8 @@ class SceneGraphs:
         """The :class:`~loat_graph.policy.walks.SceneWalks` of ``graph`` under ``walk_goal``
         (:data:`~loat_graph.policy.walks.WALK_GOALS`), from the matched room-type prior ``room``
         (K, V) and the scene's map (``world``), as :meth:`walk_goal_table`: the one place the
-        scenes here and the runtime's map get them from; ``cache``: keep tables on disk."""
-        from loat_graph.policy.walks import BELIEF_WALKS, WALK_GOALS
-
-        if walk_goal not in WALK_GOALS:
-            raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
+        scenes here and the runtime's map get them from; ``cache``: keep tables on disk (an
+        unknown ``walk_goal`` is refused by ``SceneWalks``)."""
         goals = belief = inputs = None
         if walk_goal == "pose_model":
             goals = self.walk_goal_table(graph, room, world, walk_goal, cache)
@@ -346,8 +343,6 @@ class SceneGraphs:
         the runtime's map get them from; ``cache``: keep the result on disk.
         ``pose_model_ties`` ends at ``pose_model``'s goals; ``near``'s end pose depends on the
         agent's pose and has no such table (:meth:`walks_of`)."""
-        from loat_graph.policy.walks import WALK_GOALS
-
         if walk_goal not in WALK_GOALS:
             raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
         if walk_goal == "near":

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from loat_graph.graph import ZoneGraph
-from loat_graph.sim.controller import tie_broken_moves
+from loat_graph.sim.controller import greedy_action, tie_broken_moves
 from loat_graph.sim.paths import distances_to_poses
 from loat_graph.sim.world import World
 
@@ -69,8 +69,6 @@ class WalkTable:
     def end(self, zone: int, pose_id: int, next_pose: np.ndarray) -> int:
         """The pose a walk to ``zone`` from ``pose_id`` ends at (``next_pose``: (P, 6) the
         scene's transitions)."""
-        from loat_graph.sim.controller import greedy_action
-
         d = self.dist[zone]
         if d[pose_id] < 0:
             raise ValueError(f"zone {zone}: unreachable from pose {pose_id}")
