@@ -230,7 +230,7 @@ def test_walk_goals_end_each_walk_at_the_pose_models_best_pose(tmp_path):
     env.reset()
     agent = instantiate(compose("eval", ["agent=potential"]).agent)
     g, room = agent.graphs.get(ep.scene)
-    zenv = ZoneNavEnv(g, room, walk_goals=agent.graphs.walk_goals(ep.scene, "pose_model"))
+    zenv = ZoneNavEnv(g, room, walks=agent.graphs.scene_walks(ep.scene, "pose_model"))
     zenv.reset(env)
     model = load_pose_models().for_scene(ep.scene)[0]
     p = pose_probabilities(model, g, room, pose_views(g, world), [env.target_idx])[0]

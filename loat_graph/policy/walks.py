@@ -170,8 +170,12 @@ class SceneWalks:
             raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
         if walk_goal in BELIEF_WALKS and belief is None:
             raise ValueError(f"walk_goal={walk_goal}: needs the pose model's probabilities")
-        if walk_goal == "pose_model" and goals is None:
-            raise ValueError("walk_goal=pose_model: needs the walk goals")
+        if walk_goal == "pose_model":
+            from loat_graph.policy.zone_env import check_walk_goals
+
+            if goals is None:
+                raise ValueError("walk_goal=pose_model: needs the walk goals")
+            goals = check_walk_goals(graph, goals)
         self.graph, self.world, self.walk_goal = graph, world, walk_goal
         if walk_goal in BELIEF_WALKS and cache and inputs is None:
             raise ValueError(f"walk_goal={walk_goal}: a disk cache needs the inputs' digest")

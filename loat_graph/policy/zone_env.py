@@ -108,8 +108,6 @@ class ZoneRules:
         anchor_dist: (K, P) actions from every pose to each zone's walk goal (its anchor by
             default, :func:`anchor_distances`; :func:`goal_distances`).
         zone_cells: the cell ids of each zone.
-        goal_pose: (K,) each zone's walk goal (None: the anchors, ``graph.anchor_pose``, or
-            where ``moves`` leads).
         moves: (K, P) int8 the walks' action at every pose (``WalkTable.moves``); None: the
             controller's greedy action on ``anchor_dist``.
     """
@@ -117,38 +115,21 @@ class ZoneRules:
     graph: ZoneGraph
     anchor_dist: np.ndarray
     zone_cells: tuple[np.ndarray, ...]
-    goal_pose: np.ndarray | None = None
     moves: np.ndarray | None = None
 
     @staticmethod
     def of(
-        graph: ZoneGraph,
-        world: World,
-        goals: np.ndarray | None = None,
-        cells: tuple[np.ndarray, ...] | None = None,
-    ) -> ZoneRules:
-        """The rules of ``graph`` with walks ending at ``goals`` (K,) pose ids (None: anchors);
-        ``cells``: the graph's :func:`zone_cells`, when the caller has them already."""
-        cells = zone_cells(graph) if cells is None else cells
-        if goals is None:
-            return ZoneRules(graph, anchor_distances(graph, world), cells)
-        goals = np.asarray(goals, np.int64)
-        return ZoneRules(graph, goal_distances(graph, world, goals), cells, goals)
-
-    @staticmethod
-    def of_table(
         graph: ZoneGraph, table: WalkTable, cells: tuple[np.ndarray, ...] | None = None
     ) -> ZoneRules:
         """The rules of ``graph`` with the walks of ``table`` (:class:`~loat_graph.policy.
-        walks.WalkTable`)."""
+        walks.WalkTable`); ``cells``: the graph's :func:`zone_cells`, when the caller has them
+        already."""
         cells = zone_cells(graph) if cells is None else cells
         return ZoneRules(graph, table.dist, cells, moves=table.moves)
 
     def end(self, zone: int, pose_id: int, next_pose: np.ndarray) -> int:
         """The pose a walk to ``zone`` from ``pose_id`` ends at (``next_pose``: (P, 6) the
         scene's transitions)."""
-        if self.goal_pose is not None:
-            return int(self.goal_pose[zone])
         return WalkTable(self.anchor_dist, self.moves).end(zone, pose_id, next_pose)
 
     def coverage(self, visited_cells: np.ndarray) -> np.ndarray:
@@ -276,10 +257,8 @@ class ZoneNavEnv:
         alpha: HOZ's online update rate.
         reperception: confirm a target report before Done and forget reports that later views
             contradict (:class:`~loat_graph.sim.detector_confirm.Reperception`; default off).
-        walk_goals: (K, V) each zone's walk goal for every target category
-            (:meth:`~loat_graph.policy.graphs.SceneGraphs.walk_goals`); None: the anchors.
         walks: the scene's walks for every target (:meth:`~loat_graph.policy.graphs.
-            SceneGraphs.scene_walks`, any ``walk_goal``); given, ``walk_goals`` must be None.
+            SceneGraphs.scene_walks`, any ``walk_goal``); None: to the anchors.
     """
 
     def __init__(
@@ -289,16 +268,12 @@ class ZoneNavEnv:
         look_around: bool = False,
         alpha: float = 0.5,
         reperception: Reperception | None = None,
-        walk_goals: np.ndarray | None = None,
         walks: SceneWalks | None = None,
     ) -> None:
-        if walks is not None and walk_goals is not None:
-            raise ValueError("ZoneNavEnv: give walk_goals or walks, not both")
         if walks is not None and walks.graph is not graph:
             raise ValueError(f"ZoneNavEnv: walks of {walks.graph.scene} given for {graph.scene}")
         self.graph = graph
         self.walks = walks
-        self.walk_goals = None if walk_goals is None else check_walk_goals(graph, walk_goals)
         self.reperception = reperception or Reperception()
         self.online = OnlineZoneGraph(
             graph, alpha=alpha, forget_after=self.reperception.forget_after
@@ -326,10 +301,9 @@ class ZoneNavEnv:
             self.confirm.reset()
         if self.walks is not None:
             table = self.walks.table(env.target_idx)
-            self.rules = ZoneRules.of_table(self.graph, table, self.zone_cells)
         else:
-            goals = None if self.walk_goals is None else self.walk_goals[:, env.target_idx]
-            self.rules = ZoneRules.of(self.graph, env.world, goals, self.zone_cells)
+            table = WalkTable(anchor_distances(self.graph, env.world))
+        self.rules = ZoneRules.of(self.graph, table, self.zone_cells)
         self._dist = self.rules.anchor_dist  # (K, P)
         self.visited_cells = np.zeros(len(self.graph.cells), dtype=bool)
         self.visited = np.zeros(self.graph.n_zones, dtype=bool)

@@ -234,7 +234,7 @@ class Navigator:
         g = self.map.graph
         self._target = t
         if self._walks is not None:  # the env's rules for this target's walks
-            self._rules = ZoneRules.of_table(g, self._walks.table(t), self._rules.zone_cells)
+            self._rules = ZoneRules.of(g, self._walks.table(t), self._rules.zone_cells)
         self.online = OnlineZoneGraph(
             g,
             forget_after=self.rule.forget_after,

@@ -71,13 +71,8 @@ def test_matches_zone_env_on_random_choices(graphs, detector, walk_goal):
         env = GridNavEnv(world, target, start, seed=seed)
         env.reset()
         graph, prior = graphs.get(world.scene.name)
-        if walk_goal in ("anchor", "pose_model"):
-            goals = (
-                None if walk_goal == "anchor" else graphs.walk_goals(world.scene.name, walk_goal)
-            )
-            zenv = ZoneNavEnv(graph, prior, walk_goals=goals)
-        else:
-            zenv = ZoneNavEnv(graph, prior, walks=graphs.scene_walks(world.scene.name, walk_goal))
+        walks = None if walk_goal == "anchor" else graphs.scene_walks(world.scene.name, walk_goal)
+        zenv = ZoneNavEnv(graph, prior, walks=walks)
         obs = zenv.reset(env)
         assert (zenv.rules.moves is not None) == (walk_goal in ("pose_model_ties", "near"))
         nxt, pid = world.graph.next_pose, env.pose_id

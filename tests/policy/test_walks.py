@@ -162,6 +162,10 @@ def test_bad_walk_settings_are_refused(scene):
         SceneWalks(graph, world, "middle")
     with pytest.raises(ValueError, match="pose model's probabilities"):
         SceneWalks(graph, world, "near")
+    goals = graphs.walk_goals(SCENE, "pose_model").copy()
+    goals[0, 0] = goals[1, 0]  # zone 0's goal a pose of zone 1
+    with pytest.raises(ValueError, match="a goal is not a pose of its zone"):
+        SceneWalks(graph, world, "pose_model", goals=goals)
     with pytest.raises(ValueError, match="depends on where the agent stands"):
         graphs.walk_goals(SCENE, "near")
     with pytest.raises(ValueError, match="not in the vocabulary"):
