@@ -254,7 +254,8 @@ class RunConfig:
             prior whatever ``use_prior`` says of the policy's inputs); ``pose_model_ties`` (the
             same goals, shortest paths tie-broken toward the pose model's likely poses) or
             ``near`` (the end pose among the zone's likely poses chosen with the agent's
-            distance to them, paths as ``pose_model_ties``; :mod:`loat_graph.policy.walks`).
+            distance to them, paths as ``pose_model_ties``) or ``near_best`` (``near``'s walk,
+            then on to ``pose_model``'s goal; :mod:`loat_graph.policy.walks`).
             Training, validation and the checkpoint's ``loat-eval`` agent all walk so.
             Checkpoints written before the field existed are ``anchor``.
         map_dropout: training augmentation of the synchronous trainers (``algo=a2c|ppo``,

@@ -89,7 +89,7 @@ def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN
 
 
 def apply_walk_goal(agent, walk_goal: str | None) -> None:  # noqa: ANN001 - any Agent
-    """``walk_goal=anchor|pose_model|pose_model_ties|near`` (conf/eval.yaml, null: the agent's
+    """``walk_goal=anchor|pose_model|pose_model_ties|near|near_best`` (conf/eval.yaml, null: the agent's
     own, a checkpoint's run setting or ``anchor``): where a zone agent's walks to zones end and
     the paths they take (``loat_graph.policy.walks``). ``anchor`` is accepted for every agent,
     the others only for zone agents."""

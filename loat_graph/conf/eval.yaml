@@ -18,7 +18,7 @@ checkpoint: null      # a trained policy checkpoint; overrides agent
 scenes: null          # a scene file (null or ithor: the data folder's, docs/scenes.md); wins over LOAT_GRAPH_DATA
 graphs: null          # a loat-build-graphs out= folder to read zone graphs from (docs/graphs.md)
 long_only: false      # evaluate only episodes with shortest path >= 5
-walk_goal: null       # anchor | pose_model | pose_model_ties | near: where zone agents' walks end (null: the agent's own; docs/training.md)
+walk_goal: null       # anchor | pose_model | pose_model_ties | near | near_best: where zone agents' walks end (null: the agent's own; docs/training.md)
 limit: null           # first N episodes (quick looks)
 seed: 0
 n_boot: 1000          # bootstrap resamples for the 95% intervals (0: none)

@@ -341,8 +341,8 @@ class SceneGraphs:
         matched room-type prior ``room`` (K, V), whatever the agent's ``use_prior``: the walk
         goal is the controller's, the same for every agent). The one place the scenes here and
         the runtime's map get them from; ``cache``: keep the result on disk.
-        ``pose_model_ties`` ends at ``pose_model``'s goals; ``near``'s end pose depends on the
-        agent's pose and has no such table (:meth:`walks_of`)."""
+        ``pose_model_ties`` and ``near_best`` end at ``pose_model``'s goals; ``near``'s end pose
+        depends on the agent's pose and has no such table (:meth:`walks_of`)."""
         if walk_goal not in WALK_GOALS:
             raise ValueError(f"walk_goal={walk_goal!r}: expected one of {', '.join(WALK_GOALS)}")
         if walk_goal == "near":

@@ -129,10 +129,11 @@ class ZoneTables:
     ``anchor_move`` (P, K) int8 and ``goal_move`` (as ``goal_flat``) hold the controller's next
     move toward each walk goal (:func:`greedy_moves`), so a walk's step is one look-up
     (:meth:`walk_rows`). The walks that read the target's pose probabilities
-    (``pose_model_ties``, ``near``: :class:`~loat_graph.policy.walks.WalkTable`) have one row of
-    distances and one of moves per (scene, target, zone), for the ``targets`` each scene shows
-    (None: every category it shows); ``goal_rows`` is -1 for the others, and an episode with
-    such a target is refused (:meth:`VecZoneEnv.reset_one`).
+    (``pose_model_ties``, ``near``, ``near_best``: :class:`~loat_graph.policy.walks.WalkTable`)
+    have one row of distances and one of moves per (scene, target, zone) (``near_best``: the
+    walks' distances and each of its two legs' distances and moves, ``goal_legs``), for the
+    ``targets`` each scene shows (None: every category it shows); ``goal_rows`` is -1 for the
+    others, and an episode with such a target is refused (:meth:`VecZoneEnv.reset_one`).
     """
 
     def __init__(
@@ -256,6 +257,7 @@ class ZoneTables:
         self.goal_rows = np.ascontiguousarray(self.goal_rows.transpose(0, 2, 1))  # (S, V, K)
         self.goal_flat = np.concatenate(blocks)
         self.goal_move = np.concatenate(moves)  # the controller's next move, as goal_flat
+        self.goal_legs = [(self.goal_flat, self.goal_move)]
 
     def _belief_tables(
         self, gs: list, sources: list[SceneGraphs], walk_goal: str, targets: Collection[str] | None
@@ -268,7 +270,15 @@ class ZoneTables:
             if unknown:
                 raise ValueError(f"ZoneTables: targets {unknown[:3]} are not in the vocabulary")
             wanted = np.isin(np.array(self.vocab), list(targets))
-        dists, moves, base = [], [], 0
+
+        def far(d: np.ndarray) -> np.ndarray:
+            return np.clip(np.where(d < 0, FAR, d), 0, FAR).astype(np.int16).reshape(-1)
+
+        # parts: the walks' distances, then each leg's distances and moves (one leg: its
+        # distances are the walks').
+        two = walk_goal == "near_best"
+        parts: list[list[np.ndarray]] = [[] for _ in range(5 if two else 2)]
+        base = 0
         self.goal_rows = np.full((len(gs), self.v, self.k), -1, np.int64)
         for s, ((g, _), w, src) in enumerate(zip(gs, self.worlds, sources, strict=True)):
             walks = src.scene_walks(w.scene.name, walk_goal)
@@ -276,13 +286,22 @@ class ZoneTables:
                 raise ValueError(f"ZoneTables: {w.scene.name}'s walks are of another zone graph")
             for t in np.flatnonzero(wanted & w.visibility.categories.any(0)):
                 table = walks.table(int(t))
-                d = np.clip(np.where(table.dist < 0, FAR, table.dist), 0, FAR).astype(np.int16)
-                dists.append(d.reshape(-1))
-                moves.append(table.moves.reshape(-1))
+                got = [far(table.dist)]
+                if two:
+                    for leg in table.legs:
+                        got += [far(leg.dist), leg.moves.reshape(-1)]
+                else:
+                    got.append(table.moves.reshape(-1))
+                for part, a in zip(parts, got, strict=True):
+                    part.append(a)
                 self.goal_rows[s, t] = base + np.arange(self.k) * g.n_poses
-                base += d.size
-        self.goal_flat = np.concatenate(dists or [np.zeros(0, np.int16)])
-        self.goal_move = np.concatenate(moves or [np.zeros(0, np.int8)])
+                base += table.dist.size
+        types = [np.int16, np.int16, np.int8, np.int16, np.int8] if two else [np.int16, np.int8]
+        flat = [np.concatenate(p or [np.zeros(0, d)]) for p, d in zip(parts, types, strict=True)]
+        self.goal_flat = flat[0]
+        # Each leg's (distances, moves) in walk order, as goal_flat (walk_rows).
+        self.goal_legs = [(flat[1], flat[2]), (flat[3], flat[4])] if two else [(flat[0], flat[1])]
+        self.goal_move = self.goal_legs[0][1]
 
     def goal_dist(
         self, scene: np.ndarray, target: np.ndarray, pose: np.ndarray, zone: np.ndarray | None
@@ -300,15 +319,17 @@ class ZoneTables:
 
     def walk_rows(
         self, scene: np.ndarray, target: np.ndarray, zone: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]], np.ndarray, int]:
         """Where the walks of episodes in table rows ``scene`` (n,) with targets ``target`` (n,)
-        toward zone ``zone`` (n,)'s walk goal read their tables: (distances, moves, base (n,),
+        toward zone ``zone`` (n,)'s walk goal read their tables: (distances, legs, base (n,),
         stride), a global pose ``p``'s entries being ``distances[base + p * stride]`` (the
-        same values as :meth:`goal_dist`) and ``moves[base + p * stride]``."""
+        same values as :meth:`goal_dist`) and, for each leg's (distances, moves) in walk
+        order, ``moves[base + p * stride]`` (one leg but for ``near_best``)."""
         if self.goal_rows is None:
-            return self.anchor_dist.reshape(-1), self.anchor_move.reshape(-1), zone, self.k
+            dist = self.anchor_dist.reshape(-1)
+            return dist, [(dist, self.anchor_move.reshape(-1))], zone, self.k
         start = self.goal_rows[scene, target, zone]
-        return self.goal_flat, self.goal_move, start - self.offset[scene], 1
+        return self.goal_flat, self.goal_legs, start - self.offset[scene], 1
 
 
 @dataclass
@@ -683,15 +704,19 @@ class VecZoneEnv:
         if len(walk):
             # Every greedy move is one action closer, so a walk to a goal pose takes exactly
             # its distance in moves (FAR where unreachable: MoveAhead to the step limit).
+            # A walk in two legs (near_best) takes the second leg's from where the first ends.
             j = idx[walk]
-            dist, move, base, stride = t.walk_rows(self.scene[j], self.target[j], zones[walk])
+            _, legs, base, stride = t.walk_rows(self.scene[j], self.target[j], zones[walk])
             pose = self.pose[j].copy()
-            left = np.minimum(dist[base + pose * stride], horizon).astype(np.int64)
-            for step in range(int(left.max(initial=0))):
-                on = np.flatnonzero(left > step)
-                p = pose[on]
-                pose[on] = t.next_pose[p, move[base[on] + p * stride]]
-                out[walk[on], step] = pose[on]
+            col = np.zeros(len(j), np.int64)  # the actions taken so far
+            for dist, move in legs:
+                left = np.minimum(dist[base + pose * stride], horizon - col).astype(np.int64)
+                for step in range(int(left.max(initial=0))):
+                    on = np.flatnonzero(left > step)
+                    p = pose[on]
+                    pose[on] = t.next_pose[p, move[base[on] + p * stride]]
+                    out[walk[on], col[on] + step] = pose[on]
+                col += left
         found = np.flatnonzero(search)
         if len(found):
             out[found] = self._search_poses(idx[found], cells[found], goal[found], horizon)

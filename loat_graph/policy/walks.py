@@ -15,7 +15,11 @@ tables the zone environments read (``ZoneRules``, the batched ``ZoneTables``, th
 - ``near``: the end pose depends on where the agent stands: among the zone's
   :data:`NEAR_CANDIDATES` poses of highest probability p (ties as ``pose_model``'s goals break
   them, so one candidate is its goal), the one maximising p - :data:`NEAR_COST` * d, d the
-  actions from the agent's pose; paths tie-broken as ``pose_model_ties``.
+  actions from the agent's pose; paths tie-broken as ``pose_model_ties``;
+- ``near_best``: ``near``'s walk, and, where it ends without seeing the target, on to the zone's
+  ``pose_model`` goal along ``pose_model_ties``'s path (a walk in two legs,
+  :attr:`WalkTable.legs`). Choosing the zone again from ``near``'s end walks the second leg,
+  so the zone's most likely pose is not left unvisited after a nearer one failed.
 
 Every value reads only the map (the pose model's out-of-fold probabilities for a train scene),
 never the true visibility. The ``near`` choice is made at every pose, so a walk needs no state:
@@ -41,9 +45,9 @@ from loat_graph.sim.paths import distances_to_poses
 from loat_graph.sim.world import World
 
 #: where a walk to a zone ends and which path it takes (module docstring).
-WALK_GOALS = ("anchor", "pose_model", "pose_model_ties", "near")
+WALK_GOALS = ("anchor", "pose_model", "pose_model_ties", "near", "near_best")
 #: the walk goals whose tables need the target's pose probabilities.
-BELIEF_WALKS = ("pose_model_ties", "near")
+BELIEF_WALKS = ("pose_model_ties", "near", "near_best")
 #: ``near``: the candidate poses per zone (those of highest probability) and the weight of an
 #: action against the probability (picked on the trainer's val episodes, docs/training.md).
 NEAR_CANDIDATES = 16
@@ -60,26 +64,62 @@ class WalkTable:
         dist: (K, P) int32 actions from every pose to where a walk to each zone ends (-1 where
             unreachable); 0 at the walk's end.
         moves: (K, P) int8 the action a walk takes at every pose, each one action closer on
-            ``dist``; None: the controller's greedy action on ``dist``.
+            ``dist`` (on the first leg's ``dist`` for a walk in two legs); None: the
+            controller's greedy action on ``dist``.
+        legs: a walk in two legs (``near_best``): the first leg's table, then, from where it
+            ends, the second's; ``dist`` is their sum along the walk (:func:`two_legs`).
     """
 
     dist: np.ndarray
     moves: np.ndarray | None = None
+    legs: tuple[WalkTable, WalkTable] | None = None
+
+    def walk(
+        self, zone: int, pose_id: int, next_pose: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray | None, int]]:
+        """A walk to ``zone`` from ``pose_id``, leg by leg: each leg's (P,) distances, (P,)
+        moves (None: greedy) and the pose it ends at (``next_pose``: (P, 6) the scene's
+        transitions)."""
+        if self.dist[zone, pose_id] < 0:
+            raise ValueError(f"zone {zone}: unreachable from pose {pose_id}")
+        out = []
+        for leg in self.legs or (self,):
+            d = leg.dist[zone]
+            m = None if leg.moves is None else leg.moves[zone]
+            while d[pose_id] > 0:
+                a = greedy_action(next_pose, d, pose_id) if m is None else int(m[pose_id])
+                pose_id = int(next_pose[pose_id, a])
+            out.append((d, m, pose_id))
+        return out
 
     def end(self, zone: int, pose_id: int, next_pose: np.ndarray) -> int:
         """The pose a walk to ``zone`` from ``pose_id`` ends at (``next_pose``: (P, 6) the
         scene's transitions)."""
-        d = self.dist[zone]
-        if d[pose_id] < 0:
-            raise ValueError(f"zone {zone}: unreachable from pose {pose_id}")
-        while d[pose_id] > 0:
-            a = (
-                greedy_action(next_pose, d, pose_id)
-                if self.moves is None
-                else int(self.moves[zone, pose_id])
-            )
-            pose_id = int(next_pose[pose_id, a])
-        return pose_id
+        return self.walk(zone, pose_id, next_pose)[-1][2]
+
+    def ends(self, next_pose: np.ndarray) -> np.ndarray:
+        """(K, P) int64 the pose each walk ends at (-1 where unreachable), all at once; needs
+        ``moves`` and one leg."""
+        if self.moves is None or self.legs is not None:
+            raise ValueError("WalkTable.ends: needs one leg with moves")
+        k, p = self.dist.shape
+        pose = np.broadcast_to(np.arange(p), (k, p)).copy()
+        rows = np.arange(k)[:, None]
+        for _ in range(int(self.dist.max(initial=0))):
+            on = self.dist[rows, pose] > 0
+            step = next_pose[pose, self.moves[rows, pose]]
+            pose = np.where(on, step, pose)
+        return np.where(self.dist >= 0, pose, -1)
+
+
+def two_legs(first: WalkTable, then: WalkTable, next_pose: np.ndarray) -> WalkTable:
+    """The walks of ``first`` and, from where each ends, of ``then`` (``near_best``: ``near``'s
+    then ``pose_model_ties``'s); -1 where either leg is unreachable."""
+    ends = first.ends(next_pose)
+    second = np.take_along_axis(then.dist, np.maximum(ends, 0), 1)
+    ok = (ends >= 0) & (second >= 0)
+    dist = np.where(ok, first.dist + second, -1).astype(np.int32)
+    return WalkTable(dist, first.moves, legs=(first, then))
 
 
 def candidate_poses(graph: ZoneGraph, belief: np.ndarray, m: int) -> list[np.ndarray]:
@@ -197,13 +237,21 @@ class SceneWalks:
             return WalkTable(anchor_distances(g, w))
         if self.walk_goal == "pose_model":
             return WalkTable(goal_distances(g, w, self.goals[:, t]))
-        m = 1 if self.walk_goal == "pose_model_ties" else NEAR_CANDIDATES
+        if self.walk_goal == "near_best":
+            first, then = (self._belief_table(t, goal) for goal in ("near", "pose_model_ties"))
+            return two_legs(first, then, w.graph.next_pose)
+        return self._belief_table(t, self.walk_goal)
+
+    def _belief_table(self, t: int, walk_goal: str) -> WalkTable:
+        """The one-leg belief walk ``walk_goal`` toward ``t``, from the disk cache if asked."""
+        g, w = self.graph, self.world
+        m = 1 if walk_goal == "pose_model_ties" else NEAR_CANDIDATES
         if not self.cache:
             return belief_walks(g, w, self.belief(t), m)
         from loat_graph.io import cached_array
         from loat_graph.paths import cache_dir
 
-        key = table_key(w, self.inputs, self.walk_goal, t)
+        key = table_key(w, self.inputs, walk_goal, t)
         path = cache_dir() / "walk_tables" / f"{g.scene}-{w.vocab[t]}-{key}.npz"
         memo: list[WalkTable] = []
 

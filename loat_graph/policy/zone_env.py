@@ -5,7 +5,8 @@ Choosing a zone walks to its *walk goal*: its anchor pose (``walk_goal=anchor``,
 default), or, with ``walk_goal=pose_model``, the zone's pose the shipped pose model rates most
 likely to see the episode's target from the map (:func:`~loat_graph.baselines.pose_belief.
 pose_walk_goals`; non-privileged); ``pose_model_ties`` and ``near`` change the path and, for
-``near``, the end pose with where the agent stands (:mod:`loat_graph.policy.walks`). Everything
+``near``, the end pose with where the agent stands; ``near_best`` walks on from ``near``'s end
+to ``pose_model``'s goal (:mod:`loat_graph.policy.walks`). Everything
 below that says "anchor" means the walk goal.
 Choosing the zone the agent already stands at the walk goal of (or has reached before) starts a
 *local search*: the controller walks to the nearest
@@ -110,12 +111,15 @@ class ZoneRules:
         zone_cells: the cell ids of each zone.
         moves: (K, P) int8 the walks' action at every pose (``WalkTable.moves``); None: the
             controller's greedy action on ``anchor_dist``.
+        legs: the walks' two legs (``WalkTable.legs``, ``near_best``); ``anchor_dist`` is then
+            their sum along the walk.
     """
 
     graph: ZoneGraph
     anchor_dist: np.ndarray
     zone_cells: tuple[np.ndarray, ...]
     moves: np.ndarray | None = None
+    legs: tuple[WalkTable, WalkTable] | None = None
 
     @staticmethod
     def of(
@@ -125,12 +129,17 @@ class ZoneRules:
         walks.WalkTable`); ``cells``: the graph's :func:`zone_cells`, when the caller has them
         already."""
         cells = zone_cells(graph) if cells is None else cells
-        return ZoneRules(graph, table.dist, cells, moves=table.moves)
+        return ZoneRules(graph, table.dist, cells, moves=table.moves, legs=table.legs)
+
+    @property
+    def table(self) -> WalkTable:
+        """The walks these rules take (:class:`~loat_graph.policy.walks.WalkTable`)."""
+        return WalkTable(self.anchor_dist, self.moves, self.legs)
 
     def end(self, zone: int, pose_id: int, next_pose: np.ndarray) -> int:
         """The pose a walk to ``zone`` from ``pose_id`` ends at (``next_pose``: (P, 6) the
         scene's transitions)."""
-        return WalkTable(self.anchor_dist, self.moves).end(zone, pose_id, next_pose)
+        return self.table.end(zone, pose_id, next_pose)
 
     def coverage(self, visited_cells: np.ndarray) -> np.ndarray:
         """(K,) float32 share of each zone's cells reached (1 for a zone without cells)."""
@@ -177,9 +186,12 @@ class ZoneRules:
         elif kind == "turn":
             res = controller.turn(env, on_pose=reach)
         else:
-            moves = None if self.moves is None else self.moves[zone]
+            (dist, moves), *then = [
+                (leg.dist[zone], None if leg.moves is None else leg.moves[zone])
+                for leg in self.legs or (self.table,)
+            ]
             res = controller.go_to(
-                env, None, on_pose=reach, dist=self.anchor_dist[zone], moves=moves
+                env, None, on_pose=reach, dist=dist, moves=moves, then=then[0] if then else None
             )
         visited[zone] = True
         return res

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -88,6 +88,7 @@ class _Walk:
     end: int  # pose id the walk ends at (reported as the goal)
     spin: bool  # turn a full circle on arrival
     spin_left: int | None = None  # RotateRight steps left once turning
+    then: list[tuple[np.ndarray, int]] = field(default_factory=list)  # legs after this (dist, end)
 
 
 @dataclass
@@ -396,6 +397,8 @@ class Navigator:
         if w is None:
             return
         if w.kind != "turn" and w.spin_left is None:
+            while w.then and w.dist[pid] == 0:  # a walk in two legs (near_best): the next leg
+                w.dist, w.end = w.then.pop(0)
             if w.dist[pid] == 0:
                 if w.spin:
                     w.spin_left = TURN_STEPS
@@ -465,9 +468,11 @@ class Navigator:
                 zone, "turn", None, int(self._next[pid, Action.ROTATE_RIGHT]), spin=False
             )
         else:
-            dist = self._rules.anchor_dist[zone]
-            end = self._rules.end(zone, pid, self._next)  # near: moves with the pose
-            self._walk = _Walk(zone, "anchor", dist, end, spin=self.look_around)
+            # near: the end moves with the pose; near_best: two legs, each reported in turn
+            (dist, _, end), *then = self._rules.table.walk(zone, pid, self._next)
+            self._walk = _Walk(
+                zone, "anchor", dist, end, self.look_around, then=[(d, e) for d, _, e in then]
+            )
         if self._walk.kind != "turn" or self.rule.confirms:  # the controller's check on starting
             self._check(pid, *self._last, at_start=True)
             if self._probe is None and not self._stop:

@@ -119,6 +119,7 @@ class GridController:
         on_pose: Callable[[int, np.ndarray], object] | None = None,
         dist: np.ndarray | None = None,
         moves: np.ndarray | None = None,
+        then: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> WalkResult:
         """Walk from ``env``'s pose to the nearest pose of ``goal`` (P,) bool.
 
@@ -127,17 +128,20 @@ class GridController:
         (actions, no Done), when the caller has it already; then ``goal`` may be None.
         ``moves``: (P,) the move to take at every pose, each one action closer on ``dist``
         (:func:`tie_broken_moves`, ``loat_graph.policy.walks``); None: :func:`greedy_action`.
+        ``then``: a second leg's (dist, moves), walked on from where the first ends (the
+        ``near_best`` walks, ``WalkTable.legs``); the look around comes after it.
         """
         if dist is None:
             dist = self.distances(env, goal)
         if dist[env.pose_id] < 0:
             raise ValueError(f"{env.world.scene.name}: goal unreachable from pose {env.pose}")
         plan = self.make_walk(env, on_pose)
-        while not plan.finished and dist[env.pose_id] > 0:
-            if moves is None:
-                plan.step(greedy_action(env.next_pose, dist, env.pose_id))
-            else:
-                plan.step(int(moves[env.pose_id]))
+        for d, m in [(dist, moves)] + ([then] if then is not None else []):
+            while not plan.finished and d[env.pose_id] > 0:
+                if m is None:
+                    plan.step(greedy_action(env.next_pose, d, env.pose_id))
+                else:
+                    plan.step(int(m[env.pose_id]))
         arrived = not plan.finished
         if arrived and self.look_around:
             for _ in range(N_HEADINGS):

@@ -327,7 +327,7 @@ def test_walk_goal_pose_model_round_trip(tmp_path):
 def test_walk_goal_is_refused_where_it_does_not_apply():
     with pytest.raises(
         ValueError,
-        match=r"walk_goal: expected one of \('anchor', 'pose_model', 'pose_model_ties', 'near'\)",
+        match=r"walk_goal: expected one of \('anchor', 'pose_model', 'pose_model_ties', 'near', 'near_best'\)",
     ):
         RunConfig(walk_goal="goal")
     for walk in ("pose_model", "near"):

@@ -11,6 +11,7 @@ from loat_graph.episodes import EpisodeSampler
 from loat_graph.policy.graphs import SceneGraphs
 from loat_graph.policy.inputs import zone_batch
 from loat_graph.policy.vec_zone_env import VecZoneEnv, ZoneTables
+from loat_graph.policy.walks import BELIEF_WALKS
 from loat_graph.policy.zone_env import ZoneNavEnv
 from loat_graph.scenes import load_scenes
 from loat_graph.sim.env import GridNavEnv
@@ -51,13 +52,16 @@ def _tables(graphs, detector: str, walk_goal: str = "anchor"):
         ("exact", "pose_model_ties"),
         ("exact", "near"),
         ("realistic", "near"),
+        ("exact", "near_best"),
+        ("realistic", "near_best"),
     ],
 )
 def test_matches_zone_env_on_random_choices(graphs, detector, walk_goal):
     """Random zone choices (re-choosing the current zone often, so local searches run) give the
     same poses, steps, rewards and inputs in both; with ``walk_goal=pose_model`` the walks end
     at per-target goals, most of them not the anchors; ``pose_model_ties`` and ``near`` walk
-    their (K, P) move tables (``near``'s end pose moving with the agent's)."""
+    their (K, P) move tables (``near``'s end pose moving with the agent's), ``near_best`` its two
+    legs."""
     worlds, tables = _tables(graphs, detector, walk_goal)
     assert (tables.detections is None) == (detector == "exact")
     n = 48
@@ -74,7 +78,8 @@ def test_matches_zone_env_on_random_choices(graphs, detector, walk_goal):
         walks = None if walk_goal == "anchor" else graphs.scene_walks(world.scene.name, walk_goal)
         zenv = ZoneNavEnv(graph, prior, walks=walks)
         obs = zenv.reset(env)
-        assert (zenv.rules.moves is not None) == (walk_goal in ("pose_model_ties", "near"))
+        assert (zenv.rules.moves is not None) == (walk_goal in BELIEF_WALKS)
+        assert (zenv.rules.legs is not None) == (walk_goal == "near_best")
         nxt, pid = world.graph.next_pose, env.pose_id
         ends = [zenv.rules.end(z, pid, nxt) for z in range(graph.n_zones)]
         moved += int((np.array(ends) != graph.anchor_pose).sum())

@@ -130,6 +130,39 @@ def test_belief_walks_take_exactly_their_distance(scene, walk_goal):
     assert (n_ends > graph.n_zones) == (walk_goal == "near"), n_ends
 
 
+def test_near_best_walks_near_then_on_to_the_pose_model_goal(scene):
+    """``near_best``: from every pose, the first leg is ``near``'s walk and the second
+    ``pose_model_ties``'s from where it ended, so every walk ends at ``pose_model``'s goal, takes
+    exactly ``dist`` actions (the legs' sum) and is 0 only there; ``ends`` agrees with walking."""
+    graphs, world, graph, t = scene
+    room = graphs.room_prior(SCENE)
+    table = graphs.walks_of(graph, room, world, "near_best", cache=False).table(t)
+    near = graphs.walks_of(graph, room, world, "near", cache=False).table(t)
+    ties = graphs.walks_of(graph, room, world, "pose_model_ties", cache=False).table(t)
+    assert table.legs is not None
+    assert np.array_equal(table.legs[0].moves, near.moves)
+    assert np.array_equal(table.legs[1].moves, ties.moves)
+    nxt = world.graph.next_pose
+    goals = graphs.walk_goals(SCENE, "near_best")[:, t]
+    assert np.array_equal(goals, graphs.walk_goals(SCENE, "pose_model")[:, t])
+    ends = near.ends(nxt)
+    longer = 0
+    for z in range(graph.n_zones):
+        assert np.flatnonzero(table.dist[z] == 0).tolist() == [goals[z]]
+        for p in range(0, graph.n_poses, 13):
+            if table.dist[z, p] < 0:
+                continue
+            first = _walk(near, z, p, nxt)
+            assert ends[z, p] == first[-1]
+            second = _walk(ties, z, first[-1], nxt)
+            legs = table.walk(z, p, nxt)
+            assert [e for _, _, e in legs] == [first[-1], goals[z]]
+            assert table.dist[z, p] == len(first) + len(second) - 2
+            assert table.dist[z, p] >= ties.dist[z, p]
+            longer += table.dist[z, p] > ties.dist[z, p]
+    assert longer > 0  # some walks pass a nearer candidate first
+
+
 def test_one_candidate_is_the_pose_model_goal(scene):
     graphs, world, graph, t = scene
     belief = graphs.walks_of(graph, graphs.room_prior(SCENE), world, "near", cache=False).belief

@@ -31,6 +31,13 @@ def untrained(tmp_path_factory) -> dict:
     out["near"] = untrained_checkpoint(
         folder / "untrained-near.pt", affinity="none", target_prior="pose_model", walk_goal="near"
     )
+    # and walks in two legs: near's, then on to the pose model's best pose (walk_goal=near_best)
+    out["near_best"] = untrained_checkpoint(
+        folder / "untrained-near-best.pt",
+        affinity="none",
+        target_prior="pose_model",
+        walk_goal="near_best",
+    )
     return out
 
 

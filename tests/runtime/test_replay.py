@@ -135,16 +135,17 @@ def test_the_runtime_map_gets_the_scenes_target_prior(untrained):
     assert not np.allclose(nav.map.prior, SceneGraphs().get(ep.scene)[1], atol=1e-3)
 
 
-@pytest.mark.parametrize("walk_goal", ["pose_model", "near"])
+@pytest.mark.parametrize("walk_goal", ["pose_model", "near", "near_best"])
 def test_the_runtime_walks_end_at_the_scenes_walk_goals(untrained, walk_goal):
-    """``walk_goal=pose_model`` and ``near``: the navigator's map gets the simulated scene's
-    walks (the one function both call), its walks to zones end where the scene's do, and it
-    takes the simulated agent's decisions on episodes whose walks differ from the anchor walks.
-    ``pose_model``'s walks end at one goal per zone; ``near``'s end moves with the start pose
-    (its distance field is 0 at more than one pose of some zone)."""
+    """``walk_goal=pose_model``, ``near`` and ``near_best``: the navigator's map gets the
+    simulated scene's walks (the one function both call), its walks to zones end where the
+    scene's do, and it takes the simulated agent's decisions on episodes whose walks differ from
+    the anchor walks. ``pose_model``'s walks end at one goal per zone, and so do
+    ``near_best``'s, in two legs; ``near``'s end moves with the start pose (its distance field
+    is 0 at more than one pose of some zone)."""
     import numpy as np
 
-    path = untrained["walk" if walk_goal == "pose_model" else "near"]
+    path = untrained["walk" if walk_goal == "pose_model" else walk_goal]
     agent = load_agent(path)
     assert agent.walk_goal == walk_goal
     differ = several = 0
@@ -162,6 +163,7 @@ def test_the_runtime_walks_end_at_the_scenes_walk_goals(untrained, walk_goal):
         assert (want.moves is None) == (walk_goal == "pose_model")
         if want.moves is not None:
             assert (nav._rules.moves == want.moves).all()
+        assert (nav._rules.legs is not None) == (walk_goal == "near_best")
         nxt = nav.map.world.graph.next_pose
         start = nav.map.world.graph.pose_id(ep.start)
         ends = np.array([nav._rules.end(z, start, nxt) for z in range(g.n_zones)])
@@ -169,7 +171,7 @@ def test_the_runtime_walks_end_at_the_scenes_walk_goals(untrained, walk_goal):
         for z in range(g.n_zones):  # each walk ends where its distance field is 0
             assert want.dist[z, ends[z]] == 0 and g.pose_zone[ends[z]] == z
             goals = np.flatnonzero(want.dist[z] == 0).tolist()
-            if walk_goal == "pose_model":
+            if walk_goal != "near":
                 assert goals == [agent.graphs.walk_goals(ep.scene, walk_goal)[z, nav._target]]
             several += len(goals) > 1
         _check(traj, navigator_for(traj, path))
