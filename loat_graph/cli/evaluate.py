@@ -89,10 +89,10 @@ def apply_reperception(agent, settings: DictConfig | None) -> None:  # noqa: ANN
 
 
 def apply_walk_goal(agent, walk_goal: str | None) -> None:  # noqa: ANN001 - any Agent
-    """``walk_goal=anchor|pose_model|pose_model_ties|near|near_best`` (conf/eval.yaml, null: the agent's
-    own, a checkpoint's run setting or ``anchor``): where a zone agent's walks to zones end and
-    the paths they take (``loat_graph.policy.walks``). ``anchor`` is accepted for every agent,
-    the others only for zone agents."""
+    """``walk_goal=anchor|pose_model|pose_model_ties|near|near_best`` (conf/eval.yaml, null:
+    the agent's own, a checkpoint's run setting or ``anchor``): where a zone agent's walks to
+    zones end and the paths they take (``loat_graph.policy.walks``). ``anchor`` is accepted
+    for every agent, the others only for zone agents."""
     if walk_goal is None:
         return
     from loat_graph.policy.agent import ZoneAgent

@@ -74,18 +74,23 @@ class WalkTable:
     moves: np.ndarray | None = None
     legs: tuple[WalkTable, WalkTable] | None = None
 
+    def rows(self, zone: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
+        """The walks to ``zone``, leg by leg in walk order: each leg's (P,) distances and (P,)
+        moves (None: greedy)."""
+        return [
+            (leg.dist[zone], None if leg.moves is None else leg.moves[zone])
+            for leg in self.legs or (self,)
+        ]
+
     def walk(
         self, zone: int, pose_id: int, next_pose: np.ndarray
     ) -> list[tuple[np.ndarray, np.ndarray | None, int]]:
-        """A walk to ``zone`` from ``pose_id``, leg by leg: each leg's (P,) distances, (P,)
-        moves (None: greedy) and the pose it ends at (``next_pose``: (P, 6) the scene's
-        transitions)."""
+        """A walk to ``zone`` from ``pose_id``, leg by leg: each leg's :meth:`rows` and the
+        pose it ends at (``next_pose``: (P, 6) the scene's transitions)."""
         if self.dist[zone, pose_id] < 0:
             raise ValueError(f"zone {zone}: unreachable from pose {pose_id}")
         out = []
-        for leg in self.legs or (self,):
-            d = leg.dist[zone]
-            m = None if leg.moves is None else leg.moves[zone]
+        for d, m in self.rows(zone):
             while d[pose_id] > 0:
                 a = greedy_action(next_pose, d, pose_id) if m is None else int(m[pose_id])
                 pose_id = int(next_pose[pose_id, a])

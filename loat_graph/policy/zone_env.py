@@ -186,10 +186,7 @@ class ZoneRules:
         elif kind == "turn":
             res = controller.turn(env, on_pose=reach)
         else:
-            (dist, moves), *then = [
-                (leg.dist[zone], None if leg.moves is None else leg.moves[zone])
-                for leg in self.legs or (self.table,)
-            ]
+            (dist, moves), *then = self.table.rows(zone)
             res = controller.go_to(
                 env, None, on_pose=reach, dist=dist, moves=moves, then=then[0] if then else None
             )
