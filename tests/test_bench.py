@@ -195,11 +195,13 @@ def test_learner_bench_times_the_phases_of_the_checkout_it_names(tmp_path):
 def test_walk_table_bench_builds_then_reads_the_cache():
     """``bench.py walks --scenes 1``: the cold start builds a table per (room, target) it holds,
     the warm start reads them back from the cache folder in a fraction of the time (fresh
-    processes, an empty cache folder of their own)."""
+    processes, an empty cache folder of their own). ``near_best`` builds ``near``'s and
+    ``pose_model_ties``' tables and holds its two legs besides."""
     from loat_graph.bench.training import bench_walk_tables
 
-    out = bench_walk_tables("pose_model_ties", scenes=1)
-    assert out["walk_goal"] == "pose_model_ties" and out["scenes"] == 2  # a train and a val room
+    out = bench_walk_tables("near_best", scenes=1)
+    assert out["walk_goal"] == "near_best" and out["scenes"] == 2  # a train and a val room
     assert out["rows"] > 5 and out["goal_flat_mb"] > 0 and out["goal_move_mb"] > 0
+    assert out["goal_legs_mb"] == pytest.approx(2 * out["goal_flat_mb"] + out["goal_move_mb"])
     assert 0 < out["warm_build_s"] < out["cold_build_s"] / 2
     assert out["cold_s_per_table"] > 0

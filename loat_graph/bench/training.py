@@ -396,9 +396,13 @@ tb = method.tables
 rows = int((tb.goal_rows[:, :, 0] >= 0).sum()) if tb.goal_rows is not None else 0
 flat = getattr(tb, "goal_flat", None)
 moves = getattr(tb, "goal_move", None)
+# a walk in two legs (near_best) also holds each leg's distances and the second leg's moves
+legs = {id(a): a for leg in getattr(tb, "goal_legs", []) for a in leg}
+legs = [a for a in legs.values() if a is not flat and a is not moves]
 print(json.dumps({"seconds": seconds, "rows": rows, "scenes": len(tb.names),
                   "goal_flat_mb": 0.0 if flat is None else flat.nbytes / 2**20,
                   "goal_move_mb": 0.0 if moves is None else moves.nbytes / 2**20,
+                  "goal_legs_mb": sum(a.nbytes for a in legs) / 2**20,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
     out: dict = {"walk_goal": walk_goal, "n_zones": n_zones}
