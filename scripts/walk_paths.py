@@ -157,8 +157,8 @@ class Walks:
         )
         current: list = [None]  # the move table of the walk under way (None: greedy)
 
-        def go_to_(self, env, goal, on_pose=None, dist=None, moves=None):  # noqa: ANN001, ANN202
-            if moves is not None:
+        def go_to_(self, env, goal, on_pose=None, dist=None, moves=None, then=None):  # noqa: ANN001, ANN202
+            if moves is not None or then is not None:
                 raise SystemExit("walk_paths.py changes the walks of walk_goal=pose_model only")
             if walks._goal is not None:  # decide_'s near walk: to its goal, not the table's
                 goal, dist, walks._goal = walks._goal, None, None
