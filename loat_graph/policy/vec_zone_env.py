@@ -49,6 +49,12 @@ _CELL_DIST: dict[str, np.ndarray] = {}
 CELL_DIST_VERSION = 2
 
 
+def far_int16(dist: np.ndarray) -> np.ndarray:
+    """``dist`` (any shape; -1 where unreachable) as the tables' int16: FAR where unreachable or
+    farther."""
+    return np.clip(np.where(dist < 0, FAR, dist), 0, FAR).astype(np.int16)
+
+
 def greedy_moves(dist: np.ndarray, next_local: np.ndarray) -> np.ndarray:
     """(..., P) int8 the controller's move at every pose toward the goal of each distance row
     ``dist`` (..., P) (int16, FAR where unreachable): the first move (in SAVN's action order,
@@ -195,12 +201,7 @@ class ZoneTables:
         self.pose_zone = np.concatenate([g.pose_zone for g, _ in gs]).astype(np.int64)
         self.pose_cell = np.concatenate([np.arange(p) // POSES_PER_CELL for p in n_poses])
         self.anchor_dist = np.concatenate(
-            [
-                np.clip(
-                    np.where(anchor_distances(g, w) < 0, FAR, anchor_distances(g, w)), 0, FAR
-                ).T.astype(np.int16)
-                for (g, _), w in zip(gs, self.worlds, strict=True)
-            ]
+            [far_int16(anchor_distances(g, w)).T for (g, _), w in zip(gs, self.worlds, strict=True)]
         )
         # The controller's next move toward each anchor, (P, K): a walk's step is one look-up.
         self.anchor_move = np.concatenate(
@@ -249,7 +250,7 @@ class ZoneTables:
             goals = check_walk_goals(g, src.walk_goals(w.scene.name, walk_goal))  # (K, V)
             poses, inverse = np.unique(goals, return_inverse=True)
             d = np.stack([pose_distances(g, w, q) for q in poses])  # (G, P_s)
-            d = np.clip(np.where(d < 0, FAR, d), 0, FAR).astype(np.int16)
+            d = far_int16(d)
             blocks.append(d.reshape(-1))
             moves.append(greedy_moves(d, w.graph.next_pose[:, :N_MOVES]).reshape(-1))
             self.goal_rows[s] = base + inverse.reshape(goals.shape) * g.n_poses
@@ -271,9 +272,6 @@ class ZoneTables:
                 raise ValueError(f"ZoneTables: targets {unknown[:3]} are not in the vocabulary")
             wanted = np.isin(np.array(self.vocab), list(targets))
 
-        def far(d: np.ndarray) -> np.ndarray:
-            return np.clip(np.where(d < 0, FAR, d), 0, FAR).astype(np.int16).reshape(-1)
-
         # parts: the walks' distances, then each leg's distances and moves (one leg: its
         # distances are the walks').
         two = walk_goal == "near_best"
@@ -286,10 +284,10 @@ class ZoneTables:
                 raise ValueError(f"ZoneTables: {w.scene.name}'s walks are of another zone graph")
             for t in np.flatnonzero(wanted & w.visibility.categories.any(0)):
                 table = walks.table(int(t))
-                got = [far(table.dist)]
+                got = [far_int16(table.dist).reshape(-1)]
                 if two:
                     for leg in table.legs:
-                        got += [far(leg.dist), leg.moves.reshape(-1)]
+                        got += [far_int16(leg.dist).reshape(-1), leg.moves.reshape(-1)]
                 else:
                     got.append(table.moves.reshape(-1))
                 for part, a in zip(parts, got, strict=True):

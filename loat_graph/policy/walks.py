@@ -244,7 +244,14 @@ class SceneWalks:
             return WalkTable(goal_distances(g, w, self.goals[:, t]))
         if self.walk_goal == "near_best":
             first, then = (self._belief_table(t, goal) for goal in ("near", "pose_model_ties"))
-            return two_legs(first, then, w.graph.next_pose)
+            if not self.cache:
+                return two_legs(first, then, w.graph.next_pose)
+            # The legs are near's and pose_model_ties' cached tables; their sum along the walk
+            # is cached too, so a warm start does not walk every table again (ends).
+            dist = self._cached(
+                t, "near_best", "dist", lambda: two_legs(first, then, w.graph.next_pose).dist
+            )
+            return WalkTable(dist, first.moves, legs=(first, then))
         return self._belief_table(t, self.walk_goal)
 
     def _belief_table(self, t: int, walk_goal: str) -> WalkTable:
@@ -253,11 +260,6 @@ class SceneWalks:
         m = 1 if walk_goal == "pose_model_ties" else NEAR_CANDIDATES
         if not self.cache:
             return belief_walks(g, w, self.belief(t), m)
-        from loat_graph.io import cached_array
-        from loat_graph.paths import cache_dir
-
-        key = table_key(w, self.inputs, walk_goal, t)
-        path = cache_dir() / "walk_tables" / f"{g.scene}-{w.vocab[t]}-{key}.npz"
         memo: list[WalkTable] = []
 
         def build(part: str) -> np.ndarray:
@@ -265,23 +267,24 @@ class SceneWalks:
                 memo.append(belief_walks(g, w, self.belief(t), m))
             return getattr(memo[0], part)
 
-        shape = (g.n_zones, g.n_poses)
-        dist = cached_array(
-            path.with_suffix(".dist.npz"),
-            lambda: build("dist"),
-            shape,
-            np.int32,
-            "walk-table",
-            key="dist",
-            checksum=True,
+        return WalkTable(
+            self._cached(t, walk_goal, "dist", lambda: build("dist")),
+            self._cached(t, walk_goal, "moves", lambda: build("moves")),
         )
-        moves = cached_array(
-            path.with_suffix(".moves.npz"),
-            lambda: build("moves"),
-            shape,
-            np.int8,
-            "walk-table",
-            key="moves",
-            checksum=True,
+
+    def _cached(
+        self, t: int, walk_goal: str, part: str, build: Callable[[], np.ndarray]
+    ) -> np.ndarray:
+        """One (K, P) array of ``walk_goal``'s table toward ``t`` (``part``: ``dist``, int32, or
+        ``moves``, int8) from the disk cache, built and written by ``build`` when missing or
+        damaged (:func:`table_key`)."""
+        from loat_graph.io import cached_array
+        from loat_graph.paths import cache_dir
+
+        g, w = self.graph, self.world
+        key = table_key(w, self.inputs, walk_goal, t)
+        path = cache_dir() / "walk_tables" / f"{g.scene}-{w.vocab[t]}-{key}.{part}.npz"
+        dtype = np.int32 if part == "dist" else np.int8
+        return cached_array(
+            path, build, (g.n_zones, g.n_poses), dtype, "walk-table", key=part, checksum=True
         )
-        return WalkTable(dist, moves)
